@@ -1,0 +1,129 @@
+"""``generate``: the meshing pipeline of DESIGN.md section 3.
+
+(a) the Domain has validated and preprocessed the PRCG; (b) the metric is checked and its
+gradation bounded; (c) curves are seeded at about unit metric length with parameters found on
+the exact curves; (d) the initial dual is built in bulk (Delaunay in mapped coordinates, then
+anisotropic flips) and every curve piece is made an edge; (e) Voronoi refinement; (f) regions
+by flood fill; the caller verifies with :func:`anisomesh.verify`.
+"""
+from __future__ import annotations
+
+import time
+from typing import Callable, Optional
+
+import numpy as np
+
+from .errors import AnisomeshError, MetricError, SiteBudgetError
+from .mesh import Mesh
+from .voronoi.refine import RefineOptions, Refiner
+
+ProgressCallback = Callable[[float, str], Optional[bool]]
+
+
+def _sample_domain(domain, n: int = 40) -> np.ndarray:
+    """Points to test the metric on: a grid over the bounding box plus the PRCG vertices."""
+    x0, y0, x1, y1 = domain.bbox
+    gx, gy = np.meshgrid(np.linspace(x0, x1, n), np.linspace(y0, y1, n))
+    return np.vstack([np.column_stack([gx.ravel(), gy.ravel()]), np.asarray(domain.vertices, dtype=float)])
+
+
+def _clamped(metric, h_min: Optional[float], h_max: Optional[float]):
+    """The metric with its sizes clamped to [h_min, h_max] (eigenvalues to [1/h_max^2, 1/h_min^2])."""
+    if h_min is None and h_max is None:
+        return metric
+    lo = 0.0 if h_max is None else 1.0 / h_max ** 2
+    hi = np.inf if h_min is None else 1.0 / h_min ** 2
+
+    def field(xy: np.ndarray) -> np.ndarray:
+        M = np.asarray(metric(xy), dtype=float)
+        w, v = np.linalg.eigh(M)
+        w = np.clip(w, lo, hi)
+        return np.einsum("nij,nj,nkj->nik", v, w, v)
+
+    return field
+
+
+def generate(domain, metric, min_angle: float = 20.0, gradation: Optional[float] = 1.5,
+             max_sites: int = 1_000_000, progress: Optional[ProgressCallback] = None, *,
+             h_min: Optional[float] = None, h_max: Optional[float] = None,
+             seed_curves: bool = True, size_bound: float = 0.72) -> Mesh:
+    """Mesh ``domain`` for ``metric`` by anisotropic Voronoi refinement.
+
+    Parameters
+    ----------
+    domain : anisomesh.Domain
+    metric : callable (N,2) -> (N,2,2) symmetric positive definite tensors
+    min_angle : degrees; no triangle has an angle below it measured by any of its vertices'
+        metrics, except reported small-input-angle exemptions.  Termination is proven up to
+        14.4 degrees; above, ``max_sites`` bounds the run.
+    gradation : bound on size growth per unit metric length (``None`` leaves the metric as is)
+    max_sites : site budget; exceeding it raises :class:`SiteBudgetError` (with the partial mesh)
+    progress : ``progress(fraction, message)``; returning False cancels (:class:`Cancelled`)
+    h_min, h_max : clamp the metric's sizes
+    seed_curves : False runs the seed algorithm from the bare PRCG (for comparison)
+    size_bound : largest Voronoi radius, in metric units, that a triangle may have
+
+    The result is deterministic: the same input gives the same mesh.
+    """
+    from .metric import check_metric, expected_count, graded
+
+    t0 = time.perf_counter()
+    timings = {}
+    check_metric(np.asarray(metric(_sample_domain(domain)), dtype=float), _sample_domain(domain))
+    field = _clamped(metric, h_min, h_max)
+    if gradation is not None:
+        field = graded(field, gradation, domain.bbox)
+    timings["grade_s"] = time.perf_counter() - t0
+    expected = float(expected_count(field, domain))
+    if not np.isfinite(expected):
+        raise MetricError("the metric's expected element count is not finite")
+    if expected / 2.0 > max_sites:
+        raise SiteBudgetError(f"the metric asks for about {expected:.0f} triangles "
+                              f"(~{expected / 2:.0f} sites), more than max_sites={max_sites}",
+                              expected=expected)
+    opts = RefineOptions(min_angle=float(min_angle), size_bound=size_bound, max_sites=int(max_sites),
+                         progress=progress, expected=expected,
+                         curve_length=1.0 if seed_curves else np.inf)
+    ref = Refiner(domain, field, opts)
+    if progress is not None:
+        progress(0.0, "seeding curves")
+    t1 = time.perf_counter()
+    ref.seed()
+    ref.recover_curves()
+    ref.drop_outside()
+    timings["initial_s"] = time.perf_counter() - t1
+    t2 = time.perf_counter()
+    try:
+        ref.refine()
+    except AnisomeshError as exc:
+        if hasattr(exc, "mesh") and exc.mesh is None:
+            exc.mesh = _to_mesh(ref, domain, expected, timings)
+        raise
+    timings["refine_s"] = time.perf_counter() - t2
+    timings["total_s"] = time.perf_counter() - t0
+    mesh = _to_mesh(ref, domain, expected, timings)
+    if progress is not None:
+        progress(1.0, f"done: {mesh.n_triangles} triangles")
+    return mesh
+
+
+def _to_mesh(ref: Refiner, domain, expected: float, timings: dict) -> Mesh:
+    """Compact the refiner's state into a :class:`Mesh` (sites renumbered in creation order)."""
+    res = ref.result()
+    tri = res.tri
+    used = np.zeros(tri.n, dtype=bool)
+    used[res.triangles.ravel()] = True
+    for e in res.edges.values():
+        used[[e.a, e.b]] = True
+    new_id = np.cumsum(used) - 1
+    edges = sorted(res.edges.values(), key=lambda e: (e.curve, e.ta))
+    E = np.asarray([[new_id[e.a], new_id[e.b]] for e in edges], dtype=np.int64).reshape(-1, 2)
+    stats = dict(res.stats)
+    stats.update(timings)
+    stats.update(n_points=int(used.sum()), n_triangles=int(len(res.triangles)), expected_triangles=expected,
+                 exempt_triangles=int(res.exempt.sum()))
+    return Mesh(points=tri.P[: tri.n][used].copy(), triangles=new_id[res.triangles].astype(np.int64),
+                regions=res.regions.astype(np.int64), edges=E,
+                edge_curve=np.asarray([e.curve for e in edges], dtype=np.int64),
+                edge_params=np.asarray([[e.ta, e.tb] for e in edges], dtype=float).reshape(-1, 2),
+                exempt=res.exempt.astype(bool), curves=list(domain.curves), stats=stats)

@@ -1,0 +1,66 @@
+"""The curve protocol shared by the numpy curves and the FreeCAD-backed curves.
+
+A curve is a regular parametric map ``t -> (x, y)`` on ``[t0, t1]``.  ``point`` and
+``derivative`` are vectorised: a scalar ``t`` gives shape ``(2,)``, an array of shape
+``(n,)`` gives ``(n, 2)``.  Coordinates are in the plane of the domain (for FreeCAD: the
+sketch plane).  The engine only ever calls these two methods (and ``t0``/``t1``), so any
+object following this protocol can be meshed exactly.
+"""
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+
+@runtime_checkable
+class CurveProtocol(Protocol):
+    """What the engine needs of a curve."""
+
+    t0: float
+    t1: float
+
+    def point(self, t: ArrayLike) -> np.ndarray:  # pragma: no cover - protocol
+        ...
+
+    def derivative(self, t: ArrayLike) -> np.ndarray:  # pragma: no cover - protocol
+        ...
+
+
+class Curve:
+    """Base class of the numpy curves: parameter bounds plus vectorised evaluation.
+
+    Subclasses implement ``_point(t)`` and ``_derivative(t)`` for a 1-D float array ``t``
+    and return ``(n, 2)`` arrays; this class handles scalar/array shapes.
+    """
+
+    t0: float = 0.0
+    t1: float = 1.0
+
+    def _point(self, t: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def _derivative(self, t: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    @staticmethod
+    def _shape(t: ArrayLike, fn) -> np.ndarray:
+        arr = np.asarray(t, dtype=float)
+        out = fn(np.atleast_1d(arr).ravel())
+        return out[0] if arr.ndim == 0 else out.reshape(arr.shape + (2,))
+
+    def point(self, t: ArrayLike) -> np.ndarray:
+        """Point(s) of the curve at parameter(s) ``t``."""
+        return self._shape(t, self._point)
+
+    def derivative(self, t: ArrayLike) -> np.ndarray:
+        """First derivative d(point)/dt at parameter(s) ``t``."""
+        return self._shape(t, self._derivative)
+
+    @property
+    def closed(self) -> bool:
+        """True when the start and end points coincide (full circle, closed spline)."""
+        a, b = self.point(self.t0), self.point(self.t1)
+        scale = max(1e-300, float(np.ptp(self.point(np.linspace(self.t0, self.t1, 9)), axis=0).max()))
+        return bool(np.hypot(*(a - b)) <= 1e-12 * scale)

@@ -1,0 +1,117 @@
+"""Input angles measured in the metric, and the exemptions they justify.
+
+Angles are scale-free but not affine-free: a right-angled corner of the domain can be a 10
+degree angle in a 10:1 stretched metric.  An input angle is therefore measured, as the mesh's
+angles are, by the metric of its apex (the tangents of the two curves mapped by F_apex).  A
+corner whose angle inside the domain is below 60 degrees is a *small input angle*: Voronoi
+refinement cannot remove the small triangle angles it forces, so the engine protects it with
+concentric shells and the triangles it forces are exempt from the angle bound (DESIGN.md
+section 2).  The verifier uses the same definition.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Dict, List, Sequence, Tuple
+
+import numpy as np
+
+SMALL_ANGLE = math.radians(60.0)
+
+
+@dataclass(frozen=True)
+class InputAngle:
+    """The domain's angle at ``vertex`` between curve pieces ``piece_i`` and ``piece_j``.
+
+    ``angle`` is in radians, measured by the apex metric, on the side inside the domain
+    (``region``).  ``curves`` are the input curve ids of the two pieces.
+    """
+
+    vertex: int
+    piece_i: int
+    piece_j: int
+    curves: Tuple[int, int]
+    region: int
+    angle: float
+
+
+def _outgoing(domain, k: int, at_start: bool) -> np.ndarray:
+    """Unit tangent of piece k leaving its start (or end) vertex, into the piece."""
+    c = domain.curves[int(domain.piece_curve[k])]
+    ta, tb = (float(x) for x in domain.piece_t[k])
+    span = tb - ta
+    # the derivative at the exact end can vanish for degenerate parametrisations; step inside
+    for frac in (0.0, 1e-9, 1e-6, 1e-3):
+        t = ta + frac * span if at_start else tb - frac * span
+        d = np.asarray(c.derivative(t), dtype=float) * (1.0 if at_start else -1.0)
+        n = float(np.hypot(*d))
+        if n > 0:
+            return d / n
+    raise ValueError(f"curve {int(domain.piece_curve[k])} has no tangent at its end")
+
+
+def input_angles(domain, metric) -> List[InputAngle]:
+    """Every angle inside the domain between consecutive curve pieces around each vertex."""
+    incident: Dict[int, List[Tuple[int, bool]]] = {}
+    for k, (va, vb) in enumerate(np.asarray(domain.piece_vertices, dtype=np.int64)):
+        incident.setdefault(int(va), []).append((k, True))
+        incident.setdefault(int(vb), []).append((k, False))
+    verts = sorted(v for v, inc in incident.items() if len(inc) >= 2)
+    if not verts:
+        return []
+    M = np.asarray(metric(np.asarray(domain.vertices, dtype=float)[verts]), dtype=float)
+    out: List[InputAngle] = []
+    for v, Mv in zip(verts, M):
+        w, U = np.linalg.eigh(Mv)
+        F = (U * np.sqrt(w)) @ U.T
+        dirs = []
+        for k, at_start in incident[v]:
+            u = F @ _outgoing(domain, k, at_start)
+            # region to the left of the outgoing direction
+            left = domain.piece_left_region[k] if at_start else domain.piece_right_region[k]
+            dirs.append((math.atan2(u[1], u[0]), k, int(left)))
+        dirs.sort()
+        for i, (a0, k0, left0) in enumerate(dirs):
+            a1, k1, _ = dirs[(i + 1) % len(dirs)]
+            ang = (a1 - a0) % (2 * math.pi)
+            if len(dirs) == 2 and i == 1 and ang == 0.0:
+                ang = 2 * math.pi
+            if left0 < 0:
+                continue
+            out.append(InputAngle(v, k0, k1, (int(domain.piece_curve[k0]), int(domain.piece_curve[k1])),
+                                  left0, ang))
+    return out
+
+
+def small_input_angles(domain, metric, limit: float = SMALL_ANGLE) -> List[InputAngle]:
+    """The input angles below ``limit`` (radians, default 60 degrees) in the apex metric."""
+    return [a for a in input_angles(domain, metric) if a.angle < limit]
+
+
+def exempt_triangles(triangles: np.ndarray, angles: np.ndarray, theta: float, small: Sequence[InputAngle],
+                     triangle_curves: np.ndarray) -> np.ndarray:
+    """Which triangles owe their poor angles to a small input angle.
+
+    ``angles`` (n, 3 metrics, 3 vertices) are the triangles' angles in each vertex metric;
+    ``triangle_curves`` (n, 3) gives the input curve of each triangle node (-1 for none).  A triangle is exempt
+    when every poor angle (below ``theta``) is either at a small-angle apex, or opposite an
+    edge joining nodes of the two curves that form one small angle (the edge between two
+    concentric shell nodes).
+    """
+    n = len(triangles)
+    if not small or not n:
+        return np.zeros(n, dtype=bool)
+    poor_at = (angles < theta - 1e-12).any(axis=1)                   # (n, 3) poor at vertex i
+    apex = np.isin(triangles, np.fromiter({a.vertex for a in small}, dtype=np.int64))
+    ok = apex.copy()
+    pairs = {tuple(sorted(a.curves)) for a in small if a.curves[0] != a.curves[1]}
+    if pairs:
+        cu = triangle_curves
+        for i in range(3):
+            c1, c2 = cu[:, (i + 1) % 3], cu[:, (i + 2) % 3]
+            lo, hi = np.minimum(c1, c2), np.maximum(c1, c2)
+            opp = np.zeros(n, dtype=bool)
+            for p in pairs:
+                opp |= (lo == p[0]) & (hi == p[1])
+            ok[:, i] |= opp
+    return poor_at.any(axis=1) & ~(poor_at & ~ok).any(axis=1)

@@ -1,0 +1,110 @@
+"""Vectorised anisotropic predicates: metric distances, Voronoi vertices, angles, wedges.
+
+Conventions (DESIGN.md section 1): a site v with tensor M_v measures ``d_v(q)^2 =
+(q - v)^T M_v (q - v)``.  The Voronoi vertex of sites (a, b, c) is a point q with
+``d_a(q) = d_b(q) = d_c(q)``; its common squared distance is ``r2``.  All functions work on
+stacks: ``P`` has shape (n, 3, 2) (the three sites of n triangles) and ``M`` (n, 3, 2, 2).
+"""
+from __future__ import annotations
+
+from typing import Tuple
+
+import numpy as np
+
+#: Newton iterations for the Voronoi vertex; convergence is quadratic from the averaged
+#: circumcentre, so a handful suffices when a root is near.
+NEWTON_STEPS = 8
+
+
+def dist2(q: np.ndarray, v: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """Squared metric distance ``(q - v)^T M (q - v)``, broadcasting over leading axes."""
+    d = q - v
+    return np.einsum("...i,...ij,...j->...", d, M, d)
+
+
+def circumcentres_in_metric(P: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """Circumcentres of the triangles ``P`` (n,3,2) in one metric per triangle ``M`` (n,2,2).
+
+    Solves ``2 (b - a)^T M q = b^T M b - a^T M a`` (and the same for c): the point equidistant
+    from the three sites when all of them use ``M``.  Degenerate triangles give NaN.
+    """
+    a, b, c = P[:, 0], P[:, 1], P[:, 2]
+    Mb_a = np.einsum("nij,nj->ni", M, b - a)
+    Mc_a = np.einsum("nij,nj->ni", M, c - a)
+    A = np.stack([Mb_a, Mc_a], axis=1)  # rows: (b-a)^T M, (c-a)^T M
+    # relative to a: (b-a)^T M (q-a) = |b-a|_M^2 / 2
+    rhs = 0.5 * np.stack([np.einsum("ni,ni->n", Mb_a, b - a), np.einsum("ni,ni->n", Mc_a, c - a)], axis=1)
+    det = A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]
+    scale = np.abs(A).max(axis=(1, 2)) ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = (rhs[:, 0] * A[:, 1, 1] - A[:, 0, 1] * rhs[:, 1]) / det
+        y = (A[:, 0, 0] * rhs[:, 1] - rhs[:, 0] * A[:, 1, 0]) / det
+    out = a + np.stack([x, y], axis=1)
+    out[np.abs(det) <= 1e-14 * scale] = np.nan
+    return out
+
+
+def voronoi_vertices_newton(P: np.ndarray, M: np.ndarray, q0: np.ndarray | None = None
+                            ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Voronoi vertices of n site triples by Newton on the two bisector conics.
+
+    Starts from the circumcentre in the averaged metric (or ``q0``).  Returns ``(q, r2, ok)``:
+    the vertices (n,2), their common squared distance (n,), and whether Newton converged to a
+    point with relative residual below 1e-12.  Which root it found is checked by the caller
+    (nearest-site test); failures go to the all-roots solver.
+    """
+    a, b, c = P[:, 0], P[:, 1], P[:, 2]
+    Ma, Mb, Mc = M[:, 0], M[:, 1], M[:, 2]
+    q = circumcentres_in_metric(P, M.mean(axis=1)) if q0 is None else q0.copy()
+    bad = ~np.isfinite(q).all(axis=1)
+    q[bad] = P[bad].mean(axis=1)
+    for _ in range(NEWTON_STEPS):
+        ga, gb, gc = (np.einsum("nij,nj->ni", Ma, q - a), np.einsum("nij,nj->ni", Mb, q - b),
+                      np.einsum("nij,nj->ni", Mc, q - c))
+        da = np.einsum("ni,ni->n", q - a, ga)
+        f1 = da - np.einsum("ni,ni->n", q - b, gb)
+        f2 = da - np.einsum("ni,ni->n", q - c, gc)
+        J1, J2 = 2.0 * (ga - gb), 2.0 * (ga - gc)
+        det = J1[:, 0] * J2[:, 1] - J1[:, 1] * J2[:, 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dx = (f1 * J2[:, 1] - J1[:, 1] * f2) / det
+            dy = (J1[:, 0] * f2 - f1 * J2[:, 0]) / det
+        step = np.stack([dx, dy], axis=1)
+        step[~np.isfinite(step).all(axis=1)] = 0.0
+        q = q - step
+    r2a, r2b, r2c = dist2(q, a, Ma), dist2(q, b, Mb), dist2(q, c, Mc)
+    r2 = (r2a + r2b + r2c) / 3.0
+    resid = np.maximum(np.abs(r2a - r2b), np.abs(r2a - r2c))
+    ok = np.isfinite(r2) & (resid <= 1e-10 * np.maximum(r2, 1e-300)) & (r2 > 0)
+    return q, r2, ok
+
+
+def metric_angles(P: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """Angles (radians) of triangles ``P`` (n,3,2) measured by each of the metrics ``M`` (n,k,2,2).
+
+    Returns (n, k, 3): ``out[t, m, i]`` is the angle at vertex i of triangle t in metric m.
+    """
+    e = [P[:, (i + 1) % 3] - P[:, i] for i in range(3)]  # e_i from vertex i to i+1
+    out = np.empty((P.shape[0], M.shape[1], 3))
+    for i in range(3):
+        u = e[i]                 # i -> i+1
+        w = -e[(i + 2) % 3]      # i -> i-1 (i+2)
+        uu = np.einsum("ni,nmij,nj->nm", u, M, u)
+        ww = np.einsum("ni,nmij,nj->nm", w, M, w)
+        uw = np.einsum("ni,nmij,nj->nm", u, M, w)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cosv = uw / np.sqrt(uu * ww)
+        out[:, :, i] = np.arccos(np.clip(cosv, -1.0, 1.0))
+    return out
+
+
+def orient(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Twice the signed area of (a, b, c); positive when counter-clockwise."""
+    return (b[..., 0] - a[..., 0]) * (c[..., 1] - a[..., 1]) - (b[..., 1] - a[..., 1]) * (c[..., 0] - a[..., 0])
+
+
+def in_wedge(q: np.ndarray, v: np.ndarray, Mv: np.ndarray, w: np.ndarray, Mw: np.ndarray) -> np.ndarray:
+    """True where q lies in wedge(v, w): ``(q-v)^T M_v (w-v) > 0`` and ``(q-w)^T M_w (v-w) > 0``."""
+    s1 = np.einsum("...i,...ij,...j->...", q - v, Mv, w - v)
+    s2 = np.einsum("...i,...ij,...j->...", q - w, Mw, v - w)
+    return (s1 > 0) & (s2 > 0)

@@ -1,0 +1,629 @@
+"""Voronoi refinement on a PRCG (seed paper steps 1-2, with the choices of DESIGN.md section 2).
+
+The driver keeps a :class:`DualTriangulation` whose curve edges are flagged, evaluates every
+new triangle once (Voronoi vertex, local nearest-site test, wedge, quality, size, curve
+encroachment by the opposite site), flips locally non-dual edges, and inserts violators in
+rounds.  A violator whose cell would reach a curve is not inserted; that curve edge is split
+on the exact curve instead.  When no local violator remains, sound global checks (k-d trees
+over all sites, radii from metric eigenvalue bounds) look for anything local tests missed.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Dict, List, Optional, Sequence, Set, Tuple
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import Delaunay
+
+from ..errors import Cancelled, RefinementError, SiteBudgetError
+from ..geometry import ops
+from .conic import voronoi_vertices_all_roots_batch
+from .corners import exempt_triangles, small_input_angles
+from .predicates import dist2, in_wedge, metric_angles, voronoi_vertices_newton
+from .search import SiteIndex
+from .triangulation import Blocked, Deferred, DualTriangulation, Refused
+
+# per-triangle violation bits
+NO_VERTEX, POOR, SIZE, WEDGE, NONLOCAL = 1, 2, 4, 8, 16
+#: interior parameters (fractions) at which curve edges are tested for encroachment
+CURVE_SAMPLES = np.arange(1, 8) / 8.0
+
+
+@dataclass
+class CurveEdge:
+    """A curve edge between sites ``a`` (at parameter ``ta``) and ``b`` (at ``tb > ta``)."""
+
+    curve: int
+    piece: int
+    a: int
+    b: int
+    ta: float
+    tb: float
+
+
+@dataclass
+class RefineOptions:
+    min_angle: float = 20.0            # degrees, measured by each vertex's metric
+    size_bound: float = 0.72           # max Voronoi radius r_t, in metric units
+    curve_length: float = 1.0          # target metric length of curve edges at seeding
+    max_sites: int = 2_000_000
+    max_rounds: int = 100_000
+    flip_rounds: int = 30
+    progress: Optional[Callable[[float, str], Optional[bool]]] = None
+    expected: float = 0.0              # expected triangle count (for progress only)
+
+
+@dataclass
+class RefineResult:
+    tri: DualTriangulation
+    edges: Dict[Tuple[int, int], CurveEdge]
+    site_curve: np.ndarray
+    site_param: np.ndarray
+    triangles: np.ndarray
+    regions: np.ndarray
+    exempt: np.ndarray
+    stats: Dict[str, float] = field(default_factory=dict)
+
+
+class Refiner:
+    """One meshing run: seeding, the initial dual, refinement, classification."""
+
+    def __init__(self, domain, metric, options: RefineOptions):
+        self.domain = domain
+        self.metric = metric
+        self.opt = options
+        self.cos_min = math.cos(math.radians(options.min_angle))
+        self.theta = math.radians(options.min_angle)
+        self.edges: Dict[Tuple[int, int], CurveEdge] = {}
+        self.site_curve: List[int] = []
+        self.site_param: List[float] = []
+        self.refused: Set[int] = set()
+        self.stats: Dict[str, float] = {"inserted": 0, "curve_splits": 0, "flips": 0, "refused": 0,
+                                        "deferred": 0, "global_passes": 0, "fallback_vertices": 0,
+                                        "rounds": 0}
+        self.small_angles = small_input_angles(domain, metric)
+        self.apexes = {a.vertex for a in self.small_angles}
+        self.t_start = time.perf_counter()
+
+    # ----------------------------------------------------------------- helpers
+    def _metric(self, xy: np.ndarray) -> np.ndarray:
+        return np.asarray(self.metric(np.atleast_2d(xy)), dtype=float)
+
+    @staticmethod
+    def key(a: int, b: int) -> Tuple[int, int]:
+        return (a, b) if a < b else (b, a)
+
+    def _report(self, message: str) -> None:
+        cb = self.opt.progress
+        if cb is None:
+            return
+        tri = self.tri
+        frac = 0.0
+        if self.opt.expected > 0:
+            frac = min(0.99, float(np.count_nonzero(tri.alive[: tri.m])) / (1.15 * self.opt.expected))
+        if cb(frac, message) is False:
+            raise Cancelled("meshing cancelled by the caller", mesh=None)
+
+    # ----------------------------------------------------------------- seeding
+    def seed(self) -> None:
+        """Sites of the PRCG plus curve sites about one metric unit apart (exact parameters)."""
+        d = self.domain
+        pts = [np.asarray(d.vertices, dtype=float)]
+        self.site_curve = [int(c) for c in d.vertex_curve]
+        self.site_param = [float(t) for t in d.vertex_param]
+        n = len(d.vertices)
+        pending_edges = []
+        for k in range(len(d.piece_curve)):
+            c = int(d.piece_curve[k])
+            ta, tb = (float(x) for x in d.piece_t[k])
+            va, vb = (int(x) for x in d.piece_vertices[k])
+            curve = d.curves[c]
+            params = np.asarray(ops.split_by_metric_length(curve, self.metric, ta, tb, self.opt.curve_length))
+            inner = params[1:-1]
+            ids = [va]
+            if len(inner):
+                pts.append(np.asarray(curve.point(inner), dtype=float).reshape(-1, 2))
+                ids += list(range(n, n + len(inner)))
+                self.site_curve += [c] * len(inner)
+                self.site_param += [float(t) for t in inner]
+                n += len(inner)
+            ids.append(vb)
+            tp = [ta] + [float(t) for t in inner] + [tb]
+            for i in range(len(ids) - 1):
+                pending_edges.append(CurveEdge(c, k, ids[i], ids[i + 1], tp[i], tp[i + 1]))
+        P = np.vstack(pts)
+        M = self._metric(P)
+        self.tri = self._initial_triangulation(P, M)
+        for e in pending_edges:
+            self.edges[self.key(e.a, e.b)] = e
+
+    def _initial_triangulation(self, P: np.ndarray, M: np.ndarray) -> DualTriangulation:
+        """Delaunay triangulation in coordinates mapped by the log-mean metric of the seeds.
+
+        For a constant metric this already is the anisotropic Delaunay triangulation; for
+        others it is a good candidate that flips then repair.
+        """
+        from ..metric.tensors import deformation, exp_tensor, log_tensor
+        Mbar = exp_tensor(log_tensor(M).mean(axis=0, keepdims=True))
+        F = deformation(Mbar)[0]
+        Q = P @ F.T
+        scale = max(np.ptp(Q[:, 0]), np.ptp(Q[:, 1]), 1e-300)
+        dl = Delaunay((Q - Q.mean(axis=0)) / scale)
+        tris = dl.simplices.astype(np.int64)
+        a, b, c = P[tris[:, 0]], P[tris[:, 1]], P[tris[:, 2]]
+        neg = ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])) < 0
+        tris[neg] = tris[neg][:, [0, 2, 1]]
+        return DualTriangulation(P, M, tris)
+
+    # ----------------------------------------------------------------- evaluation
+    def evaluate_pending(self) -> None:
+        """Voronoi vertex and violation flags of every triangle made since the last call."""
+        tri = self.tri
+        ids = np.asarray([t for t in tri.pending if tri.alive[t]], dtype=np.int64)
+        tri.pending = []
+        if not len(ids):
+            return
+        self._grow_flags()
+        T = tri.T[ids]
+        Pt, Mt = tri.P[T], tri.M[T]
+        q, r2, ok = voronoi_vertices_newton(Pt, Mt)
+        # opposite sites across each edge (local nearest-site test)
+        nb = tri.N[ids]
+        opp = np.full((len(ids), 3), -1, dtype=np.int64)
+        for i in range(3):
+            has = nb[:, i] >= 0
+            u = nb[has, i]
+            a, b = T[has, (i + 1) % 3], T[has, (i + 2) % 3]
+            opp[has, i] = tri.T[u].sum(axis=1) - a - b
+        if not ok.all():
+            self._fallback_vertices(np.flatnonzero(~ok), Pt, Mt, opp, q, r2, ok)
+        tri.V[ids] = q
+        tri.R2[ids] = r2
+        tri.vstate[ids] = np.where(ok, 1, 2)
+        flags = np.where(ok, 0, NO_VERTEX).astype(np.int16)
+        # local Delaunay (dual) test against the three opposite sites
+        nonlocal_ = np.zeros((len(ids), 3), dtype=bool)
+        for i in range(3):
+            has = (opp[:, i] >= 0) & ok
+            w = opp[has, i]
+            dw = dist2(q[has], tri.P[w], tri.M[w])
+            nonlocal_[has, i] = dw < r2[has] * (1.0 - 1e-9)
+        self.nonlocal_[ids] = nonlocal_
+        flags |= np.where(nonlocal_.any(axis=1), NONLOCAL, 0).astype(np.int16)
+        # wedges at the vertex
+        wedged = np.ones(len(ids), dtype=bool)
+        for i, j in ((0, 1), (1, 2), (2, 0)):
+            wedged &= in_wedge(q, Pt[:, i], Mt[:, i], Pt[:, j], Mt[:, j])
+        flags |= np.where(ok & ~wedged, WEDGE, 0).astype(np.int16)
+        # quality in each vertex's metric
+        angles = metric_angles(Pt, Mt)                    # (k, 3 metrics, 3 vertices)
+        poor = angles.min(axis=2) < self.theta - 1e-12
+        exempt = self._exempt(T, ang_by_vertex=angles)
+        flags |= np.where(poor.any(axis=1) & ~exempt, POOR, 0).astype(np.int16)
+        flags |= np.where(ok & (r2 > self.opt.size_bound ** 2), SIZE, 0).astype(np.int16)
+        self.flags[ids] = flags
+        self.exempt_[ids] = exempt
+        # curve edges of new triangles: encroached by the opposite site?
+        cons = tri.C[ids]
+        if cons.any():
+            tk, ik = np.nonzero(cons)
+            for t_local, i in zip(tk, ik):
+                a, b = int(T[t_local, (i + 1) % 3]), int(T[t_local, (i + 2) % 3])
+                e = self.edges.get(self.key(a, b))
+                if e is not None and self._encroached_by(e, [int(T[t_local, i])]):
+                    self.encroached.add(self.key(a, b))
+
+    def _grow_flags(self) -> None:
+        cap = len(self.tri.T)
+        if getattr(self, "flags", None) is None:
+            self.flags = np.zeros(cap, dtype=np.int16)
+            self.nonlocal_ = np.zeros((cap, 3), dtype=bool)
+            self.exempt_ = np.zeros(cap, dtype=bool)
+            self.encroached: Set[Tuple[int, int]] = set()
+        if len(self.flags) < cap:
+            for name in ("flags", "nonlocal_", "exempt_"):
+                old = getattr(self, name)
+                new = np.zeros((cap,) + old.shape[1:], dtype=old.dtype)
+                new[: len(old)] = old
+                setattr(self, name, new)
+
+    def _fallback_vertices(self, bad: np.ndarray, Pt, Mt, opp, q, r2, ok) -> None:
+        """All real vertices of the failed triples; keep the one no opposite site is closer to.
+
+        Fills ``q``, ``r2``, ``ok`` in place at the rows ``bad``.
+        """
+        self.stats["fallback_vertices"] += len(bad)
+        roots = voronoi_vertices_all_roots_batch(Pt[bad], Mt[bad])          # (k, 4, 2)
+        tri = self.tri
+        for row, k in enumerate(bad):
+            best, best_key = None, None
+            centre = Pt[k].mean(axis=0)
+            for r in roots[row]:
+                if not np.isfinite(r).all():
+                    continue
+                rr = float(np.mean([dist2(r, Pt[k, i], Mt[k, i]) for i in range(3)]))
+                intr = sum(1 for w in opp[k] if w >= 0 and dist2(r, tri.P[w], tri.M[w]) < rr * (1 - 1e-9))
+                key = (intr, float(np.hypot(*(r - centre))))
+                if best_key is None or key < best_key:
+                    best, best_key = (r, rr), key
+            if best is not None:
+                q[k], r2[k], ok[k] = best[0], best[1], True
+
+    def _exempt(self, T: np.ndarray, ang_by_vertex: np.ndarray) -> np.ndarray:
+        """Triangles whose poor angles are forced by small input angles (see corners.py)."""
+        if not self.small_angles:
+            return np.zeros(len(T), dtype=bool)
+        node_curve = np.fromiter((self.site_curve[v] for v in T.ravel()), dtype=np.int64,
+                                 count=T.size).reshape(T.shape)
+        return exempt_triangles(T, ang_by_vertex, self.theta, self.small_angles, node_curve)
+
+    def _encroached_by(self, e: CurveEdge, sites: Sequence[int]) -> bool:
+        """Does any of ``sites`` reach the curve piece of ``e`` in its Voronoi cell?"""
+        tri = self.tri
+        curve = self.domain.curves[e.curve]
+        z = np.asarray(curve.point(e.ta + (e.tb - e.ta) * CURVE_SAMPLES), dtype=float)
+        da = dist2(z, tri.P[e.a], tri.M[e.a])
+        db = dist2(z, tri.P[e.b], tri.M[e.b])
+        own = np.minimum(da, db)
+        for w in sites:
+            if w in (e.a, e.b):
+                continue
+            if np.any(dist2(z, tri.P[w], tri.M[w]) < own * (1.0 - 1e-9)):
+                return True
+        return False
+
+    # ----------------------------------------------------------------- flips
+    def flip_pass(self) -> None:
+        """Flip locally non-dual edges until none is left (bounded rounds)."""
+        tri = self.tri
+        for _ in range(self.opt.flip_rounds):
+            self.evaluate_pending()
+            live = tri.live_ids()
+            cand = live[(self.flags[live] & NONLOCAL) != 0]
+            if not len(cand):
+                return
+            done = 0
+            for t in cand:
+                if not tri.alive[t]:
+                    continue
+                for i in np.flatnonzero(self.nonlocal_[t]):
+                    u = int(tri.N[t, i])
+                    if u < 0 or tri.C[t, i] or not tri.alive[u]:
+                        continue
+                    if tri.flip(int(t), int(i)) is not None:
+                        done += 1
+                        break
+            self.stats["flips"] += done
+            if not done:
+                return
+        self.evaluate_pending()
+
+    # ----------------------------------------------------------------- insertion
+    def split_point(self, e: CurveEdge) -> Tuple[float, np.ndarray]:
+        """Where to split curve edge e: on a concentric shell near a small-angle apex, else
+        at the point of the exact curve equidistant (each in its own metric) from both ends."""
+        tri = self.tri
+        curve = self.domain.curves[e.curve]
+        t = self._shell_parameter(e)
+        if t is None:
+            t = float(ops.equidistant_parameter(curve, e.ta, e.tb, tri.P[e.a], tri.M[e.a], tri.P[e.b], tri.M[e.b]))
+        if not (e.ta < t < e.tb):
+            t = 0.5 * (e.ta + e.tb)
+        return t, np.asarray(curve.point(t), dtype=float)
+
+    def split_edges(self, keys: Sequence[Tuple[int, int]]) -> int:
+        """Split several curve edges (metric evaluated once for all split points)."""
+        keys = [k for k in keys if k in self.edges]
+        if not keys:
+            return 0
+        pts = [self.split_point(self.edges[k]) for k in keys]
+        Mz = self._metric(np.asarray([z for _, z in pts]))
+        return sum(self._split(k, t, z, m) for k, (t, z), m in zip(keys, pts, Mz))
+
+    def _split(self, key: Tuple[int, int], t: float, z: np.ndarray, Mz: np.ndarray) -> bool:
+        """Insert z = curve(t) (tensor Mz), splitting curve edge ``key``."""
+        e = self.edges.get(key)
+        if e is None:
+            return False
+        tri = self.tri
+        seeds = tri.triangles_of_edge(e.a, e.b)
+        present = bool(seeds)
+        if not present:  # initial phase: the piece is not an edge yet; locate from an end
+            try:
+                seeds = [tri.locate(z, int(tri.vert_tri[e.a]))]
+            except (Blocked, Refused):
+                seeds = [int(tri.vert_tri[e.a])]
+        try:
+            s, _ = tri.insert(z, Mz, seeds, split_edge=(e.a, e.b) if present else None)
+        except Deferred:
+            self.stats["deferred"] += 1
+            return False
+        except (Blocked, Refused):
+            self.stats["refused"] += 1
+            return False
+        self.site_curve.append(e.curve)
+        self.site_param.append(t)
+        del self.edges[key]
+        self.encroached.discard(key)
+        self.edges[self.key(e.a, s)] = CurveEdge(e.curve, e.piece, e.a, s, e.ta, t)
+        self.edges[self.key(s, e.b)] = CurveEdge(e.curve, e.piece, s, e.b, t, e.tb)
+        self.stats["curve_splits"] += 1
+        return True
+
+    def _shell_parameter(self, e: CurveEdge) -> Optional[float]:
+        """Split parameter on a concentric shell around a small-angle apex, or None.
+
+        Shell radii are powers of two in the apex metric, so the two curves of a small angle
+        are split at equal distances from the apex and the triangles between them stay good.
+        """
+        if e.a in self.apexes:
+            apex, other = e.a, e.b
+        elif e.b in self.apexes:
+            apex, other = e.b, e.a
+        else:
+            return None
+        tri = self.tri
+        p0, M0 = tri.P[apex], tri.M[apex]
+        L = math.sqrt(float(dist2(tri.P[other], p0, M0)))
+        r = 2.0 ** round(math.log2(L / 2.0))
+        r = min(max(r, L / 3.0), 2.0 * L / 3.0)
+        curve = self.domain.curves[e.curve]
+
+        def g(t: float) -> float:
+            return math.sqrt(float(dist2(np.asarray(curve.point(t), dtype=float), p0, M0))) - r
+
+        from scipy.optimize import brentq
+        ga, gb = g(e.ta), g(e.tb)
+        if ga * gb >= 0:
+            return None
+        return float(brentq(g, e.ta, e.tb, xtol=1e-14 * max(1.0, abs(e.tb - e.ta)), rtol=4e-16))
+
+    def _edge_present(self, e: CurveEdge) -> bool:
+        return bool(self.tri.triangles_of_edge(e.a, e.b))
+
+    def violator_point(self, t: int) -> np.ndarray:
+        """The point to insert for bad triangle t: its Voronoi vertex (centroid if none)."""
+        tri = self.tri
+        return tri.V[t].copy() if tri.vstate[t] == 1 else tri.P[tri.T[t]].mean(axis=0)
+
+    def insert_violator(self, t: int, q: np.ndarray, Mq: np.ndarray) -> bool:
+        """Insert q (tensor Mq) for bad triangle t, or split the curve it would encroach."""
+        tri = self.tri
+        try:
+            home = tri.locate(q, int(t))
+        except Blocked as blk:
+            k = self.key(*blk.edge)
+            if k in self.edges:
+                return self.split_edges([k]) > 0
+            self.refused.add(int(t))
+            self.stats["refused"] += 1
+            return False
+        except Refused:
+            self.refused.add(int(t))
+            self.stats["refused"] += 1
+            return False
+        try:
+            cav, boundary = tri.cavity(q, Mq, [home])
+        except Deferred:
+            self.stats["deferred"] += 1
+            return False
+        except Blocked as blk:
+            k = self.key(*blk.edge)
+            if k in self.edges:
+                return self.split_edges([k]) > 0
+            self.refused.add(int(t))
+            self.stats["refused"] += 1
+            return False
+        except Refused:
+            self.refused.add(int(t))
+            self.stats["refused"] += 1
+            return False
+        # would the new cell reach a curve?  test the curve edges the cavity touches
+        hit = None
+        for a, b, _, cflag in boundary:
+            if cflag:
+                e = self.edges.get(self.key(a, b))
+                if e is not None and self._cell_reaches(e, q, Mq):
+                    hit = self.key(a, b)
+                    break
+        if hit is None:
+            for v in {int(v) for tt in cav for v in tri.T[tt]}:
+                if self.site_curve[v] < 0:
+                    continue
+                for u in tri.star(v):
+                    for i in range(3):
+                        if tri.C[u, i]:
+                            k = self.key(int(tri.T[u, (i + 1) % 3]), int(tri.T[u, (i + 2) % 3]))
+                            e = self.edges.get(k)
+                            if e is not None and self._cell_reaches(e, q, Mq):
+                                hit = k
+                                break
+                    if hit:
+                        break
+                if hit:
+                    break
+        if hit is not None:
+            return self.split_edges([hit]) > 0
+        try:
+            s, _ = tri.insert(q, Mq, [home])
+        except Deferred:
+            self.stats["deferred"] += 1
+            return False
+        except (Blocked, Refused):
+            self.refused.add(int(t))
+            self.stats["refused"] += 1
+            return False
+        self.site_curve.append(-1)
+        self.site_param.append(float("nan"))
+        self.stats["inserted"] += 1
+        return True
+
+    def _cell_reaches(self, e: CurveEdge, q: np.ndarray, Mq: np.ndarray) -> bool:
+        """Would a site at q (tensor Mq) own part of the curve piece of e?"""
+        tri = self.tri
+        curve = self.domain.curves[e.curve]
+        z = np.asarray(curve.point(e.ta + (e.tb - e.ta) * CURVE_SAMPLES), dtype=float)
+        own = np.minimum(dist2(z, tri.P[e.a], tri.M[e.a]), dist2(z, tri.P[e.b], tri.M[e.b]))
+        return bool(np.any(dist2(z, q, Mq) < own))
+
+    # ----------------------------------------------------------------- phases
+    def recover_curves(self) -> None:
+        """Seed step 1: split curve pieces until each is an edge of the dual, then flag them."""
+        tri = self.tri
+        for _ in range(200):
+            self.flip_pass()
+            missing = [k for k, e in self.edges.items() if not self._edge_present(e)]
+            for k, e in self.edges.items():
+                if self._edge_present(e):
+                    for t in tri.triangles_of_edge(e.a, e.b):
+                        tri.C[t, tri.edge_index(t, e.a, e.b)] = True
+            if not missing:
+                return
+            self.split_edges(missing)
+            if tri.n > self.opt.max_sites:
+                raise SiteBudgetError(f"recovering the curves needed more than max_sites={self.opt.max_sites} sites")
+        raise RefinementError("could not make every curve piece an edge of the triangulation")
+
+    def classify(self) -> np.ndarray:
+        """Region of each live triangle by flood fill across non-curve edges (-1 = outside)."""
+        tri = self.tri
+        live = tri.live_ids()
+        index = np.full(tri.m, -1, dtype=np.int64)
+        index[live] = np.arange(len(live))
+        nb = tri.N[live]
+        open_ = (nb >= 0) & ~tri.C[live]
+        rows = np.repeat(np.arange(len(live)), 3)[open_.ravel()]
+        cols = index[nb[open_]]
+        graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(len(live), len(live)))
+        ncomp, label = connected_components(graph, directed=False)
+        comp_region = np.full(ncomp, -2, dtype=np.int64)
+        d = self.domain
+        tk, ik = np.nonzero(tri.C[live])
+        for tl, i in zip(tk, ik):
+            t = live[tl]
+            a, b = int(tri.T[t, (i + 1) % 3]), int(tri.T[t, (i + 2) % 3])
+            e = self.edges.get(self.key(a, b))
+            if e is None:
+                continue
+            # the triangle is to the left of a -> b (counter-clockwise)
+            left = (a == e.a)
+            reg = int(d.piece_left_region[e.piece] if left else d.piece_right_region[e.piece])
+            c = label[tl]
+            if comp_region[c] == -2:
+                comp_region[c] = reg
+            elif comp_region[c] != reg:
+                raise RefinementError(f"inconsistent region labels around curve {e.curve}")
+        comp_region[comp_region == -2] = -1
+        regions = np.full(tri.m, -1, dtype=np.int64)
+        regions[live] = comp_region[label]
+        return regions
+
+    def drop_outside(self) -> None:
+        """Remove triangles outside the domain (holes, the outside of the boundary)."""
+        tri = self.tri
+        regions = self.classify()
+        live = tri.live_ids()
+        out = live[regions[live] < 0]
+        tri.alive[out] = False
+        nb = tri.N[: tri.m]
+        dead = (nb >= 0) & ~tri.alive[np.maximum(nb, 0)]
+        tri.N[: tri.m][dead] = -1
+        for v in range(tri.n):
+            t = tri.vert_tri[v]
+            if t >= 0 and not tri.alive[t]:
+                tri.vert_tri[v] = -1
+        for t in tri.live_ids():
+            for v in tri.T[t]:
+                if tri.vert_tri[v] < 0:
+                    tri.vert_tri[v] = t
+
+    def refine(self) -> None:
+        """Seed step 2: insert violators (or split what they encroach) until none is left."""
+        tri = self.tri
+        while True:
+            self.stats["rounds"] += 1
+            if self.stats["rounds"] > self.opt.max_rounds:
+                raise RefinementError("refinement did not finish within max_rounds", mesh=None)
+            self.flip_pass()
+            self.encroached = {k for k in self.encroached if k in self.edges}
+            live = tri.live_ids()
+            bad = live[(self.flags[live] != 0)]
+            bad = np.asarray([t for t in bad if t not in self.refused], dtype=np.int64)
+            if not self.encroached and not len(bad):
+                if self.global_checks():
+                    continue
+                return
+            progress = self.split_edges(sorted(self.encroached))
+            if len(bad):
+                # largest Voronoi radius first: refines big triangles before small ones
+                r2 = np.where(np.isfinite(tri.R2[bad]), tri.R2[bad], np.inf)
+                bad = bad[np.argsort(-r2, kind="stable")]
+                bad = bad[tri.alive[bad]]
+                qs = np.asarray([self.violator_point(int(t)) for t in bad]).reshape(-1, 2)
+                Mqs = self._metric(qs) if len(qs) else np.zeros((0, 2, 2))
+                for t, q, Mq in zip(bad, qs, Mqs):
+                    # a neighbour changed this round: its cavity would reach fresh triangles
+                    nb = tri.N[t]
+                    if tri.alive[t] and tri.alive[nb[nb >= 0]].all():
+                        progress += self.insert_violator(int(t), q, Mq)
+            if tri.n > self.opt.max_sites:
+                raise SiteBudgetError(f"refinement reached max_sites={self.opt.max_sites} sites "
+                                      f"(min_angle={self.opt.min_angle} may be too high for this input)")
+            self._report(f"refining: {tri.n} sites")
+            if not progress:
+                self.evaluate_pending()
+                if not tri.pending and all((self.flags[t] == 0) or t in self.refused for t in bad):
+                    if self.global_checks():
+                        continue
+                    return
+                if not tri.pending:
+                    raise RefinementError(f"refinement stagnated with {len(bad)} violators that cannot be removed")
+
+    def global_checks(self) -> bool:
+        """Sound searches over all sites for missed intruders; returns True if any was found."""
+        self.stats["global_passes"] += 1
+        tri = self.tri
+        index = SiteIndex(tri.P[: tri.n], tri.M[: tri.n])
+        live = tri.live_ids()
+        ok = tri.vstate[live] == 1
+        ids = live[ok]
+        found = False
+        if len(ids):
+            hit = index.any_closer(tri.V[ids], tri.R2[ids], tri.T[ids])
+            if hit.any():
+                self.flags[ids[hit]] |= NONLOCAL
+                found = True
+        # curve pieces: the sites owning each sample must be the piece's ends
+        keys = list(self.edges.keys())
+        if keys:
+            zs, r2s, owners = [], [], []
+            for k in keys:
+                e = self.edges[k]
+                z = np.asarray(self.domain.curves[e.curve].point(e.ta + (e.tb - e.ta) * CURVE_SAMPLES), dtype=float)
+                own = np.minimum(dist2(z, tri.P[e.a], tri.M[e.a]), dist2(z, tri.P[e.b], tri.M[e.b]))
+                zs.append(z)
+                r2s.append(own)
+                owners.append(np.tile([e.a, e.b, e.b], (len(z), 1)))
+            hit = index.any_closer(np.vstack(zs), np.concatenate(r2s), np.vstack(owners))
+            per_edge = hit.reshape(len(keys), -1).any(axis=1)
+            for k, h in zip(keys, per_edge):
+                if h:
+                    self.encroached.add(k)
+                    found = True
+        if found and self.stats["global_passes"] > 50:
+            raise RefinementError("global checks keep finding violators")
+        return found
+
+    # ----------------------------------------------------------------- result
+    def result(self) -> RefineResult:
+        tri = self.tri
+        regions = self.classify()
+        live = tri.live_ids()
+        keep = live[regions[live] >= 0]
+        return RefineResult(tri=tri, edges=self.edges, site_curve=np.asarray(self.site_curve),
+                            site_param=np.asarray(self.site_param, dtype=float), triangles=tri.T[keep].copy(),
+                            regions=regions[keep], exempt=self.exempt_[keep].copy(), stats=dict(self.stats))

@@ -1,0 +1,368 @@
+"""The array-based dual triangulation that Voronoi refinement maintains.
+
+Sites live in growable numpy arrays (positions ``P``, tensors ``M``); triangles in ``T``
+(vertex triples, counter-clockwise), ``N`` (``N[t, i]`` is the triangle across the edge
+opposite vertex i, -1 for none) and ``C`` (that edge is a curve edge, never flipped or
+crossed by a cavity).  Triangle slots are append-only: a triangle never changes once made
+(a flip or an insertion kills triangles and appends new ones), so any per-triangle figure
+computed once (Voronoi vertex, quality flags) stays true for the slot's whole life.
+Neighbour links are always re-made by matching edge vertices, never from old slot ids.
+"""
+from __future__ import annotations
+
+from typing import Dict, Iterable, List, Optional, Sequence, Set, Tuple
+
+import numpy as np
+
+from .predicates import dist2
+
+Edge = Tuple[int, int]
+
+
+class Blocked(Exception):
+    """A walk or a cavity met a curve edge it may not cross: ``edge`` = (u, v) site ids."""
+
+    def __init__(self, edge: Edge):
+        super().__init__(edge)
+        self.edge = edge
+
+
+class Deferred(Exception):
+    """A cavity reached a triangle whose Voronoi vertex is not computed yet (made this round)."""
+
+
+class Refused(Exception):
+    """An insertion cannot be done (cavity not star-shaped, site too close to another)."""
+
+
+class DualTriangulation:
+    """Triangulation of a growing site set with per-triangle Voronoi vertices.
+
+    ``V[t]`` and ``R2[t]`` are the Voronoi vertex and common squared metric distance of
+    triangle t; ``vstate[t]`` is 0 (not computed yet), 1 (vertex found) or 2 (the three
+    sites have no acceptable common vertex).
+    """
+
+    def __init__(self, points: np.ndarray, metrics: np.ndarray, triangles: np.ndarray):
+        n = len(points)
+        self.n = n
+        self.P = np.zeros((max(16, 2 * n), 2))
+        self.M = np.zeros((max(16, 2 * n), 2, 2))
+        self.P[:n], self.M[:n] = points, metrics
+        self.vert_tri = np.full(len(self.P), -1, dtype=np.int64)
+        self.m = 0
+        cap = max(32, 4 * len(triangles))
+        self.T = np.zeros((cap, 3), dtype=np.int64)
+        self.N = np.full((cap, 3), -1, dtype=np.int64)
+        self.C = np.zeros((cap, 3), dtype=bool)
+        self.alive = np.zeros(cap, dtype=bool)
+        self.V = np.full((cap, 2), np.nan)
+        self.R2 = np.full(cap, np.nan)
+        self.vstate = np.zeros(cap, dtype=np.int8)
+        self.pending: List[int] = []
+        self._add_triangles([tuple(t) for t in np.asarray(triangles, dtype=np.int64)])
+        self._link_all()
+
+    # ------------------------------------------------------------------ storage
+    def _grow_sites(self, need: int) -> None:
+        if need <= len(self.P):
+            return
+        cap = max(need, 2 * len(self.P))
+        for name in ("P", "M", "vert_tri"):
+            old = getattr(self, name)
+            new = np.zeros((cap,) + old.shape[1:], dtype=old.dtype)
+            if name == "vert_tri":
+                new[:] = -1
+            new[: len(old)] = old
+            setattr(self, name, new)
+
+    def _grow_triangles(self, need: int) -> None:
+        if need <= len(self.T):
+            return
+        cap = max(need, 2 * len(self.T))
+        fills = {"T": 0, "N": -1, "C": False, "alive": False, "V": np.nan, "R2": np.nan, "vstate": 0}
+        for name, fill in fills.items():
+            old = getattr(self, name)
+            new = np.full((cap,) + old.shape[1:], fill, dtype=old.dtype)
+            new[: len(old)] = old
+            setattr(self, name, new)
+
+    def add_site(self, p: np.ndarray, M: np.ndarray) -> int:
+        """Append a site (position, tensor); returns its id.  Not yet in any triangle."""
+        self._grow_sites(self.n + 1)
+        i = self.n
+        self.P[i], self.M[i] = p, M
+        self.n += 1
+        return i
+
+    def _add_triangles(self, tris: Sequence[Tuple[int, int, int]]) -> List[int]:
+        k = len(tris)
+        self._grow_triangles(self.m + k)
+        ids = list(range(self.m, self.m + k))
+        if k:
+            arr = np.asarray(tris, dtype=np.int64)
+            self.T[self.m:self.m + k] = arr
+            self.N[self.m:self.m + k] = -1
+            self.C[self.m:self.m + k] = False
+            self.alive[self.m:self.m + k] = True
+            self.vstate[self.m:self.m + k] = 0
+            self.vert_tri[arr.ravel()] = np.repeat(ids, 3)
+        self.m += k
+        self.pending.extend(ids)
+        return ids
+
+    def _link_all(self) -> None:
+        """Neighbour links of all live triangles from scratch, by matching edge vertices."""
+        ids = np.flatnonzero(self.alive[: self.m])
+        tri = self.T[ids]
+        a = np.concatenate([tri[:, 1], tri[:, 2], tri[:, 0]])
+        b = np.concatenate([tri[:, 2], tri[:, 0], tri[:, 1]])
+        owner = np.concatenate([ids, ids, ids])
+        slot = np.repeat([0, 1, 2], len(ids))
+        n = max(self.n, 1)
+        key_dir = a * n + b
+        key_rev = b * n + a
+        order = np.argsort(key_dir)
+        pos = np.searchsorted(key_dir[order], key_rev)
+        pos = np.minimum(pos, len(order) - 1)
+        found = key_dir[order][pos] == key_rev
+        partner = np.where(found, owner[order][pos], -1)
+        self.N[owner, slot] = partner
+
+    # ------------------------------------------------------------------ queries
+    def live_ids(self) -> np.ndarray:
+        return np.flatnonzero(self.alive[: self.m])
+
+    def edge_index(self, t: int, u: int, v: int) -> int:
+        """Index i of the edge {u, v} of triangle t (the edge opposite vertex i)."""
+        tt = self.T[t]
+        for i in range(3):
+            a, b = tt[(i + 1) % 3], tt[(i + 2) % 3]
+            if (a == u and b == v) or (a == v and b == u):
+                return i
+        raise KeyError((t, u, v))
+
+    def triangles_of_edge(self, u: int, v: int) -> List[int]:
+        """Live triangles having edge {u, v} (0, 1 or 2 of them)."""
+        out = []
+        for t in self.star(u):
+            tt = self.T[t]
+            if v in (tt[0], tt[1], tt[2]):
+                out.append(t)
+        return out
+
+    def star(self, v: int) -> List[int]:
+        """Live triangles around site v, in rotation order (open fans end at the hull/cuts)."""
+        t0 = int(self.vert_tri[v])
+        if t0 < 0 or not self.alive[t0]:
+            raise KeyError(f"site {v} has no live triangle")
+        T, N = self.T, self.N
+        out = [t0]
+        t = t0
+        for _ in range(100000):
+            i = 0 if T[t, 0] == v else (1 if T[t, 1] == v else 2)
+            u = int(N[t, (i + 1) % 3])
+            if u == t0:
+                return out
+            if u < 0:
+                break
+            out.append(u)
+            t = u
+        t = t0
+        for _ in range(100000):
+            i = 0 if T[t, 0] == v else (1 if T[t, 1] == v else 2)
+            u = int(N[t, (i + 2) % 3])
+            if u < 0:
+                break
+            out.append(u)
+            t = u
+        return out
+
+    def locate(self, q: np.ndarray, t: int, max_steps: int = 100000) -> int:
+        """Triangle containing q, by a visibility walk from t that never crosses a curve edge.
+
+        Raises :class:`Blocked` with the curve edge (or hull edge, as (u, v) with the
+        neighbour -1) that separates q from t.
+        """
+        P, T, N, C = self.P, self.T, self.N, self.C
+        qx, qy = float(q[0]), float(q[1])
+        prev = -1
+        for _ in range(max_steps):
+            tt = T[t]
+            moved = False
+            for k in range(3):
+                i = (k + t) % 3  # rotate the start edge: avoids cycling in degenerate walks
+                a, b = int(tt[(i + 1) % 3]), int(tt[(i + 2) % 3])
+                ax, ay = P[a]
+                bx, by = P[b]
+                if (bx - ax) * (qy - ay) - (by - ay) * (qx - ax) < 0.0:
+                    u = int(N[t, i])
+                    if u == prev and k < 2:
+                        continue
+                    if u < 0 or C[t, i]:
+                        raise Blocked((a, b))
+                    prev, t = t, u
+                    moved = True
+                    break
+            if not moved:
+                return t
+        raise Refused("point location did not converge")
+
+    # ------------------------------------------------------------------ changes
+    def replace(self, old: Iterable[int], new: Sequence[Tuple[int, int, int]],
+                constrained: Set[Edge] = frozenset()) -> List[int]:
+        """Kill triangles ``old`` and add ``new`` covering the same region.
+
+        Links across the old region's boundary keep their curve flag; edges inside the new
+        set are linked by matching vertices; edges listed in ``constrained`` (either
+        orientation) become curve edges.
+        """
+        old = list(old)
+        boundary: Dict[Edge, Tuple[int, bool]] = {}
+        oldset = set(old)
+        for t in old:
+            tt = self.T[t]
+            for i in range(3):
+                u = int(self.N[t, i])
+                if u in oldset:
+                    continue
+                boundary[(int(tt[(i + 1) % 3]), int(tt[(i + 2) % 3]))] = (u, bool(self.C[t, i]))
+        self.alive[old] = False
+        ids = self._add_triangles(new)
+        inner: Dict[Edge, Tuple[int, int]] = {}
+        for t, tt in zip(ids, new):
+            for i in range(3):
+                a, b = tt[(i + 1) % 3], tt[(i + 2) % 3]
+                hit = boundary.get((a, b))
+                if hit is not None:
+                    u, cflag = hit
+                    self.N[t, i] = u
+                    self.C[t, i] = cflag
+                    if u >= 0:
+                        j = self.edge_index(u, a, b)
+                        self.N[u, j] = t
+                    continue
+                if (a, b) in constrained or (b, a) in constrained:
+                    self.C[t, i] = True
+                mate = inner.pop((b, a), None)
+                if mate is not None:
+                    s, j = mate
+                    self.N[t, i] = s
+                    self.N[s, j] = t
+                else:
+                    inner[(a, b)] = (t, i)
+        return ids
+
+    def flip(self, t: int, i: int) -> Optional[List[int]]:
+        """Flip the edge opposite vertex i of t, if the quadrilateral is strictly convex."""
+        u = int(self.N[t, i])
+        if u < 0 or self.C[t, i]:
+            return None
+        tt = self.T[t]
+        p, a, b = int(tt[i]), int(tt[(i + 1) % 3]), int(tt[(i + 2) % 3])
+        j = self.edge_index(u, a, b)
+        w = int(self.T[u, j])
+        P = self.P
+        if _orient(P[p], P[a], P[w]) <= 0 or _orient(P[p], P[w], P[b]) <= 0:
+            return None
+        return self.replace([t, u], [(p, a, w), (p, w, b)])
+
+    def cavity(self, q: np.ndarray, Mq: np.ndarray, seeds: Sequence[int],
+               removed_edge: Optional[Edge] = None) -> Tuple[List[int], List[Tuple[int, int, int, bool]]]:
+        """Bowyer-Watson cavity of a new site q (tensor Mq), grown from ``seeds``.
+
+        A triangle joins when q is closer, in q's metric, to its Voronoi vertex than the
+        vertex's owners are; the search never crosses curve edges (except ``removed_edge``,
+        the curve edge being split).  The cavity is then enlarged until it is star-shaped
+        from q.  Returns the cavity and its boundary edges ``(a, b, outer, curve_flag)``.
+        Raises :class:`Deferred` when a needed triangle has no vertex yet and
+        :class:`Blocked` when star-shape needs a curve edge removed.
+        """
+        cav: List[int] = list(dict.fromkeys(seeds))
+        inside = set(cav)
+        stack = list(cav)
+        V, R2, vstate, N, C, T = self.V, self.R2, self.vstate, self.N, self.C, self.T
+        rem = None if removed_edge is None else frozenset(removed_edge)
+
+        def may_cross(t: int, i: int) -> bool:
+            if not C[t, i]:
+                return True
+            return rem is not None and frozenset((int(T[t, (i + 1) % 3]), int(T[t, (i + 2) % 3]))) == rem
+
+        while stack:
+            t = stack.pop()
+            for i in range(3):
+                u = int(N[t, i])
+                if u < 0 or u in inside or not may_cross(t, i):
+                    continue
+                st = vstate[u]
+                if st == 0:
+                    raise Deferred()
+                if st == 1:
+                    d = V[u] - q
+                    if d @ Mq @ d < R2[u]:
+                        inside.add(u)
+                        cav.append(u)
+                        stack.append(u)
+        for _ in range(10 * len(cav) + 10):
+            boundary = []
+            bad = None
+            for t in cav:
+                tt = T[t]
+                for i in range(3):
+                    u = int(N[t, i])
+                    if u in inside:
+                        continue
+                    a, b = int(tt[(i + 1) % 3]), int(tt[(i + 2) % 3])
+                    if rem is not None and frozenset((a, b)) == rem:
+                        continue
+                    boundary.append((a, b, u, bool(C[t, i])))
+                    if bad is None and _orient(self.P[a], self.P[b], q) <= _area_eps(self.P[a], self.P[b]):
+                        bad = (a, b, u, bool(C[t, i]))
+            if bad is None:
+                return cav, boundary
+            a, b, u, cflag = bad
+            if u < 0 or cflag:
+                raise Blocked((a, b))
+            if vstate[u] == 0:
+                raise Deferred()
+            inside.add(u)
+            cav.append(u)
+        raise Refused("cavity did not become star-shaped")
+
+    def insert(self, q: np.ndarray, Mq: np.ndarray, seeds: Sequence[int],
+               split_edge: Optional[Edge] = None) -> Tuple[int, List[int]]:
+        """Insert site q; returns (site id, new triangles).
+
+        ``split_edge`` = (a, b): q splits that curve edge, so (a, q) and (q, b) become curve
+        edges and ``seeds`` must hold the triangles of (a, b).
+        """
+        cav, boundary = self.cavity(q, Mq, seeds, removed_edge=split_edge)
+        verts = {v for t in cav for v in self.T[t]}
+        bverts = {e[0] for e in boundary} | {e[1] for e in boundary}
+        if split_edge is not None:
+            bverts |= set(split_edge)
+        if verts - bverts:
+            raise Refused("cavity would swallow a site")
+        if len(boundary) != len(set((a, b) for a, b, _, _ in boundary)):
+            raise Refused("cavity boundary is not simple")
+        for v in bverts:
+            if dist2(q, self.P[v], self.M[v]) < 1e-8:
+                raise Refused("new site too close to an existing site")
+        s = self.add_site(q, Mq)
+        new = [(a, b, s) for a, b, _, _ in boundary]
+        cons: Set[Edge] = set()
+        if split_edge is not None:
+            cons = {(split_edge[0], s), (s, split_edge[1])}
+        ids = self.replace(cav, new, cons)
+        return s, ids
+
+
+def _orient(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
+    return float((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+
+
+def _area_eps(a: np.ndarray, b: np.ndarray) -> float:
+    """Orientation threshold below which a new triangle on edge (a, b) counts as flat."""
+    d2 = float((b[0] - a[0]) ** 2 + (b[1] - a[1]) ** 2)
+    return 1e-12 * d2

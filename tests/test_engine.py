@@ -1,0 +1,138 @@
+"""The engine end to end: every mesh it makes passes the independent verifier."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import anisomesh
+from anisomesh import metric as am
+from anisomesh.errors import Cancelled, MetricError, SiteBudgetError
+from anisomesh.geometry import BSpline, Bezier, CircularArc, Domain, EllipticalArc, Segment
+
+
+def polygon(points):
+    pts = [np.asarray(p, dtype=float) for p in points]
+    return [Segment(pts[i], pts[(i + 1) % len(pts)]) for i in range(len(pts))]
+
+
+def square(x0=0.0, y0=0.0, x1=1.0, y1=1.0):
+    return polygon([(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
+
+
+def check(mesh, domain, metric, min_angle=20.0, count_factor=None):
+    report = anisomesh.verify(mesh, domain, metric, min_angle=min_angle)
+    assert report.ok, str(report)
+    if count_factor is not None:
+        expected = mesh.stats["expected_triangles"]
+        assert mesh.n_triangles <= count_factor * expected, (mesh.n_triangles, expected)
+    return report
+
+
+def test_isotropic_square():
+    d = Domain(square())
+    m = am.constant(0.1, 0.1)
+    mesh = anisomesh.generate(d, m)
+    check(mesh, d, m, count_factor=1.5)
+    assert mesh.triangles.dtype == np.int64 and mesh.points.dtype == np.float64
+
+
+def test_anisotropic_constant_square():
+    d = Domain(square())
+    m = am.constant(0.2, 0.02, math.radians(30))
+    mesh = anisomesh.generate(d, m)
+    check(mesh, d, m, count_factor=1.5)
+
+
+def test_disk_with_hole_and_internal_curve():
+    outer = [CircularArc((0, 0), 1.0, 0.0, 2 * math.pi)]
+    hole = [CircularArc((0.3, 0.0), 0.25, 0.0, 2 * math.pi)]
+    chain = [Segment((-0.7, -0.2), (-0.3, 0.3)), Segment((-0.3, 0.3), (-0.2, 0.6))]
+    d = Domain(outer + hole + chain, points=[(0.0, -0.6)])
+    m = am.constant(0.12, 0.06, 0.4)
+    mesh = anisomesh.generate(d, m)
+    check(mesh, d, m, count_factor=1.5)
+    # the isolated point is a mesh node
+    assert np.min(np.hypot(*(mesh.points - [0.0, -0.6]).T)) < 1e-12
+
+
+def test_deterministic():
+    d = Domain(square())
+    m = am.from_sizes(lambda x, y: (0.02 + 0.2 * np.abs(x - 0.5), 0.15, 0.0 * x))
+    a = anisomesh.generate(d, m)
+    b = anisomesh.generate(d, m)
+    assert np.array_equal(a.points, b.points) and np.array_equal(a.triangles, b.triangles)
+
+
+def test_affine_image_of_isotropic_mesh():
+    """diag(1, 1e4) on a square is the affine image of an isotropic problem."""
+    d = Domain(square())
+    h = 0.25
+    m = am.constant(h, h / 100.0, 0.0)          # M = diag(1/h^2, 1e4/h^2)
+    mesh = anisomesh.generate(d, m)
+    check(mesh, d, m)
+    F = np.diag([1.0, 100.0])                   # mapped space: the metric becomes isotropic h
+    mapped = anisomesh.Mesh(points=mesh.points @ F.T, triangles=mesh.triangles, regions=mesh.regions,
+                            edges=mesh.edges, edge_curve=mesh.edge_curve, edge_params=mesh.edge_params,
+                            exempt=mesh.exempt)
+    dm = Domain(square(0, 0, 1, 100))
+    mapped.curves = dm.curves
+    check(mapped, dm, am.constant(h, h))
+
+
+def test_all_curve_types():
+    arc = CircularArc((2.0, 1.0), 1.0, -math.pi / 2, math.pi / 2)     # (2,0) -> (2,2)
+    top = Bezier([(2.0, 2.0), (1.5, 2.6), (0.5, 1.6), (0.0, 2.0)])
+    left = BSpline([(0.0, 2.0), (-0.3, 1.4), (0.3, 0.6), (0.0, 0.0)], [0, 0, 0, 0.5, 1, 1, 1], 2)
+    bottom = Segment((0.0, 0.0), (2.0, 0.0))
+    ell = EllipticalArc((1.0, 1.0), 0.4, 0.2, 0.3, 0.0, 2 * math.pi)
+    w = np.array([1.0, math.sqrt(0.5), 1.0])
+    rat = BSpline([(0.6, 0.3), (0.6, 0.5), (0.8, 0.5)], [0, 0, 0, 1, 1, 1], 2, weights=w)
+    d = Domain([bottom, arc, top, left, ell, rat])
+    m = am.constant(0.15, 0.08, 0.7)
+    mesh = anisomesh.generate(d, m)
+    check(mesh, d, m, count_factor=1.5)
+    p6, t6 = mesh.to_tria6()
+    assert t6.shape == (mesh.n_triangles, 6)
+
+
+def test_tria6_midnodes_on_curves():
+    d = Domain([CircularArc((0, 0), 1.0, 0.0, 2 * math.pi)])
+    m = am.constant(0.3, 0.3)
+    mesh = anisomesh.generate(d, m)
+    p6, t6 = mesh.to_tria6()
+    on = np.abs(np.hypot(p6[:, 0], p6[:, 1]) - 1.0) < 1e-12
+    # every curve edge has its mid node on the circle: nodes on the circle = 2 x edges
+    assert on.sum() == 2 * len(mesh.edges)
+
+
+def test_bad_metric_is_reported():
+    d = Domain(square())
+    bad = lambda xy: np.tile(np.array([[1.0, 2.0], [2.0, 1.0]]), (len(xy), 1, 1))
+    with pytest.raises(MetricError):
+        anisomesh.generate(d, bad)
+
+
+def test_budget_is_checked_before_work():
+    d = Domain(square())
+    with pytest.raises(SiteBudgetError) as err:
+        anisomesh.generate(d, am.constant(0.001, 0.001), max_sites=1000)
+    assert err.value.expected > 1e5
+
+
+def test_cancel():
+    d = Domain(square())
+    with pytest.raises(Cancelled):
+        anisomesh.generate(d, am.constant(0.02, 0.02), progress=lambda f, msg: False)
+
+
+def test_save_formats(tmp_path):
+    d = Domain(square())
+    mesh = anisomesh.generate(d, am.constant(0.2, 0.2))
+    for suffix in (".npz", ".vtk", ".msh"):
+        path = tmp_path / f"m{suffix}"
+        mesh.save(path)
+        assert path.stat().st_size > 100
+    z = np.load(tmp_path / "m.npz")
+    assert np.array_equal(z["triangles"], mesh.triangles)
