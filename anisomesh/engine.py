@@ -46,7 +46,7 @@ def _clamped(metric, h_min: Optional[float], h_max: Optional[float]):
 def generate(domain, metric, min_angle: float = 20.0, gradation: Optional[float] = 1.5,
              max_sites: int = 1_000_000, progress: Optional[ProgressCallback] = None, *,
              h_min: Optional[float] = None, h_max: Optional[float] = None,
-             seed_curves: bool = True, size_bound: float = 0.72) -> Mesh:
+             seed: bool = True, size_bound: float = 0.72) -> Mesh:
     """Mesh ``domain`` for ``metric`` by anisotropic Voronoi refinement.
 
     Parameters
@@ -60,18 +60,19 @@ def generate(domain, metric, min_angle: float = 20.0, gradation: Optional[float]
     max_sites : site budget; exceeding it raises :class:`SiteBudgetError` (with the partial mesh)
     progress : ``progress(fraction, message)``; returning False cancels (:class:`Cancelled`)
     h_min, h_max : clamp the metric's sizes
-    seed_curves : False runs the seed algorithm from the bare PRCG (for comparison)
+    seed : False skips seeding (curves at unit metric length, interior packing) and runs the
+        seed paper's algorithm from the bare PRCG, for comparison
     size_bound : largest Voronoi radius, in metric units, that a triangle may have
 
     The result is deterministic: the same input gives the same mesh.
     """
-    from .metric import check_metric, expected_count, graded
+    from .metric import Constant, check_metric, expected_count, graded
 
     t0 = time.perf_counter()
     timings = {}
     check_metric(np.asarray(metric(_sample_domain(domain)), dtype=float), _sample_domain(domain))
     field = _clamped(metric, h_min, h_max)
-    if gradation is not None:
+    if gradation is not None and not isinstance(field, Constant):  # a constant needs no grading
         field = graded(field, gradation, domain.bbox)
     timings["grade_s"] = time.perf_counter() - t0
     expected = float(expected_count(field, domain))
@@ -83,7 +84,7 @@ def generate(domain, metric, min_angle: float = 20.0, gradation: Optional[float]
                               expected=expected)
     opts = RefineOptions(min_angle=float(min_angle), size_bound=size_bound, max_sites=int(max_sites),
                          progress=progress, expected=expected,
-                         curve_length=1.0 if seed_curves else np.inf)
+                         curve_length=1.0 if seed else np.inf, seed_interior=seed)
     ref = Refiner(domain, field, opts)
     if progress is not None:
         progress(0.0, "seeding curves")
@@ -98,10 +99,12 @@ def generate(domain, metric, min_angle: float = 20.0, gradation: Optional[float]
     except AnisomeshError as exc:
         if hasattr(exc, "mesh") and exc.mesh is None:
             exc.mesh = _to_mesh(ref, domain, expected, timings)
+            exc.mesh.metric = field
         raise
     timings["refine_s"] = time.perf_counter() - t2
     timings["total_s"] = time.perf_counter() - t0
     mesh = _to_mesh(ref, domain, expected, timings)
+    mesh.metric = field
     if progress is not None:
         progress(1.0, f"done: {mesh.n_triangles} triangles")
     return mesh

@@ -29,6 +29,8 @@ class Mesh:
     exempt : (M,) bool, triangles exempt from the angle bound (small input angles)
     curves : the input curves (``Domain.curves``), used to place nodes on them
     stats : figures of the run (counts, timings, angles)
+    metric : the metric the mesh was made for (the input metric after clamping and
+        gradation); verify against it: ``verify(mesh, domain, mesh.metric)``
     """
 
     points: np.ndarray
@@ -40,6 +42,7 @@ class Mesh:
     exempt: np.ndarray
     curves: Sequence[Any] = field(default_factory=list)
     stats: Dict[str, Any] = field(default_factory=dict)
+    metric: Any = None
 
     @property
     def n_points(self) -> int:

@@ -25,6 +25,7 @@ from .conic import voronoi_vertices_all_roots_batch
 from .corners import exempt_triangles, small_input_angles
 from .predicates import dist2, in_wedge, metric_angles, voronoi_vertices_newton
 from .search import SiteIndex
+from .seeding import interior_sites
 from .triangulation import Blocked, Deferred, DualTriangulation, Refused
 
 # per-triangle violation bits
@@ -50,6 +51,7 @@ class RefineOptions:
     min_angle: float = 20.0            # degrees, measured by each vertex's metric
     size_bound: float = 0.72           # max Voronoi radius r_t, in metric units
     curve_length: float = 1.0          # target metric length of curve edges at seeding
+    seed_interior: bool = True         # pack interior sites before refining
     max_sites: int = 2_000_000
     max_rounds: int = 100_000
     flip_rounds: int = 30
@@ -137,6 +139,14 @@ class Refiner:
                 pending_edges.append(CurveEdge(c, k, ids[i], ids[i + 1], tp[i], tp[i + 1]))
         P = np.vstack(pts)
         M = self._metric(P)
+        if self.opt.seed_interior:
+            X = interior_sites(d, self.metric, P, M)
+            if len(X):
+                P = np.vstack([P, X])
+                M = np.vstack([M, self._metric(X)])
+                self.site_curve += [-1] * len(X)
+                self.site_param += [float("nan")] * len(X)
+        self.stats["seeded_sites"] = len(P)
         self.tri = self._initial_triangulation(P, M)
         for e in pending_edges:
             self.edges[self.key(e.a, e.b)] = e
@@ -160,13 +170,14 @@ class Refiner:
         return DualTriangulation(P, M, tris)
 
     # ----------------------------------------------------------------- evaluation
-    def evaluate_pending(self) -> None:
-        """Voronoi vertex and violation flags of every triangle made since the last call."""
+    def evaluate_pending(self) -> np.ndarray:
+        """Voronoi vertex and violation flags of every triangle made since the last call;
+        returns the ids evaluated."""
         tri = self.tri
         ids = np.asarray([t for t in tri.pending if tri.alive[t]], dtype=np.int64)
         tri.pending = []
         if not len(ids):
-            return
+            return ids
         self._grow_flags()
         T = tri.T[ids]
         Pt, Mt = tri.P[T], tri.M[T]
@@ -216,6 +227,7 @@ class Refiner:
                 e = self.edges.get(self.key(a, b))
                 if e is not None and self._encroached_by(e, [int(T[t_local, i])]):
                     self.encroached.add(self.key(a, b))
+        return ids
 
     def _grow_flags(self) -> None:
         cap = len(self.tri.T)
@@ -278,29 +290,52 @@ class Refiner:
 
     # ----------------------------------------------------------------- flips
     def flip_pass(self) -> None:
-        """Flip locally non-dual edges until none is left (bounded rounds)."""
+        """Lawson flips of the triangles made since the last pass, until none is left.
+
+        The criterion is the in-circle test in the averaged metric of the quadrilateral's
+        four sites: one consistent order between the two diagonals of each quadrilateral, so
+        flipping cannot cycle on a quadrilateral (the exact anisotropic test can call both
+        diagonals non-dual, and cycled on rotating metrics).  What remains non-dual by the
+        exact test is left to the violator loop.
+        """
         tri = self.tri
         for _ in range(self.opt.flip_rounds):
-            self.evaluate_pending()
-            live = tri.live_ids()
-            cand = live[(self.flags[live] & NONLOCAL) != 0]
-            if not len(cand):
+            ids = self.evaluate_pending()
+            if not len(ids):
                 return
             done = 0
-            for t in cand:
-                if not tri.alive[t]:
-                    continue
-                for i in np.flatnonzero(self.nonlocal_[t]):
-                    u = int(tri.N[t, i])
-                    if u < 0 or tri.C[t, i] or not tri.alive[u]:
-                        continue
-                    if tri.flip(int(t), int(i)) is not None:
-                        done += 1
-                        break
+            for t, i in self._flip_candidates(ids):
+                if tri.alive[t] and tri.alive[tri.N[t, i]] and tri.flip(int(t), int(i)) is not None:
+                    done += 1
             self.stats["flips"] += done
             if not done:
                 return
         self.evaluate_pending()
+
+    def _flip_candidates(self, ids: np.ndarray) -> List[Tuple[int, int]]:
+        """(triangle, edge) pairs whose opposite site lies in the averaged-metric circumcircle."""
+        tri = self.tri
+        ids = ids[tri.alive[ids]]
+        out: List[Tuple[int, int]] = []
+        if not len(ids):
+            return out
+        T, N, C = tri.T[ids], tri.N[ids], tri.C[ids]
+        for i in range(3):
+            sel = (N[:, i] >= 0) & ~C[:, i]
+            t, u = ids[sel], N[sel, i]
+            p, a, b = T[sel, i], T[sel, (i + 1) % 3], T[sel, (i + 2) % 3]
+            w = tri.T[u].sum(axis=1) - a - b
+            Mbar = 0.25 * (tri.M[p] + tri.M[a] + tri.M[b] + tri.M[w])
+            F = _sqrt_spd(Mbar)
+            d = tri.P[w]
+            pa, pb, pc = (np.einsum("nij,nj->ni", F, tri.P[v] - d) for v in (p, a, b))
+            det = (_row(pa) * (pb[:, 0] * pc[:, 1] - pb[:, 1] * pc[:, 0])
+                   - _row(pb) * (pa[:, 0] * pc[:, 1] - pa[:, 1] * pc[:, 0])
+                   + _row(pc) * (pa[:, 0] * pb[:, 1] - pa[:, 1] * pb[:, 0]))
+            scale = (_row(pa) + _row(pb) + _row(pc)) ** 2
+            hit = det > 1e-12 * scale
+            out.extend(zip(t[hit].tolist(), [i] * int(hit.sum())))
+        return out
 
     # ----------------------------------------------------------------- insertion
     def split_point(self, e: CurveEdge) -> Tuple[float, np.ndarray]:
@@ -391,76 +426,71 @@ class Refiner:
         return tri.V[t].copy() if tri.vstate[t] == 1 else tri.P[tri.T[t]].mean(axis=0)
 
     def insert_violator(self, t: int, q: np.ndarray, Mq: np.ndarray) -> bool:
-        """Insert q (tensor Mq) for bad triangle t, or split the curve it would encroach."""
+        """Insert q (tensor Mq) for bad triangle t, or split the curve it would encroach.
+
+        If the anisotropic cavity of q cannot be made valid, the triangle's centroid is
+        inserted with the smallest cavity instead, so that every violator makes progress.
+        """
+        done = self._try_insert(t, q, Mq, home=None, grow=True)
+        if done is None:
+            tri = self.tri
+            c = tri.P[tri.T[t]].mean(axis=0)
+            done = self._try_insert(t, c, self._metric(c)[0], home=int(t), grow=False)
+        if done is None:
+            self.refused.add(int(t))
+            self.stats["refused"] += 1
+            return False
+        return done
+
+    def _try_insert(self, t: int, q: np.ndarray, Mq: np.ndarray, home: Optional[int], grow: bool
+                    ) -> Optional[bool]:
+        """One insertion attempt: True done, False deferred (or its curve split failed),
+        None refused (the caller may try another point)."""
         tri = self.tri
         try:
-            home = tri.locate(q, int(t))
-        except Blocked as blk:
-            k = self.key(*blk.edge)
-            if k in self.edges:
-                return self.split_edges([k]) > 0
-            self.refused.add(int(t))
-            self.stats["refused"] += 1
-            return False
-        except Refused:
-            self.refused.add(int(t))
-            self.stats["refused"] += 1
-            return False
-        try:
-            cav, boundary = tri.cavity(q, Mq, [home])
+            if home is None:
+                home = tri.locate(q, int(t))
+            cav, boundary = tri.cavity(q, Mq, [home], grow=grow)
         except Deferred:
             self.stats["deferred"] += 1
             return False
         except Blocked as blk:
             k = self.key(*blk.edge)
-            if k in self.edges:
-                return self.split_edges([k]) > 0
-            self.refused.add(int(t))
-            self.stats["refused"] += 1
-            return False
+            return self.split_edges([k]) > 0 if k in self.edges else None
         except Refused:
-            self.refused.add(int(t))
-            self.stats["refused"] += 1
-            return False
-        # would the new cell reach a curve?  test the curve edges the cavity touches
-        hit = None
-        for a, b, _, cflag in boundary:
-            if cflag:
-                e = self.edges.get(self.key(a, b))
-                if e is not None and self._cell_reaches(e, q, Mq):
-                    hit = self.key(a, b)
-                    break
-        if hit is None:
-            for v in {int(v) for tt in cav for v in tri.T[tt]}:
-                if self.site_curve[v] < 0:
-                    continue
-                for u in tri.star(v):
-                    for i in range(3):
-                        if tri.C[u, i]:
-                            k = self.key(int(tri.T[u, (i + 1) % 3]), int(tri.T[u, (i + 2) % 3]))
-                            e = self.edges.get(k)
-                            if e is not None and self._cell_reaches(e, q, Mq):
-                                hit = k
-                                break
-                    if hit:
-                        break
-                if hit:
-                    break
+            return None
+        hit = self._encroached_curve(q, Mq, cav, boundary)
         if hit is not None:
             return self.split_edges([hit]) > 0
         try:
-            s, _ = tri.insert(q, Mq, [home])
-        except Deferred:
-            self.stats["deferred"] += 1
-            return False
-        except (Blocked, Refused):
-            self.refused.add(int(t))
-            self.stats["refused"] += 1
-            return False
+            tri.fill_cavity(q, Mq, cav, boundary)
+        except Refused:
+            return None
         self.site_curve.append(-1)
         self.site_param.append(float("nan"))
         self.stats["inserted"] += 1
         return True
+
+    def _encroached_curve(self, q: np.ndarray, Mq: np.ndarray, cav: List[int],
+                          boundary) -> Optional[Tuple[int, int]]:
+        """A curve edge near the cavity that a site at q would encroach, or None."""
+        tri = self.tri
+        for a, b, _, cflag in boundary:
+            if cflag:
+                e = self.edges.get(self.key(a, b))
+                if e is not None and self._cell_reaches(e, q, Mq):
+                    return self.key(a, b)
+        for v in sorted({int(v) for tt in cav for v in tri.T[tt]}):
+            if self.site_curve[v] < 0:
+                continue
+            for u in tri.star(v):
+                for i in range(3):
+                    if tri.C[u, i]:
+                        k = self.key(int(tri.T[u, (i + 1) % 3]), int(tri.T[u, (i + 2) % 3]))
+                        e = self.edges.get(k)
+                        if e is not None and self._cell_reaches(e, q, Mq):
+                            return k
+        return None
 
     def _cell_reaches(self, e: CurveEdge, q: np.ndarray, Mq: np.ndarray) -> bool:
         """Would a site at q (tensor Mq) own part of the curve piece of e?"""
@@ -627,3 +657,18 @@ class Refiner:
         return RefineResult(tri=tri, edges=self.edges, site_curve=np.asarray(self.site_curve),
                             site_param=np.asarray(self.site_param, dtype=float), triangles=tri.T[keep].copy(),
                             regions=regions[keep], exempt=self.exempt_[keep].copy(), stats=dict(self.stats))
+
+
+def _row(p: np.ndarray) -> np.ndarray:
+    return p[:, 0] ** 2 + p[:, 1] ** 2
+
+
+def _sqrt_spd(M: np.ndarray) -> np.ndarray:
+    """Symmetric square roots of SPD 2x2 tensors (closed form)."""
+    det = np.sqrt(np.maximum(M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0], 0.0))
+    tr = M[:, 0, 0] + M[:, 1, 1]
+    s = np.sqrt(tr + 2.0 * det)
+    out = M.copy()
+    out[:, 0, 0] += det
+    out[:, 1, 1] += det
+    return out / s[:, None, None]

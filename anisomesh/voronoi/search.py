@@ -1,32 +1,79 @@
 """Sound nearest-site queries under per-site metrics.
 
-``d_w(q)^2 = (q-w)^T M_w (q-w) >= lam_min(M_w) |q-w|^2``, so a site can be closer than a
-metric radius r only within Euclidean distance ``r / sqrt(lam_min)``.  Sites are grouped in
-buckets of lam_min within a factor 2 and each bucket gets its own k-d tree, queried with its
-own radius: no site is missed, and coarse sites are not searched with the fine sites' radius.
+Sites are grouped in buckets of similar tensors (their log-tensors quantised).  Each bucket B
+has a reference tensor M_B with deformation F_B and the bound ``c_B`` = the smallest
+eigenvalue of ``M_B^-1/2 M_w M_B^-1/2`` over its sites w, so that
+
+    d_w(q)^2 = (q-w)^T M_w (q-w) >= c_B |F_B (q-w)|^2        for every site w of B.
+
+A k-d tree of the bucket's sites in F_B-mapped coordinates, queried with radius
+``sqrt(r2 / c_B)``, therefore misses no site with ``d_w(q)^2 < r2``, and for a constant
+metric the ball is exact.  Candidates are then tested exactly.
 """
 from __future__ import annotations
+
+from typing import List, Tuple
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from .predicates import dist2
 
+#: width of the log-tensor cells that make a bucket (a factor of about 2 in sizes)
+LOG_STEP = 0.7
+
+
+def _sym_fn(M: np.ndarray, fn) -> np.ndarray:
+    w, U = np.linalg.eigh(M)
+    return np.einsum("...ij,...j,...kj->...ik", U, fn(w), U)
+
 
 class SiteIndex:
-    """k-d trees over sites bucketed by their smallest metric eigenvalue."""
+    """k-d trees over sites bucketed by similar metric tensors."""
 
     def __init__(self, P: np.ndarray, M: np.ndarray):
         self.P, self.M = P, M
-        tr = M[:, 0, 0] + M[:, 1, 1]
-        det = M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0]
-        lam_min = 0.5 * tr - np.sqrt(np.maximum(0.25 * tr * tr - det, 0.0))
-        lam_min = np.maximum(lam_min, 1e-300)
-        level = np.floor(np.log2(lam_min)).astype(np.int64)
-        self.buckets = []
-        for lv in np.unique(level):
-            ids = np.flatnonzero(level == lv)
-            self.buckets.append((ids, float(lam_min[ids].min()), cKDTree(P[ids])))
+        L = _sym_fn(M, np.log)
+        key = np.floor(np.stack([L[:, 0, 0], L[:, 0, 1], L[:, 1, 1]], axis=1) / LOG_STEP).astype(np.int64)
+        _, label = np.unique(key, axis=0, return_inverse=True)
+        label = label.reshape(-1)
+        order = np.argsort(label, kind="stable")
+        bounds = np.flatnonzero(np.diff(label[order])) + 1
+        self.buckets: List[Tuple[np.ndarray, np.ndarray, float, cKDTree, np.ndarray, np.ndarray]] = []
+        for ids in np.split(order, bounds):
+            MB = _sym_fn(L[ids].mean(axis=0), np.exp)
+            FB = _sym_fn(MB, np.sqrt)
+            FBi = _sym_fn(MB, lambda w: 1.0 / np.sqrt(w))
+            S = np.einsum("ij,njk,kl->nil", FBi, M[ids], FBi)
+            c = float(np.linalg.eigvalsh(S)[:, 0].min())
+            Q = P[ids] @ FB.T
+            lo, hi = P[ids].min(axis=0), P[ids].max(axis=0)
+            self.buckets.append((ids, FB, c, cKDTree(Q), lo, hi))
+
+    def pairs_within(self, q: np.ndarray, r2: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """All (query index, site id) with ``d_site(q)^2 < r2[query]`` (site's own metric)."""
+        out_q, out_w = [], []
+        r2 = np.maximum(np.asarray(r2, dtype=float), 0.0)
+        for ids, FB, c, tree, lo, hi in self.buckets:
+            radius = np.sqrt(r2 / c) * (1 + 1e-12)
+            # Euclidean reach of the mapped ball: |x| <= |F_B^-1| |F_B x|
+            reach = radius / np.sqrt(np.linalg.eigvalsh(FB.T @ FB)[0])
+            near = np.flatnonzero((q[:, 0] >= lo[0] - reach) & (q[:, 0] <= hi[0] + reach) &
+                                  (q[:, 1] >= lo[1] - reach) & (q[:, 1] <= hi[1] + reach))
+            if not len(near):
+                continue
+            lists = tree.query_ball_point(q[near] @ FB.T, radius[near])
+            lens = np.fromiter((len(x) for x in lists), dtype=np.int64, count=len(lists))
+            if not lens.sum():
+                continue
+            qi = np.repeat(near, lens)
+            w = ids[np.concatenate([np.asarray(x, dtype=np.int64) for x in lists if len(x)])]
+            close = dist2(q[qi], self.P[w], self.M[w]) < r2[qi]
+            out_q.append(qi[close])
+            out_w.append(w[close])
+        if not out_q:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        return np.concatenate(out_q), np.concatenate(out_w)
 
     def any_closer(self, q: np.ndarray, r2: np.ndarray, owners: np.ndarray, rel: float = 1e-9) -> np.ndarray:
         """For each query point, is some site other than its ``owners`` closer than r2?
@@ -37,16 +84,7 @@ class SiteIndex:
         hit = np.zeros(len(q), dtype=bool)
         if not len(q):
             return hit
-        for ids, lam, tree in self.buckets:
-            radius = np.sqrt(np.maximum(r2, 0.0) / lam) * (1 + 1e-12)
-            lists = tree.query_ball_point(q, radius)
-            lens = np.fromiter((len(x) for x in lists), dtype=np.int64, count=len(lists))
-            if not lens.sum():
-                continue
-            qi = np.repeat(np.arange(len(q)), lens)
-            w = ids[np.concatenate([np.asarray(x, dtype=np.int64) for x in lists if len(x)])]
-            mine = (owners[qi] == w[:, None]).any(axis=1)
-            qi, w = qi[~mine], w[~mine]
-            close = dist2(q[qi], self.P[w], self.M[w]) < r2[qi] * (1.0 - rel)
-            hit[qi[close]] = True
+        qi, w = self.pairs_within(q, np.asarray(r2) * (1.0 - rel))
+        mine = (owners[qi] == w[:, None]).any(axis=1)
+        hit[qi[~mine]] = True
         return hit

@@ -268,19 +268,20 @@ class DualTriangulation:
         return self.replace([t, u], [(p, a, w), (p, w, b)])
 
     def cavity(self, q: np.ndarray, Mq: np.ndarray, seeds: Sequence[int],
-               removed_edge: Optional[Edge] = None) -> Tuple[List[int], List[Tuple[int, int, int, bool]]]:
+               removed_edge: Optional[Edge] = None, grow: bool = True
+               ) -> Tuple[List[int], List[Tuple[int, int, int, bool]]]:
         """Bowyer-Watson cavity of a new site q (tensor Mq), grown from ``seeds``.
 
         A triangle joins when q is closer, in q's metric, to its Voronoi vertex than the
         vertex's owners are; the search never crosses curve edges (except ``removed_edge``,
-        the curve edge being split).  The cavity is then enlarged until it is star-shaped
-        from q.  Returns the cavity and its boundary edges ``(a, b, outer, curve_flag)``.
+        the curve edge being split; ``grow=False`` keeps just the seeds).  The cavity is then
+        enlarged until it is star-shaped from q.  Returns the cavity and its boundary edges ``(a, b, outer, curve_flag)``.
         Raises :class:`Deferred` when a needed triangle has no vertex yet and
         :class:`Blocked` when star-shape needs a curve edge removed.
         """
         cav: List[int] = list(dict.fromkeys(seeds))
         inside = set(cav)
-        stack = list(cav)
+        stack = list(cav) if grow else []
         V, R2, vstate, N, C, T = self.V, self.R2, self.vstate, self.N, self.C, self.T
         rem = None if removed_edge is None else frozenset(removed_edge)
 
@@ -338,14 +339,22 @@ class DualTriangulation:
         edges and ``seeds`` must hold the triangles of (a, b).
         """
         cav, boundary = self.cavity(q, Mq, seeds, removed_edge=split_edge)
-        verts = {v for t in cav for v in self.T[t]}
+        return self.fill_cavity(q, Mq, cav, boundary, split_edge)
+
+    def fill_cavity(self, q: np.ndarray, Mq: np.ndarray, cav: List[int],
+                    boundary: List[Tuple[int, int, int, bool]], split_edge: Optional[Edge] = None
+                    ) -> Tuple[int, List[int]]:
+        """Replace a cavity (from :meth:`cavity`) by the fan of new site q over its boundary."""
+        verts = {int(v) for t in cav for v in self.T[t]}
         bverts = {e[0] for e in boundary} | {e[1] for e in boundary}
         if split_edge is not None:
             bverts |= set(split_edge)
         if verts - bverts:
             raise Refused("cavity would swallow a site")
-        if len(boundary) != len(set((a, b) for a, b, _, _ in boundary)):
-            raise Refused("cavity boundary is not simple")
+        loop_verts = {e[0] for e in boundary} | {e[1] for e in boundary}
+        allowed = (len(boundary), len(boundary) + 1) if split_edge is not None else (len(boundary),)
+        if len(loop_verts) not in allowed:  # a closed loop, or the open chain of a boundary split
+            raise Refused("cavity boundary is not a simple loop")
         for v in bverts:
             if dist2(q, self.P[v], self.M[v]) < 1e-8:
                 raise Refused("new site too close to an existing site")

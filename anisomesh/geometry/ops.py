@@ -1,0 +1,296 @@
+"""Generic, vectorised operations on any protocol curve (``point``, ``derivative``, ``t0``, ``t1``).
+
+Nothing here needs more than the curve protocol, so the same functions serve the numpy
+curves and the FreeCAD-backed ones.  Integrals use composite Gauss-Legendre quadrature on
+panels that are bisected adaptively where the 8-point rule and its two halves disagree, so
+kinks of the integrand (a metric built from a distance, say) are resolved locally.
+
+A *metric* is a callable ``(N, 2) points -> (N, 2, 2)`` of SPD tensors; the metric length of
+a curve piece is ``int sqrt(c'(t)^T M(c(t)) c'(t)) dt``.
+"""
+from __future__ import annotations
+
+from typing import Callable, Optional, Tuple
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.optimize import brentq, minimize_scalar
+
+from ..errors import GeometryError
+
+Metric = Callable[[np.ndarray], np.ndarray]
+
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
+_GL_X = 0.5 * (_GL_X + 1.0)  # nodes on [0, 1]
+_GL_W = 0.5 * _GL_W
+
+
+def _bounds(curve, ta: Optional[float], tb: Optional[float]) -> Tuple[float, float]:
+    return (float(curve.t0) if ta is None else float(ta),
+            float(curve.t1) if tb is None else float(tb))
+
+
+def _speed(curve, t: np.ndarray) -> np.ndarray:
+    d = np.asarray(curve.derivative(t), dtype=float).reshape(-1, 2)
+    return np.hypot(d[:, 0], d[:, 1])
+
+
+def _metric_speed(curve, metric: Metric, t: np.ndarray) -> np.ndarray:
+    """``sqrt(c'^T M(c) c')`` at parameters ``t`` (one metric call)."""
+    p = np.asarray(curve.point(t), dtype=float).reshape(-1, 2)
+    d = np.asarray(curve.derivative(t), dtype=float).reshape(-1, 2)
+    m = np.asarray(metric(p), dtype=float).reshape(-1, 2, 2)
+    q = np.einsum("ni,nij,nj->n", d, m, d)
+    return np.sqrt(np.maximum(q, 0.0))
+
+
+def _gl(fn: Callable[[np.ndarray], np.ndarray], a: np.ndarray, b: np.ndarray):
+    """8-point Gauss-Legendre integrals of ``fn`` and ``|fn|`` over the intervals ``[a_i, b_i]``."""
+    h = b - a
+    t = a[:, None] + h[:, None] * _GL_X[None, :]
+    f = fn(t.ravel()).reshape(t.shape)
+    return h * (f @ _GL_W), np.abs(h) * (np.abs(f) @ _GL_W)
+
+
+def _panels(fn: Callable[[np.ndarray], np.ndarray], ta: float, tb: float, n: int,
+            rtol: float, max_panels: int = 1 << 14) -> Tuple[np.ndarray, np.ndarray]:
+    """Adaptive composite quadrature of ``fn`` on ``[ta, tb]``, ``ta < tb``.
+
+    Returns the panel break points (sorted, from ``ta`` to ``tb``) and the integral over each
+    panel.  A panel is accepted when its 8-point value and the sum over its halves agree to
+    ``rtol`` times the integral of ``|fn|`` over the whole range, pro rata of the panel's
+    width; otherwise it is halved (at most ``max_panels`` panels in all).
+    """
+    edges = np.linspace(ta, tb, max(1, int(n)) + 1)
+    a, b = edges[:-1], edges[1:]
+    whole, mass = _gl(fn, a, b)
+    scale = float(mass.sum())
+    done_a, done_v = [], []
+    count = 0
+    while len(a):
+        m = 0.5 * (a + b)
+        halves, hmass = _gl(fn, np.concatenate([a, m]), np.concatenate([m, b]))
+        left, right = halves[: len(a)], halves[len(a):]
+        fine = left + right
+        scale = max(scale, float(hmass.sum()))
+        ok = np.abs(fine - whole) <= rtol * scale * (b - a) / (tb - ta)
+        if count + 2 * len(a) > max_panels:
+            ok[:] = True
+        count += 2 * int(ok.sum())
+        done_a += [a[ok], m[ok]]
+        done_v += [left[ok], right[ok]]
+        bad = ~ok
+        a, b = np.concatenate([a[bad], m[bad]]), np.concatenate([m[bad], b[bad]])
+        whole = np.concatenate([left[bad], right[bad]])
+    lo = np.concatenate(done_a)
+    order = np.argsort(lo, kind="stable")
+    br = np.concatenate([lo[order], [tb]])
+    return br, np.concatenate(done_v)[order]
+
+
+def arc_length(curve, ta: Optional[float] = None, tb: Optional[float] = None) -> float:
+    """Euclidean length of ``curve`` between parameters ``ta`` and ``tb`` (signed: ta > tb gives < 0).
+
+    Adaptive composite Gauss-Legendre; about 1e-12 relative for smooth curves.
+    """
+    ta, tb = _bounds(curve, ta, tb)
+    if ta == tb:
+        return 0.0
+    if ta > tb:
+        return -arc_length(curve, tb, ta)
+    _, v = _panels(lambda t: _speed(curve, t), ta, tb, 4, 1e-13)
+    return float(np.sum(v))
+
+
+def metric_length(curve, metric: Metric, ta: Optional[float] = None, tb: Optional[float] = None,
+                  n: int = 8, rtol: float = 1e-9) -> float:
+    """Length of the curve piece in the metric: ``int_ta^tb sqrt(c'^T M(c) c') dt`` (signed).
+
+    ``n`` is the number of starting panels, bisected adaptively until the piece's integral is
+    accurate to ``rtol`` (relative).
+    """
+    ta, tb = _bounds(curve, ta, tb)
+    if ta == tb:
+        return 0.0
+    if ta > tb:
+        return -metric_length(curve, metric, tb, ta, n, rtol)
+    _, v = _panels(lambda t: _metric_speed(curve, metric, t), ta, tb, n, rtol)
+    return float(np.sum(v))
+
+
+def split_by_metric_length(curve, metric: Metric, ta: Optional[float] = None,
+                           tb: Optional[float] = None, target: float = 1.0,
+                           rtol: float = 1e-9) -> np.ndarray:
+    """Parameters cutting ``[ta, tb]`` into pieces of equal metric length close to ``target``.
+
+    Returns a sorted array that starts with ``ta`` and ends with ``tb``:
+    ``n = max(1, round(L / target))`` pieces, ``L`` the metric length.  The cut parameters
+    are the roots of ``cumulative metric length(t) = k L / n``, solved for all ``k`` at once
+    by a bracketed Newton iteration (bisection whenever Newton leaves the bracket) inside the
+    quadrature panel that holds each root.
+    """
+    ta, tb = _bounds(curve, ta, tb)
+    if not ta < tb:
+        raise ValueError(f"split_by_metric_length needs ta < tb, got [{ta}, {tb}]")
+    if not target > 0:
+        raise ValueError(f"target metric length must be > 0, got {target}")
+
+    def speed(t: np.ndarray) -> np.ndarray:
+        return _metric_speed(curve, metric, t)
+
+    br, v = _panels(speed, ta, tb, 8, rtol)
+    cum = np.concatenate([[0.0], np.cumsum(v)])
+    total = float(cum[-1])
+    pieces = max(1, int(round(total / target)))
+    if pieces == 1:
+        return np.array([ta, tb])
+    goal = total * np.arange(1, pieces) / pieces
+    k = np.clip(np.searchsorted(cum, goal, side="right") - 1, 0, len(v) - 1)
+    lo, hi = br[k].copy(), br[k + 1].copy()
+    base = cum[k]
+    t = lo + (hi - lo) * np.clip((goal - base) / np.where(v[k] > 0, v[k], 1.0), 0.0, 1.0)
+    start = br[k]
+    for _ in range(60):
+        g = base + _gl(speed, start, t)[0] - goal
+        dg = speed(t)
+        lo = np.where(g < 0, t, lo)
+        hi = np.where(g > 0, t, hi)
+        step = np.where(dg > 0, g / np.where(dg > 0, dg, 1.0), 0.0)
+        new = t - step
+        out = ~((new > lo) & (new < hi)) | (dg <= 0)
+        new = np.where(out, 0.5 * (lo + hi), new)
+        moved = np.abs(new - t)
+        t = new
+        if np.all(moved <= 4 * np.finfo(float).eps * np.maximum(np.abs(t), abs(tb - ta))):
+            break
+    return np.concatenate([[ta], np.sort(t), [tb]])
+
+
+def equidistant_parameter(curve, ta: float, tb: float, pa: ArrayLike, Ma: ArrayLike,
+                          pb: ArrayLike, Mb: ArrayLike) -> float:
+    """Parameter ``t`` in (ta, tb) with ``d_a(c(t)) = d_b(c(t))``, ``d_v(q)^2 = (q-v)^T M_v (q-v)``.
+
+    The difference ``d_a^2 - d_b^2`` is negative at ``ta`` and positive at ``tb`` when
+    ``c(ta) = pa`` and ``c(tb) = pb``; Brent's method finds the root.  When the signs do not
+    differ at the ends, the first sign change on a 64-interval sampling is bracketed instead.
+    """
+    pa, pb = np.asarray(pa, dtype=float), np.asarray(pb, dtype=float)
+    Ma, Mb = np.asarray(Ma, dtype=float), np.asarray(Mb, dtype=float)
+
+    def f(t):
+        q = np.asarray(curve.point(t), dtype=float).reshape(-1, 2)
+        da, db = q - pa, q - pb
+        return np.einsum("ni,ij,nj->n", da, Ma, da) - np.einsum("ni,ij,nj->n", db, Mb, db)
+
+    lo, hi = float(ta), float(tb)
+    fa, fb = f(lo)[0], f(hi)[0]
+    if fa == 0.0:
+        return lo
+    if fb == 0.0:
+        return hi
+    if np.sign(fa) == np.sign(fb):
+        ts = np.linspace(lo, hi, 65)
+        vals = f(ts)
+        change = np.nonzero(np.sign(vals[:-1]) != np.sign(vals[1:]))[0]
+        if not len(change):
+            raise GeometryError(f"no point of the curve on [{lo:g}, {hi:g}] is equidistant "
+                                f"from {pa.tolist()} and {pb.tolist()} in their metrics")
+        lo, hi = ts[change[0]], ts[change[0] + 1]
+    return float(brentq(lambda t: f(t)[0], lo, hi, xtol=1e-15 * max(1.0, abs(lo), abs(hi)),
+                        rtol=4 * np.finfo(float).eps, maxiter=200))
+
+
+def sample(curve, ta: Optional[float] = None, tb: Optional[float] = None, n: int = 64) -> np.ndarray:
+    """``n + 1`` points of the curve at equally spaced parameters from ``ta`` to ``tb``: (n+1, 2)."""
+    ta, tb = _bounds(curve, ta, tb)
+    return np.asarray(curve.point(np.linspace(ta, tb, int(n) + 1)), dtype=float).reshape(-1, 2)
+
+
+def tangent_angles(curve, t: np.ndarray) -> np.ndarray:
+    """Unwrapped direction angles (radians) of ``c'(t)`` at increasing parameters ``t``."""
+    d = np.asarray(curve.derivative(t), dtype=float).reshape(-1, 2)
+    return np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+
+
+def cumulative_turning(curve, ta: float, tb: float, n: int = 256) -> Tuple[np.ndarray, np.ndarray]:
+    """Parameters (n+1,) and the absolute tangent turning accumulated from ``ta`` (radians)."""
+    t = np.linspace(float(ta), float(tb), int(n) + 1)
+    ang = tangent_angles(curve, t)
+    return t, np.concatenate([[0.0], np.cumsum(np.abs(np.diff(ang)))])
+
+
+def turning_angle(curve, ta: Optional[float] = None, tb: Optional[float] = None, n: int = 256) -> float:
+    """Total absolute turning of the tangent between ``ta`` and ``tb`` (radians).
+
+    Sum of ``|delta angle|`` of the tangent over ``n`` equal parameter steps: exact where the
+    curvature keeps its sign within a step (a full circle gives 2 pi).
+    """
+    ta, tb = _bounds(curve, ta, tb)
+    return float(cumulative_turning(curve, ta, tb, n)[1][-1])
+
+
+def project(curve, xy: ArrayLike, ta: Optional[float] = None, tb: Optional[float] = None,
+            n: int = 256):
+    """Parameter in [ta, tb] of the point of the curve closest to ``xy``.
+
+    ``xy`` (2,) gives a float, (m, 2) an array.  Dense sampling picks the closest of ``n + 1``
+    samples; on the two neighbouring parameter steps, the root of ``(c - xy) . c'`` (Brent)
+    refines it when it brackets a minimum, else a bounded scalar minimisation of the squared
+    distance (the closest point is then an end of the range).
+    """
+    ta, tb = _bounds(curve, ta, tb)
+    q = np.asarray(xy, dtype=float)
+    pts = np.atleast_2d(q)
+    t = np.linspace(ta, tb, int(n) + 1)
+    s = np.asarray(curve.point(t), dtype=float).reshape(-1, 2)
+    out = np.empty(len(pts))
+    for k, p in enumerate(pts):
+        i = int(np.argmin(np.sum((s - p) ** 2, axis=1)))
+        lo, hi = t[max(i - 1, 0)], t[min(i + 1, len(t) - 1)]
+
+        def d2(u, p=p):
+            c = np.asarray(curve.point(u), dtype=float).reshape(2)
+            return float(np.sum((c - p) ** 2))
+
+        def slope(u, p=p):  # half the derivative of d2: (c - p) . c'
+            c = np.asarray(curve.point(u), dtype=float).reshape(2)
+            return float(np.dot(c - p, np.asarray(curve.derivative(u), dtype=float).reshape(2)))
+
+        if slope(lo) <= 0.0 <= slope(hi):  # brackets a minimum: the slope root is exact
+            best = brentq(slope, lo, hi, xtol=1e-15 * max(1.0, abs(lo), abs(hi)),
+                          rtol=4 * np.finfo(float).eps)
+        else:
+            res = minimize_scalar(d2, bounds=(lo, hi), method="bounded",
+                                  options={"xatol": 1e-12 * max(1.0, abs(tb - ta))})
+            best = min((float(res.x), lo, hi), key=d2)
+        out[k] = best
+    return float(out[0]) if q.ndim == 1 else out
+
+
+def green_area(curve, ta: Optional[float] = None, tb: Optional[float] = None,
+               origin: ArrayLike = (0.0, 0.0)) -> float:
+    """``1/2 int (x dy - y dx)`` along the curve from ``ta`` to ``tb``, coordinates relative to ``origin``.
+
+    Summed with sign over a closed, counter-clockwise boundary this is the enclosed area
+    (Green's theorem); the origin only serves precision (use a point near the curves).
+    """
+    ta, tb = _bounds(curve, ta, tb)
+    if ta == tb:
+        return 0.0
+    if ta > tb:
+        return -green_area(curve, tb, ta, origin)
+    o = np.asarray(origin, dtype=float)
+
+    def fn(t: np.ndarray) -> np.ndarray:
+        p = np.asarray(curve.point(t), dtype=float).reshape(-1, 2) - o
+        d = np.asarray(curve.derivative(t), dtype=float).reshape(-1, 2)
+        return 0.5 * (p[:, 0] * d[:, 1] - p[:, 1] * d[:, 0])
+
+    _, v = _panels(fn, ta, tb, 4, 1e-13)
+    return float(np.sum(v))
+
+
+def describe(curve) -> str:
+    """Short description of a curve for messages: its ``describe()`` or its type name."""
+    fn = getattr(curve, "describe", None)
+    return fn() if callable(fn) else type(curve).__name__

@@ -1,0 +1,30 @@
+"""Metric fields for anisotropic meshing.
+
+A metric is any callable ``(N, 2) points -> (N, 2, 2)`` symmetric positive definite tensors;
+``M = R(angle) diag(1/h1^2, 1/h2^2) R(angle)^T`` has size ``h1`` along the direction at
+``angle`` (radians) and ``h2`` across.  The builders return :class:`Metric` objects with
+``describe()`` and ``h_min``/``h_max`` estimates:
+
+- :func:`constant`, :func:`from_sizes`, :func:`from_expressions`, :func:`intersect`
+- :func:`boundary_layer` (thin cells along curves)
+- :func:`graded` (Borouchaki-Hecht-Frey gradation control on a background grid)
+- :func:`expected_count` (the number of unit triangles a metric asks for over a domain)
+
+Tensor algebra (vectorised, closed form) is in :mod:`anisomesh.metric.tensors`.
+"""
+from .boundary import BoundaryLayer, boundary_layer
+from .check import check_metric
+from .count import expected_count
+from .fields import (Constant, FromSizes, Intersection, Metric, as_metric, constant,
+                     from_expressions, from_sizes, intersect)
+from .gradation import Graded, graded
+from .tensors import (deformation, eig_bounds, exp_tensor, intersect_tensors, log_tensor,
+                      sizes_to_tensor, tensor_to_sizes)
+
+__all__ = [
+    "Metric", "Constant", "FromSizes", "Intersection", "BoundaryLayer", "Graded",
+    "as_metric", "constant", "from_sizes", "from_expressions", "intersect", "boundary_layer",
+    "graded", "expected_count", "check_metric",
+    "sizes_to_tensor", "tensor_to_sizes", "deformation", "eig_bounds", "intersect_tensors",
+    "log_tensor", "exp_tensor",
+]

@@ -1,0 +1,234 @@
+"""Gradation control: bound how fast a metric's sizes may grow (Borouchaki-Hecht-Frey).
+
+A metric ``M_j`` known at ``x_j`` constrains the metric at ``x_i`` to be at least
+
+    grow(M_j, v) = M_j / (1 + ln(beta) * d)^2,   v = x_i - x_j,   d = sqrt(v^T M_j v),
+
+i.e. every size of ``M_j`` may grow linearly with the physical distance, by the factor
+``1 + ln(beta) * d`` after ``d`` units of metric length.  This is the standard "h-shock"
+form used by MMG (``hgrad``) and BAMG: its growth rate is exactly ``ln(beta)`` per unit of
+metric length (so sizes grow by about a factor ``beta`` per mesh edge), and it composes
+exactly along a chain of points, so propagating it between grid neighbours reproduces the
+direct bound.  The graded metric is ``M_i ∩ grow(M_j, x_i - x_j)`` over all ``j``
+(intersection by simultaneous reduction: the smaller size wins), which is never coarser
+than the input.
+
+Where the metric turns (a curved shock whose radius of curvature is comparable to the
+tangential size) the intersection of rotated thin ellipses also shrinks sizes below the
+input's smallest size: on the ``shock`` example (beta 1.5) the expected count grows from
+about 590 to 1280 (smallest size 0.005 -> 0.0032).  ``keep_directions=True`` uses instead
+the direction-preserving reduction of Alauzet ("Size gradation control of anisotropic
+meshes", 2010): the eigenvectors of ``M_i`` are kept and each of its eigenvalues is raised
+to the grown metric's value along that eigenvector (shock: about 640, smallest size
+unchanged); the growth bound then holds along the principal directions only, and the sweeps
+converge slowly (they usually stop at ``max_passes``).
+
+Computation: the input metric is sampled on a regular background grid over ``bounds``;
+the constraint is propagated between the 8 grid neighbours by directional sweeps (for each
+of the 8 neighbour offsets, one sweep through the grid in that direction, a whole
+column/row at a time, vectorised), repeated until a pass changes no node (at most
+``max_passes``).  Grid spacing: a third of the smallest size found by sampling the metric on a
+200 x 200 lattice (and the metric's own ``h_min`` when it has one), enlarged when needed to
+keep the grid at or below ``max_nodes`` (default 1 M nodes; measured: 201 x 201 in 0.1 s per
+pass, 1001 x 1001 in 0.8 s per pass; a pass is 8 sweeps).
+Between nodes the graded tensors are interpolated bilinearly in log-Euclidean space
+(``exp`` of interpolated ``log M``), then intersected with the raw metric at the query
+point.  Points outside ``bounds`` are clamped onto it.
+"""
+from __future__ import annotations
+
+import time
+from typing import Sequence, Union
+
+import numpy as np
+
+from ..errors import MetricError
+from .check import check_metric
+from .fields import Metric, MetricFn, as_metric
+from .tensors import eig_abc, intersect_abc, join, spectral_abc, split
+
+#: side of the sampling lattice used to find the metric's smallest size
+SAMPLE_SIDE = 200
+#: grid nodes per smallest size: the graded field is intersected with the raw metric at each
+#: query point, so a grid no finer than the smallest size lets the raw metric's sharp minimum
+#: between nodes break the gradation bound (measured on ``shock``: up to 3x per unit length)
+GRID_REFINE = 3.0
+#: a node is updated when A - grow(B) has an eigenvalue below -CHANGE_RTOL * trace(A)
+CHANGE_RTOL = 1e-6
+
+Bounds = Union[Sequence[float], object]
+
+
+def _bounds_of(bounds: Bounds) -> tuple:
+    box = getattr(bounds, "bbox", bounds)
+    try:
+        xmin, ymin, xmax, ymax = (float(v) for v in box)
+    except (TypeError, ValueError):
+        raise MetricError(f"graded: bounds must be (xmin, ymin, xmax, ymax) or have .bbox, got {box!r}")
+    if not (np.isfinite([xmin, ymin, xmax, ymax]).all() and xmax > xmin and ymax > ymin):
+        raise MetricError(f"graded: empty or invalid bounds {box!r}")
+    return xmin, ymin, xmax, ymax
+
+
+def _lattice(xmin, ymin, xmax, ymax, nx, ny):
+    xs, ys = np.linspace(xmin, xmax, nx), np.linspace(ymin, ymax, ny)
+    X, Y = np.meshgrid(xs, ys)  # (ny, nx): row = y index, column = x index
+    return xs, ys, np.column_stack([X.ravel(), Y.ravel()])
+
+
+def _reduce_keep_directions(a, b, c, ga, gb, gc):
+    """Direction-preserving reduction (Alauzet 2010): keep the eigenvectors of the target
+    ``(a, b, c)`` and raise each eigenvalue to the grown metric's value along that
+    eigenvector.  Returns the result and a mask of the entries that change."""
+    lmax, lmin, th = eig_abc(a, b, c)
+    co, si = np.cos(th), np.sin(th)
+    q1 = ga * co * co + 2.0 * gb * co * si + gc * si * si
+    q2 = ga * si * si - 2.0 * gb * co * si + gc * co * co
+    change = (q1 > lmax * (1.0 + CHANGE_RTOL)) | (q2 > lmin * (1.0 + CHANGE_RTOL))
+    l1, l2 = np.maximum(lmax, q1), np.maximum(lmin, q2)
+    return (l1 * co * co + l2 * si * si, (l1 - l2) * co * si, l1 * si * si + l2 * co * co), change
+
+
+def _relax(a, b, c, sa, sb, sc, vx, vy, log_beta, keep_directions):
+    """Bound target ``(a, b, c)`` by ``grow(source, v)``; returns updated copies, or None
+    when nothing changes."""
+    d = np.sqrt(sa * vx * vx + 2.0 * sb * vx * vy + sc * vy * vy)
+    s = 1.0 / (1.0 + log_beta * d) ** 2
+    ga, gb, gc = sa * s, sb * s, sc * s
+    if keep_directions:
+        (ra, rb, rc), change = _reduce_keep_directions(a, b, c, ga, gb, gc)
+        if not change.any():
+            return None
+        return np.where(change, ra, a), np.where(change, rb, b), np.where(change, rc, c)
+    # grow(source) <= target (no change) iff target - grown is positive semidefinite
+    da, db, dc = a - ga, b - gb, c - gc
+    lam = 0.5 * (da + dc) - np.hypot(0.5 * (da - dc), db)
+    change = lam < -CHANGE_RTOL * (a + c)
+    if not change.any():
+        return None
+    idx = np.flatnonzero(change)
+    ra, rb, rc = intersect_abc(a[idx], b[idx], c[idx], ga[idx], gb[idx], gc[idx])
+    a, b, c = a.copy(), b.copy(), c.copy()
+    a[idx], b[idx], c[idx] = ra, rb, rc
+    return a, b, c
+
+
+# the 8 neighbour offsets (di, dj) = (row step, column step) of the source relative to target
+_OFFSETS = ((0, -1), (0, 1), (-1, 0), (1, 0), (-1, -1), (-1, 1), (1, -1), (1, 1))
+
+
+def _sweep(A, B, C, di, dj, hx, hy, log_beta, keep_directions) -> int:
+    """One sweep propagating from the neighbour at offset (di, dj), in place; returns the
+    number of node updates.  Sweeps go along columns when ``dj != 0`` (each step a whole
+    column), along rows otherwise, in the direction away from the source."""
+    ny, nx = A.shape
+    vx, vy = -dj * hx, -di * hy  # x_i - x_j
+    changed = 0
+    if dj != 0:
+        cols = range(1, nx) if dj < 0 else range(nx - 2, -1, -1)
+        # rows of the target slice and of the source slice
+        tr = slice(max(0, -di), ny - max(0, di))
+        sr = slice(max(0, di), ny - max(0, -di))
+        for k in cols:
+            src = k + dj
+            out = _relax(A[tr, k], B[tr, k], C[tr, k], A[sr, src], B[sr, src], C[sr, src],
+                         vx, vy, log_beta, keep_directions)
+            if out is not None:
+                A[tr, k], B[tr, k], C[tr, k] = out
+                changed += 1
+    else:
+        rows = range(1, ny) if di < 0 else range(ny - 2, -1, -1)
+        for k in rows:
+            src = k + di
+            out = _relax(A[k], B[k], C[k], A[src], B[src], C[src], vx, vy, log_beta,
+                         keep_directions)
+            if out is not None:
+                A[k], B[k], C[k] = out
+                changed += 1
+    return changed
+
+
+class Graded(Metric):
+    """See :func:`graded`.  Attributes: ``shape`` (ny, nx) of the grid, ``spacing``
+    (hx, hy), ``passes`` run, ``seconds`` spent, ``h_min``/``h_max`` of the graded grid."""
+
+    def __init__(self, metric: MetricFn, beta: float, bounds: Bounds,
+                 max_nodes: int = 1_000_000, max_passes: int = 10, keep_directions: bool = False):
+        beta = float(beta)
+        if not (np.isfinite(beta) and beta >= 1.0):
+            raise MetricError(f"graded: beta must be >= 1, got {beta}")
+        start = time.perf_counter()
+        self.raw = as_metric(metric)
+        self.beta = beta
+        self.keep_directions = bool(keep_directions)
+        self.bounds = _bounds_of(bounds)
+        xmin, ymin, xmax, ymax = self.bounds
+        w, h = xmax - xmin, ymax - ymin
+        # smallest size, by sampling (and the metric's own estimate)
+        _, _, probe = _lattice(xmin, ymin, xmax, ymax, SAMPLE_SIDE, SAMPLE_SIDE)
+        lam_max = eig_abc(*split(check_metric(self.raw(probe), probe)))[0]
+        h_ref = float(1.0 / np.sqrt(lam_max.max()))
+        if self.raw.h_min is not None:
+            h_ref = min(h_ref, float(self.raw.h_min))
+        spacing = max(h_ref / GRID_REFINE, np.sqrt(w * h / max(4, int(max_nodes))))
+        nx = int(min(max(2, np.ceil(w / spacing) + 1), max(2, max_nodes // 2)))
+        ny = int(max(2, min(np.ceil(h / spacing) + 1, max_nodes // nx)))
+        self.xs, self.ys, nodes = _lattice(xmin, ymin, xmax, ymax, nx, ny)
+        self.shape = (ny, nx)
+        self.spacing = (w / (nx - 1), h / (ny - 1))
+        A, B, C = (v.reshape(ny, nx).copy() for v in split(check_metric(self.raw(nodes), nodes)))
+        log_beta = np.log(beta)
+        self.passes = 0
+        for _ in range(max_passes):
+            self.passes += 1
+            changed = sum(_sweep(A, B, C, di, dj, self.spacing[0], self.spacing[1], log_beta,
+                                 self.keep_directions) for di, dj in _OFFSETS)
+            if not changed:
+                break
+        lmax, lmin, _ = eig_abc(A, B, C)
+        self.h_min = float(1.0 / np.sqrt(lmax.max()))
+        if self.raw.h_min is not None:
+            self.h_min = min(self.h_min, float(self.raw.h_min))
+        self.h_max = float(1.0 / np.sqrt(lmin.min()))
+        self._log = spectral_abc(A, B, C, np.log)
+        self.seconds = time.perf_counter() - start
+
+    def grid_tensors(self) -> np.ndarray:
+        """The graded tensors at the grid nodes, shape ``(ny, nx, 2, 2)``."""
+        return join(*spectral_abc(*self._log, np.exp))
+
+    def _eval(self, pts: np.ndarray) -> np.ndarray:
+        xmin, ymin, xmax, ymax = self.bounds
+        ny, nx = self.shape
+        hx, hy = self.spacing
+        fx = (np.clip(pts[:, 0], xmin, xmax) - xmin) / hx
+        fy = (np.clip(pts[:, 1], ymin, ymax) - ymin) / hy
+        i = np.clip(np.floor(fy).astype(np.int64), 0, ny - 2)
+        j = np.clip(np.floor(fx).astype(np.int64), 0, nx - 2)
+        u, v = fx - j, fy - i
+        w00, w01, w10, w11 = (1 - u) * (1 - v), u * (1 - v), (1 - u) * v, u * v
+        comps = [L[i, j] * w00 + L[i, j + 1] * w01 + L[i + 1, j] * w10 + L[i + 1, j + 1] * w11
+                 for L in self._log]
+        ga, gb, gc = spectral_abc(*comps, np.exp)
+        raw = split(check_metric(self.raw(pts), pts))
+        return join(*intersect_abc(ga, gb, gc, *raw))
+
+    def describe(self) -> str:
+        ny, nx = self.shape
+        return f"graded(beta={self.beta:g}, grid {nx}x{ny}, {self.passes} passes) of {self.raw.describe()}"
+
+
+def graded(metric: MetricFn, beta: float, bounds: Bounds, max_nodes: int = 1_000_000,
+           max_passes: int = 10, keep_directions: bool = False) -> Graded:
+    """``metric`` with its gradation bounded: sizes grow by at most ``1 + ln(beta)`` per unit
+    of metric length (rate ``ln beta``; see the module docstring), on ``bounds`` =
+    ``(xmin, ymin, xmax, ymax)`` or an object with ``.bbox`` (e.g. a Domain).
+
+    ``beta`` >= 1 (1.3 in MMG, 1.5 is anisomesh's default); ``max_nodes`` caps the
+    background grid, ``max_passes`` the sweeps.  Never coarser than ``metric``.
+    ``keep_directions`` switches from the full intersection to the direction-preserving
+    reduction (see the module docstring): less refinement where the metric turns, but the
+    growth bound then holds only along the principal directions.
+    """
+    return Graded(metric, beta, bounds, max_nodes=max_nodes, max_passes=max_passes,
+                  keep_directions=keep_directions)

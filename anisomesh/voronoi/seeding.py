@@ -1,0 +1,160 @@
+"""Metric-aware packing of interior sites (DESIGN.md section 3, step c).
+
+Starting refinement from the bare curve sites makes the anisotropic diagram wild: huge
+triangles whose sites disagree about size and direction, many of them without any Voronoi
+vertex.  Instead the interior is seeded in one pass with sites about one metric unit apart:
+
+1. a quadtree over the domain's bounding box is refined until the metric is nearly constant on
+   each leaf (log-Euclidean variation between a leaf's centre and its corners below a bound);
+2. each leaf is filled with the points of the unit equilateral lattice of its centre metric
+   (lattice points ``F^-1 u`` for ``u`` on the unit triangular lattice), those inside the leaf;
+3. points outside the domain, or closer than ``clearance`` metric units to a curve site, are
+   dropped, and points closer than ``spacing_min`` to an earlier kept point (in either metric)
+   are dropped greedily in a deterministic order.
+
+Refinement then only mends the seams between leaves and the layer next to the curves.
+"""
+from __future__ import annotations
+
+import math
+from typing import List
+
+import numpy as np
+
+from .search import SiteIndex
+
+#: largest log-Euclidean distance between a leaf's centre and corner metrics
+LEAF_VARIATION = 0.35
+#: a leaf is split at least while it is larger than this many of its largest sizes
+LEAF_SIZES = 6.0
+MAX_LEVELS = 24
+
+
+def _spd_parts(M: np.ndarray):
+    w, U = np.linalg.eigh(M)
+    return w, U
+
+
+def _log(M: np.ndarray) -> np.ndarray:
+    w, U = _spd_parts(M)
+    return np.einsum("nij,nj,nkj->nik", U, np.log(w), U)
+
+
+def _leaves(metric, bbox) -> List[np.ndarray]:
+    """Quadtree leaves (cx, cy, half) on which the metric is nearly constant."""
+    x0, y0, x1, y1 = bbox
+    half = 0.5 * max(x1 - x0, y1 - y0) * (1 + 1e-9)
+    cells = np.array([[0.5 * (x0 + x1), 0.5 * (y0 + y1), half]])
+    leaves = []
+    corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=float)
+    for _ in range(MAX_LEVELS):
+        if not len(cells):
+            break
+        c = cells[:, :2]
+        h = cells[:, 2:3]
+        pts = np.vstack([c] + [c + h * k for k in corners])
+        M = np.asarray(metric(pts), dtype=float)
+        L = _log(M).reshape(5, len(cells), 2, 2)
+        var = np.sqrt(((L[1:] - L[0]) ** 2).sum(axis=(2, 3))).max(axis=0)
+        w = np.linalg.eigvalsh(M[: len(cells)])
+        h_small, h_large = 1 / np.sqrt(w[:, 1]), 1 / np.sqrt(w[:, 0])
+        split = ((var > LEAF_VARIATION) & (cells[:, 2] > 0.75 * h_small)) | (cells[:, 2] > LEAF_SIZES * h_large)
+        leaves.append(cells[~split])
+        s = cells[split]
+        hh = 0.5 * s[:, 2:3]
+        cells = np.vstack([np.hstack([s[:, :2] + hh * k, hh]) for k in corners]) if len(s) else np.zeros((0, 3))
+    if len(cells):
+        leaves.append(cells)
+    return leaves
+
+
+def _lattice_in_leaf(cx: float, cy: float, half: float, M: np.ndarray) -> np.ndarray:
+    """Points of the unit equilateral lattice of metric M inside the square leaf."""
+    w, U = np.linalg.eigh(M)
+    F = (U * np.sqrt(w)) @ U.T
+    Finv = (U / np.sqrt(w)) @ U.T
+    box = np.array([[cx - half, cy - half], [cx + half, cy - half], [cx + half, cy + half], [cx - half, cy + half]])
+    u = box @ F.T
+    r3 = math.sqrt(3.0) / 2.0
+    j0, j1 = int(math.floor(u[:, 1].min() / r3)), int(math.ceil(u[:, 1].max() / r3))
+    jj = np.arange(j0, j1 + 1)
+    i0 = int(math.floor(u[:, 0].min() - 0.5 * j1 - 1))
+    i1 = int(math.ceil(u[:, 0].max() - 0.5 * j0 + 1))
+    if (i1 - i0 + 1) * len(jj) > 4_000_000:
+        raise MemoryError("seeding lattice too large for one leaf")
+    ii = np.arange(i0, i1 + 1)
+    I, J = np.meshgrid(ii, jj)
+    U2 = np.column_stack([I.ravel() + 0.5 * J.ravel(), r3 * J.ravel()])
+    X = U2 @ Finv.T
+    inside = (np.abs(X[:, 0] - cx) < half) & (np.abs(X[:, 1] - cy) < half)
+    return X[inside]
+
+
+def inside_domain(domain, xy: np.ndarray) -> np.ndarray:
+    """Which points lie strictly inside one of the domain's regions (fine-sampled polygons)."""
+    out = np.zeros(len(xy), dtype=bool)
+    for poly in domain.regions:
+        rings = [np.asarray(poly.exterior.coords)] + [np.asarray(r.coords) for r in poly.interiors]
+        inside = np.zeros(len(xy), dtype=bool)
+        for ring in rings:
+            a, b = ring[:-1], ring[1:]
+            for k in range(0, len(a), 256):
+                ax, ay = a[k:k + 256, 0][:, None], a[k:k + 256, 1][:, None]
+                bx, by = b[k:k + 256, 0][:, None], b[k:k + 256, 1][:, None]
+                px, py = xy[:, 0][None, :], xy[:, 1][None, :]
+                cross = (ay > py) != (by > py)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    xint = ax + (py - ay) * (bx - ax) / (by - ay)
+                inside ^= ((cross & (px < xint)).sum(axis=0) % 2).astype(bool)
+        out |= inside
+    return out
+
+
+def _thin(X: np.ndarray, M: np.ndarray, radius: float, keep_fixed: int, only_fixed: bool = False) -> np.ndarray:
+    """Greedy thinning: drop points closer than ``radius`` (either metric) to a kept one.
+
+    The first ``keep_fixed`` points are always kept (they are the curve sites); with
+    ``only_fixed`` only closeness to those counts.
+    Returns the mask of kept points, deterministic in the input order.
+    """
+    qi, w = SiteIndex(X, M).pairs_within(X, np.full(len(X), radius * radius))
+    sel = qi != w
+    if only_fixed:
+        sel &= np.minimum(qi, w) < keep_fixed
+    i, j = qi[sel], w[sel]
+    keep = np.ones(len(X), dtype=bool)
+    lo, hi = np.minimum(i, j), np.maximum(i, j)
+    order = np.lexsort((hi, lo))
+    lo, hi = lo[order], hi[order]
+    starts = np.searchsorted(lo, np.arange(len(X)))
+    ends = np.searchsorted(lo, np.arange(len(X)), side="right")
+    for p in range(len(X)):
+        if not keep[p]:
+            continue
+        for k in range(starts[p], ends[p]):
+            q = hi[k]
+            if q >= keep_fixed:
+                keep[q] = False
+    return keep
+
+
+def interior_sites(domain, metric, fixed: np.ndarray, fixed_metrics: np.ndarray,
+                   spacing_min: float = 0.75, clearance: float = 0.8) -> np.ndarray:
+    """Interior sites about one metric unit apart, clear of the ``fixed`` (curve) sites."""
+    leaves = np.vstack(_leaves(metric, domain.bbox))
+    Mc = np.asarray(metric(leaves[:, :2]), dtype=float)
+    chunks = [_lattice_in_leaf(cx, cy, h, M) for (cx, cy, h), M in zip(leaves, Mc)]
+    X = np.vstack([c for c in chunks if len(c)]) if any(len(c) for c in chunks) else np.zeros((0, 2))
+    if not len(X):
+        return X
+    X = X[inside_domain(domain, X)]
+    if not len(X):
+        return X
+    MX = np.asarray(metric(X), dtype=float)
+    # clearance from the curve sites, measured in the candidate's metric
+    allX = np.vstack([fixed, X])
+    allM = np.vstack([fixed_metrics, MX])
+    keep = _thin(allX, allM, clearance, keep_fixed=len(fixed), only_fixed=True)[len(fixed):]
+    X, MX = X[keep], MX[keep]
+    keep = _thin(X, MX, spacing_min, keep_fixed=0)
+    return X[keep]
