@@ -43,7 +43,14 @@ def _clamped(metric, h_min: Optional[float], h_max: Optional[float]):
     return field
 
 
-def generate(domain, metric, min_angle: float = 20.0, gradation: Optional[float] = 1.5,
+#: default gradation bound.  MMG's default; measured on the reference cases, 1.5 let sizes
+#: change too fast for angles measured by every vertex's metric, and refinement then made
+#: 1.9-2.4x the graded metric's expected count (shock, boundary_layer_hole), against
+#: 1.30-1.43x at 1.3 for about the same triangle count.
+DEFAULT_GRADATION = 1.3
+
+
+def generate(domain, metric, min_angle: float = 20.0, gradation: Optional[float] = DEFAULT_GRADATION,
              max_sites: int = 1_000_000, progress: Optional[ProgressCallback] = None, *,
              h_min: Optional[float] = None, h_max: Optional[float] = None,
              seed: bool = True, size_bound: float = 0.72) -> Mesh:
@@ -56,7 +63,8 @@ def generate(domain, metric, min_angle: float = 20.0, gradation: Optional[float]
     min_angle : degrees; no triangle has an angle below it measured by any of its vertices'
         metrics, except reported small-input-angle exemptions.  Termination is proven up to
         14.4 degrees; above, ``max_sites`` bounds the run.
-    gradation : bound on size growth per unit metric length (``None`` leaves the metric as is)
+    gradation : bound on size growth per unit metric length (``None`` leaves the metric as
+        is); the mesh is made for the graded metric, available as ``mesh.metric``
     max_sites : site budget; exceeding it raises :class:`SiteBudgetError` (with the partial mesh)
     progress : ``progress(fraction, message)``; returning False cancels (:class:`Cancelled`)
     h_min, h_max : clamp the metric's sizes

@@ -30,8 +30,9 @@ from .triangulation import Blocked, Deferred, DualTriangulation, Refused
 
 # per-triangle violation bits
 NO_VERTEX, POOR, SIZE, WEDGE, NONLOCAL = 1, 2, 4, 8, 16
-#: interior parameters (fractions) at which curve edges are tested for encroachment
-CURVE_SAMPLES = np.arange(1, 8) / 8.0
+#: interior parameters (fractions) at which curve edges are tested for encroachment: the
+#: verifier's k/9 and the k/8 between them, so that what the engine accepts the verifier does
+CURVE_SAMPLES = np.unique(np.concatenate([np.arange(1, 9) / 9.0, np.arange(1, 8) / 8.0]))
 
 
 @dataclass
@@ -147,6 +148,17 @@ class Refiner:
                 self.site_curve += [-1] * len(X)
                 self.site_param += [float("nan")] * len(X)
         self.stats["seeded_sites"] = len(P)
+        # a frame of sites around the domain keeps every domain site off the convex hull,
+        # where collinear boundary sites would make flat hull triangles
+        x0, y0, x1, y1 = d.bbox
+        pad = 0.5 * max(x1 - x0, y1 - y0)
+        fx, fy = np.meshgrid([x0 - pad, 0.5 * (x0 + x1), x1 + pad], [y0 - pad, 0.5 * (y0 + y1), y1 + pad])
+        frame = np.column_stack([fx.ravel(), fy.ravel()])[[0, 1, 2, 3, 5, 6, 7, 8]]
+        from ..metric.tensors import exp_tensor, log_tensor
+        Mframe = np.repeat(exp_tensor(log_tensor(M).mean(axis=0, keepdims=True)), len(frame), axis=0)
+        P, M = np.vstack([P, frame]), np.vstack([M, Mframe])
+        self.site_curve += [-1] * len(frame)
+        self.site_param += [float("nan")] * len(frame)
         self.tri = self._initial_triangulation(P, M)
         for e in pending_edges:
             self.edges[self.key(e.a, e.b)] = e
@@ -369,7 +381,7 @@ class Refiner:
         present = bool(seeds)
         if not present:  # initial phase: the piece is not an edge yet; locate from an end
             try:
-                seeds = [tri.locate(z, int(tri.vert_tri[e.a]))]
+                seeds = [tri.locate(z, int(tri.vert_tri[e.a]), cross_curves=True)]
             except (Blocked, Refused):
                 seeds = [int(tri.vert_tri[e.a])]
         try:
@@ -415,7 +427,7 @@ class Refiner:
         ga, gb = g(e.ta), g(e.tb)
         if ga * gb >= 0:
             return None
-        return float(brentq(g, e.ta, e.tb, xtol=1e-14 * max(1.0, abs(e.tb - e.ta)), rtol=4e-16))
+        return float(brentq(g, e.ta, e.tb, xtol=1e-14 * max(1.0, abs(e.tb - e.ta)), rtol=1e-15))
 
     def _edge_present(self, e: CurveEdge) -> bool:
         return bool(self.tri.triangles_of_edge(e.a, e.b))
@@ -599,7 +611,13 @@ class Refiner:
                     # a neighbour changed this round: its cavity would reach fresh triangles
                     nb = tri.N[t]
                     if tri.alive[t] and tri.alive[nb[nb >= 0]].all():
+                        n0 = tri.n
                         progress += self.insert_violator(int(t), q, Mq)
+                        if tri.n > n0:
+                            f = int(self.flags[t])
+                            cause = ("no_vertex" if f & NO_VERTEX else "poor" if f & POOR else
+                                     "wedge" if f & WEDGE else "nonlocal" if f & NONLOCAL else "size")
+                            self.stats["by_" + cause] = self.stats.get("by_" + cause, 0) + 1
             if tri.n > self.opt.max_sites:
                 raise SiteBudgetError(f"refinement reached max_sites={self.opt.max_sites} sites "
                                       f"(min_angle={self.opt.min_angle} may be too high for this input)")

@@ -178,8 +178,9 @@ class DualTriangulation:
             t = u
         return out
 
-    def locate(self, q: np.ndarray, t: int, max_steps: int = 100000) -> int:
-        """Triangle containing q, by a visibility walk from t that never crosses a curve edge.
+    def locate(self, q: np.ndarray, t: int, max_steps: int = 100000, cross_curves: bool = False) -> int:
+        """Triangle containing q, by a visibility walk from t that never crosses a curve edge
+        (unless ``cross_curves``).
 
         Raises :class:`Blocked` with the curve edge (or hull edge, as (u, v) with the
         neighbour -1) that separates q from t.
@@ -199,7 +200,7 @@ class DualTriangulation:
                     u = int(N[t, i])
                     if u == prev and k < 2:
                         continue
-                    if u < 0 or C[t, i]:
+                    if u < 0 or (C[t, i] and not cross_curves):
                         raise Blocked((a, b))
                     prev, t = t, u
                     moved = True
@@ -305,6 +306,8 @@ class DualTriangulation:
                         inside.add(u)
                         cav.append(u)
                         stack.append(u)
+        seedset = set(seeds)
+        excluded: Set[int] = set()
         for _ in range(10 * len(cav) + 10):
             boundary = []
             bad = None
@@ -319,17 +322,43 @@ class DualTriangulation:
                         continue
                     boundary.append((a, b, u, bool(C[t, i])))
                     if bad is None and _orient(self.P[a], self.P[b], q) <= _area_eps(self.P[a], self.P[b]):
-                        bad = (a, b, u, bool(C[t, i]))
+                        bad = (a, b, u, bool(C[t, i]), t)
             if bad is None:
+                if excluded:
+                    cav = self._connected_part(cav, inside, seeds)
+                    if len(cav) != len(inside):
+                        inside = set(cav)
+                        continue
                 return cav, boundary
-            a, b, u, cflag = bad
-            if u < 0 or cflag:
+            a, b, u, cflag, owner = bad
+            if not cflag and u >= 0 and u not in excluded:
+                if vstate[u] == 0:
+                    raise Deferred()
+                inside.add(u)
+                cav.append(u)
+            elif owner not in seedset:
+                # the edge may not go: give up the triangle behind it instead
+                inside.discard(owner)
+                cav.remove(owner)
+                excluded.add(owner)
+            elif u < 0 or cflag:
                 raise Blocked((a, b))
-            if vstate[u] == 0:
-                raise Deferred()
-            inside.add(u)
-            cav.append(u)
+            else:
+                raise Refused("cavity cannot be made star-shaped")
         raise Refused("cavity did not become star-shaped")
+
+    def _connected_part(self, cav: List[int], inside: Set[int], seeds: Sequence[int]) -> List[int]:
+        """The triangles of the cavity connected to its seeds (through shared edges)."""
+        keep = {int(s) for s in seeds}
+        stack = list(keep)
+        while stack:
+            t = stack.pop()
+            for u in self.N[t]:
+                u = int(u)
+                if u in inside and u not in keep:
+                    keep.add(u)
+                    stack.append(u)
+        return [t for t in cav if t in keep]
 
     def insert(self, q: np.ndarray, Mq: np.ndarray, seeds: Sequence[int],
                split_edge: Optional[Edge] = None) -> Tuple[int, List[int]]:

@@ -1,0 +1,111 @@
+"""Scripted meshing of a sketch: :func:`mesh_sketch`.
+
+Works in the FreeCAD GUI, under ``freecadcmd`` and in plain Python with FreeCAD importable
+(see :mod:`anisomesh.freecad.locate`).  No document object is needed; the document object of
+:mod:`anisomesh.freecad.feature` calls this same function on recompute.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+from typing import Callable, List, Optional
+
+import numpy as np
+
+
+from ..mesh import Mesh
+from .femwriter import build_femmesh
+from .quality import min_metric_angle
+from .settings import MeshSettings
+from .sketch import SketchError, SketchGeometry, build_domain, read_sketch
+
+#: FemMesh.write formats (by suffix) that :meth:`SketchMesh.write` accepts.
+WRITE_SUFFIXES = (".unv", ".inp", ".vtk", ".vtu", ".med", ".dat", ".z88")
+
+
+@dataclass
+class SketchMesh:
+    """The result of :func:`mesh_sketch`.
+
+    ``mesh`` is the 2-D first-order mesh in sketch coordinates (``mesh.curves`` evaluate the
+    Part geometry); ``femmesh`` the ``Fem.FemMesh`` in global coordinates (order as asked);
+    ``curve_geo[k]`` the sketch geometry index of ``mesh.curves[k]``; ``seconds`` the wall time
+    of meshing; ``min_metric_angle`` in degrees (see :mod:`anisomesh.freecad.quality`).
+    """
+
+    mesh: Mesh
+    femmesh: "object"
+    sketch_geometry: SketchGeometry
+    settings: MeshSettings
+    curve_geo: List[int]
+    metric: Callable
+    seconds: float
+    min_metric_angle: float
+
+    def write(self, path: str) -> None:
+        """Write the FEM mesh through ``FemMesh.write``; the format follows the suffix
+        (``.unv``, ``.inp``, ``.vtk``, ``.vtu``, ``.med``, ``.dat``, ``.z88``)."""
+        write_femmesh(self.femmesh, path)
+
+
+def write_femmesh(femmesh, path: str) -> None:
+    """``femmesh.write(path)`` after checking the suffix is one FemMesh can write."""
+    if not str(path).lower().endswith(WRITE_SUFFIXES):
+        raise ValueError(f"cannot write {path!r}: the suffix must be one of {', '.join(WRITE_SUFFIXES)}")
+    femmesh.write(str(path))
+
+
+def _curve_geo(mesh: Mesh) -> List[int]:
+    """Sketch geometry index of each of ``mesh.curves`` (the Domain keeps the input curves)."""
+    out = []
+    for k, c in enumerate(mesh.curves):
+        if not hasattr(c, "geo_index"):
+            raise SketchError(f"mesh curve {k} ({c!r}) is not a sketch curve")
+        out.append(int(c.geo_index))
+    return out
+
+
+def _point_nodes(mesh: Mesh, sg: SketchGeometry) -> List[int]:
+    """Mesh point index of each non-construction sketch point (they are mesh sites)."""
+    P = np.asarray(mesh.points)
+    return [int(np.argmin(np.hypot(*(P - p).T))) for p in sg.points]
+
+
+def mesh_sketch(sketch, settings: Optional[MeshSettings] = None,
+                progress: Optional[Callable[[float, str], Optional[bool]]] = None,
+                **options) -> SketchMesh:
+    """Mesh a ``Sketcher::SketchObject`` anisotropically; returns a :class:`SketchMesh`.
+
+    ``settings`` (a :class:`MeshSettings`) and/or keyword ``options`` (its field names, e.g.
+    ``h1=5, h2=1, angle=30, bl_geometry=[4], bl_normal=0.5, order=2``) choose the metric and
+    quality; keywords override ``settings``.  ``progress(fraction, message)`` is passed to
+    :func:`anisomesh.generate`; returning False cancels (``anisomesh.errors.Cancelled``).
+
+    Raises :class:`~anisomesh.freecad.sketch.SketchError` for sketch problems (naming the
+    geometry index), and the engine's errors (:mod:`anisomesh.errors`) otherwise.
+
+    Example (``freecadcmd`` or Python with FreeCAD importable)::
+
+        import FreeCAD
+        from anisomesh.freecad import mesh_sketch
+        doc = FreeCAD.openDocument("plate.FCStd")
+        result = mesh_sketch(doc.getObject("Sketch"), h1=4, h2=4, bl_geometry=[4],
+                             bl_normal=0.3, bl_growth=1.2, bl_tangent=2)
+        result.write("plate.inp")
+    """
+    from ..engine import generate
+
+    settings = replace(settings or MeshSettings(), **options) if options else (settings or MeshSettings())
+    sg = read_sketch(sketch)
+    domain = build_domain(sg)
+    metric = settings.metric(sg)
+    start = time.perf_counter()
+    mesh = generate(domain, metric, min_angle=float(settings.min_angle),
+                    gradation=settings.gradation_arg, max_sites=int(settings.max_sites),
+                    progress=progress)
+    curve_geo = _curve_geo(mesh)
+    femmesh = build_femmesh(mesh, curve_geo, sg.to_global, order=settings.order,
+                            point_geo=sg.point_geo, point_nodes=_point_nodes(mesh, sg))
+    seconds = time.perf_counter() - start
+    return SketchMesh(mesh, femmesh, sg, settings, curve_geo, metric, seconds,
+                      min_metric_angle(mesh, metric))

@@ -1,0 +1,61 @@
+"""The face a sketch bounds, as a document object FEM constraints can refer to.
+
+A ``Part::FeaturePython`` whose shape is the bullseye face of the sketch's closed wires
+(``Part.Face([outer, hole])`` is wrong in FreeCAD 0.20: it adds the hole's area).  Unlike
+``Part::Face`` it never fails a recompute: when the sketch bounds no valid face it keeps the
+previous shape and warns, so that the mesh object that depends on it still runs and reports
+the sketch error with geometry indices.  Stored in documents as
+``anisomesh.freecad.face.SketchFace``: never move or rename.
+"""
+from __future__ import annotations
+
+import FreeCAD
+import Part
+
+
+def face_of(sketch) -> "Part.Shape":
+    """The face (holes removed) bounded by the closed wires of ``sketch.Shape`` (global coordinates)."""
+    wires = [w for w in sketch.Shape.Wires if w.isClosed()]
+    if not wires:
+        raise ValueError(f"sketch {sketch.Label!r} has no closed wire")
+    return Part.makeFace(wires, "Part::FaceMakerBullseye")
+
+
+class SketchFace:
+    """Proxy of the face object; its ``Sketch`` property links the source sketch."""
+
+    Type = "Anisomesh::SketchFace"
+
+    def __init__(self, obj):
+        obj.Proxy = self
+        if not hasattr(obj, "Sketch"):
+            obj.addProperty("App::PropertyLink", "Sketch", "Base", "Sketch whose closed wires bound the face")
+
+    def execute(self, obj) -> None:
+        if obj.Sketch is None:
+            return
+        try:
+            shape = face_of(obj.Sketch)
+            if not shape.isValid() or shape.Area <= 0.0:
+                raise ValueError("the face maker made an invalid face")
+        except (ValueError, Part.OCCError, FreeCAD.Base.FreeCADError) as exc:
+            FreeCAD.Console.PrintWarning(f"{obj.Label}: no face from sketch {obj.Sketch.Label!r} "
+                                         f"({exc}); keeping the previous face\n")
+            return
+        obj.Shape = shape
+
+    def __getstate__(self):
+        return None
+
+    def __setstate__(self, state):
+        return None
+
+
+def make_face(sketch, name=None):
+    """The face object of ``sketch`` (not yet recomputed)."""
+    obj = sketch.Document.addObject("Part::FeaturePython", name or f"{sketch.Name}_Face")
+    SketchFace(obj)
+    obj.Sketch = sketch
+    if FreeCAD.GuiUp:
+        obj.ViewObject.Proxy = 0   # the plain Part view provider, no Python proxy to store
+    return obj
