@@ -24,8 +24,10 @@ $(PIP_STAMP): pyproject.toml
 deps-core: $(PIP_STAMP)
 deps: $(APT_STAMP) $(PIP_STAMP)
 
+# the built-in example sketch (lines, arcs, a B-spline, a hole) meshed through FreeCAD:
+# writes $(OUT)/freecad/example.FCStd, example.inp, example.unv and example.png
 example: deps
-	$(PYTHON) -m anisomesh example curves -o $(OUT)/curves.vtk --png $(OUT)/curves.png
+	$(FC_PYTHON) -m anisomesh.freecad.cli example --out $(OUT)/freecad
 
 test-core: deps-core
 	$(PYTHON) -m pytest -q tests --ignore=tests/freecad

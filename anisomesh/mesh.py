@@ -95,13 +95,17 @@ class Mesh:
         """Write the mesh; the format follows the suffix.
 
         ``.npz``: arrays ``points``, ``triangles`` (plus ``regions``, ``edges``,
-        ``edge_curve``, ``edge_params``); ``.vtk``, ``.vtu``, ``.msh`` and any other suffix
-        meshio knows: through meshio (triangles with a ``region`` cell field).
+        ``edge_curve``, ``edge_params``); ``.vtk``: legacy ASCII VTK written here (no
+        dependency; triangles with a ``region`` cell field); ``.vtu``, ``.msh`` and any
+        other suffix meshio knows: through meshio.
         """
         path = os.fspath(path)
         if path.endswith(".npz"):
             np.savez(path, points=self.points, triangles=self.triangles, regions=self.regions,
                      edges=self.edges, edge_curve=self.edge_curve, edge_params=self.edge_params)
+            return
+        if path.endswith(".vtk"):
+            self._save_legacy_vtk(path)
             return
         try:
             import meshio
@@ -117,3 +121,17 @@ class Mesh:
                          file_format="gmsh22", binary=False)
         else:
             meshio.write(path, meshio.Mesh(pts3, cells, cell_data=data))
+
+    def _save_legacy_vtk(self, path: str) -> None:
+        """Legacy ASCII VTK unstructured grid of the triangles, with the region per cell."""
+        n, m = len(self.points), len(self.triangles)
+        with open(path, "w", encoding="ascii") as f:
+            f.write("# vtk DataFile Version 3.0\nanisomesh triangle mesh\nASCII\nDATASET UNSTRUCTURED_GRID\n")
+            f.write(f"POINTS {n} double\n")
+            np.savetxt(f, np.hstack([self.points, np.zeros((n, 1))]), fmt="%.17g")
+            f.write(f"CELLS {m} {4 * m}\n")
+            np.savetxt(f, np.hstack([np.full((m, 1), 3), self.triangles]), fmt="%d")
+            f.write(f"CELL_TYPES {m}\n")
+            np.savetxt(f, np.full((m, 1), 5), fmt="%d")
+            f.write(f"CELL_DATA {m}\nSCALARS region int 1\nLOOKUP_TABLE default\n")
+            np.savetxt(f, self.regions.reshape(-1, 1), fmt="%d")

@@ -159,9 +159,15 @@ def test_cancel():
 def test_save_formats(tmp_path):
     d = Domain(square())
     mesh = anisomesh.generate(d, am.constant(0.2, 0.2))
-    for suffix in (".npz", ".vtk", ".msh"):
+    for suffix in (".npz", ".vtk"):
         path = tmp_path / f"m{suffix}"
         mesh.save(path)
         assert path.stat().st_size > 100
     z = np.load(tmp_path / "m.npz")
     assert np.array_equal(z["triangles"], mesh.triangles)
+    meshio = pytest.importorskip("meshio")
+    back = meshio.read(tmp_path / "m.vtk")       # our own VTK writer, read by meshio
+    assert np.array_equal(back.cells_dict["triangle"], mesh.triangles)
+    assert np.allclose(back.points[:, :2], mesh.points)
+    mesh.save(tmp_path / "m.msh")
+    assert len(meshio.read(tmp_path / "m.msh").cells_dict["triangle"]) == mesh.n_triangles

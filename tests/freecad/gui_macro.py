@@ -1,0 +1,115 @@
+# Run inside the real FreeCAD GUI (under xvfb-run) by test_fc_gui.py; not a pytest module.
+# Loads the Anisomesh workbench, makes a sketch, runs "Anisotropic mesh from sketch" on it,
+# presses Mesh in the task panel, saves a screenshot and writes the findings as JSON to
+# $ANISOMESH_GUI_RESULT.  Exits FreeCAD when done.
+import json
+import os
+import sys
+import traceback
+
+import FreeCAD
+import FreeCADGui
+
+result = {"steps": []}
+out = os.environ["ANISOMESH_GUI_RESULT"]
+shot = os.environ["ANISOMESH_GUI_SHOT"]
+mesh_too = os.environ.get("ANISOMESH_GUI_MESH", "1") == "1"
+
+
+def step(name, value=True):
+    result["steps"].append(name)
+    result[name] = value
+
+
+try:
+    sys.path.insert(0, os.path.dirname(out))
+    FreeCADGui.activateWorkbench("AnisomeshWorkbench")
+    step("workbench", FreeCADGui.activeWorkbench().name())
+    step("command_registered", "Anisomesh_MeshFromSketch" in FreeCADGui.listCommands())
+    import Part
+    import Sketcher  # noqa: F401
+    V = FreeCAD.Vector
+    doc = FreeCAD.newDocument("GuiTest")
+    sk = doc.addObject("Sketcher::SketchObject", "Sketch")
+    pts = [V(0, 0, 0), V(60, 0, 0), V(60, 30, 0), V(0, 30, 0)]
+    for i in range(4):
+        sk.addGeometry(Part.LineSegment(pts[i], pts[(i + 1) % 4]), False)
+    sk.addGeometry(Part.Circle(V(30, 15, 0), V(0, 0, 1), 6), False)
+    doc.recompute()
+    FreeCADGui.SendMsgToActiveView("ViewFit")
+    FreeCADGui.Selection.clearSelection()
+    cmd = FreeCADGui.Command.get("Anisomesh_MeshFromSketch")
+    FreeCADGui.updateGui()
+    step("inactive_without_selection", not cmd.isActive())
+    FreeCADGui.Selection.addSelection(sk)
+    FreeCADGui.updateGui()
+    step("active_with_sketch", cmd.isActive())
+    FreeCADGui.runCommand("Anisomesh_MeshFromSketch")
+    FreeCADGui.updateGui()
+    meshes = [o for o in doc.Objects if o.TypeId == "Fem::FemMeshObjectPython"]
+    step("mesh_object_created", len(meshes) == 1)
+    obj = meshes[0]
+    step("display_modes", [obj.ViewObject.DisplayMode] + list(obj.ViewObject.listDisplayModes()))
+    panel = FreeCADGui.Control.activeDialog()
+    step("task_panel_open", bool(panel))
+    from anisomesh.freecad.gui.taskpanel import TaskPanel
+    tp = [p for p in __import__("gc").get_objects() if isinstance(p, TaskPanel)][-1]
+    tp.form.h1.setValue(4.0)
+    tp.form.h2.setValue(1.5)
+    tp.form.angle.setValue(30.0)
+    tp.form.showEllipses.setChecked(True)
+    FreeCADGui.updateGui()
+    step("ellipses_drawn", tp.overlay.node is not None and not tp.form.error.text())
+    settings_before = tp.settings()
+    # boundary-layer edges picked from the 3D view (the sketch's circle is its Edge5)
+    FreeCADGui.Selection.clearSelection()
+    FreeCADGui.Selection.addSelection(sk, "Edge5")
+    tp.use_selected_edges()
+    step("selected_bl_geometry", tp.form.blGeometry.text())
+    tp.form.blGeometry.setText("")
+    FreeCADGui.Selection.clearSelection()
+    if mesh_too:
+        ok = tp.mesh()
+        step("mesh_ok", ok)
+        step("panel_error", tp.form.error.text())
+        step("panel_results", tp.form.results.text())
+        step("node_count", int(obj.NodeCount))
+        step("femmesh_nodes", int(obj.FemMesh.NodeCount))
+        # Cancel during a finer meshing: the previous mesh stays, the panel says why
+        from PySide import QtCore
+        tp.form.h1.setValue(0.6)
+        tp.form.h2.setValue(0.3)
+        QtCore.QTimer.singleShot(0, tp.form.cancelButton.click)
+        step("cancel_returned_ok", tp.mesh())
+        step("cancel_error", tp.form.error.text())
+        step("nodes_after_cancel", int(obj.FemMesh.NodeCount))
+        tp.load(settings_before)
+    FreeCADGui.updateGui()
+    # the window grab leaves the OpenGL view blank under Xvfb: render the 3D view offscreen
+    # and paint it into the MDI area of the grabbed window
+    from PySide import QtGui
+    view = FreeCADGui.ActiveDocument.ActiveView
+    view.viewTop()
+    view.fitAll()
+    mw = FreeCADGui.getMainWindow()
+    mdi = mw.findChild(QtGui.QMdiArea)
+    rect = mdi.viewport().geometry()
+    rect.moveTopLeft(mdi.viewport().mapTo(mw, rect.topLeft() - rect.topLeft()))
+    view_png = shot.replace(".png", "_3dview.png")
+    view.saveImage(view_png, rect.width(), rect.height(), "White")
+    step("view_image", os.path.exists(view_png))
+    pix = mw.grab()
+    painter = QtGui.QPainter(pix)
+    painter.drawImage(rect, QtGui.QImage(view_png))
+    painter.end()
+    pix.save(shot)
+    step("screenshot", os.path.exists(shot))
+    tp.accept()
+    FreeCADGui.updateGui()
+    step("panel_closed", not FreeCADGui.Control.activeDialog())
+except Exception:  # report everything to the test
+    result["error"] = traceback.format_exc()
+finally:
+    with open(out, "w", encoding="utf-8") as fh:
+        json.dump(result, fh, indent=1)
+    os._exit(0)

@@ -1,0 +1,90 @@
+"""Reading sketches: every geometry type, construction geometry, points, placement."""
+from __future__ import annotations
+
+
+import numpy as np
+import pytest
+
+import FreeCAD
+
+from anisomesh.freecad.curves import CURVE_TYPES
+from anisomesh.freecad.sketch import read_sketch
+
+from fc_sketches import all_types_sketch
+
+
+def test_reads_every_geometry_type(doc):
+    sk, geo = all_types_sketch(doc)
+    sg = read_sketch(sk)
+    kinds = {c.type_name for c in sg.curves}
+    assert kinds == set(CURVE_TYPES)
+    assert geo["Construction"] not in sg.curve_geo            # construction geometry skipped
+    assert sg.point_geo == [geo["Point"]]
+    np.testing.assert_allclose(sg.points, [[45.0, 30.0]])
+    periodic = sg.curve_of_geometry(geo["PeriodicBSpline"])
+    assert periodic.geometry.isPeriodic()
+    assert len(sg.curves) == len(sk.Geometry) - 2               # all but the point and construction
+    assert "sketch geometry %d (ArcOfParabola)" % geo["ArcOfParabola"] == \
+        sg.curve_of_geometry(geo["ArcOfParabola"]).describe()
+
+
+def test_part_curve_protocol_evaluates_part(doc):
+    sk, geo = all_types_sketch(doc)
+    sg = read_sketch(sk)
+    for c in sg.curves:
+        t = np.linspace(c.t0, c.t1, 7)
+        p = c.point(t)
+        assert p.shape == (7, 2) and c.point(t[3]).shape == (2,)
+        for u, q in zip(t, p):
+            v = c.geometry.value(float(u))
+            assert (v.x, v.y) == (q[0], q[1])                   # exactly Part's value
+        # derivative = d point / dt (central differences)
+        h = 1e-6 * (c.t1 - c.t0)
+        tm = t[1:-1]
+        fd = (c.point(tm + h) - c.point(tm - h)) / (2 * h)
+        np.testing.assert_allclose(c.derivative(tm), fd, rtol=1e-5, atol=1e-6 * np.abs(fd).max())
+        # projection back onto the curve
+        np.testing.assert_allclose(c.project(p[1:-1]), tm, atol=1e-7 * (c.t1 - c.t0))
+        assert np.all(c.distance(p) < 1e-9)
+
+
+def test_placement_maps_to_global(doc):
+    pl = FreeCAD.Placement(FreeCAD.Vector(10, -5, 30), FreeCAD.Rotation(FreeCAD.Vector(1, 1, 0), 35))
+    sk, geo = all_types_sketch(doc, placement=pl)
+    sg = read_sketch(sk)
+    xy = np.array([[0.0, 0.0], [45.0, 30.0], [-3.0, 7.5]])
+    g = sg.to_global(xy)
+    for (x, y), q in zip(xy, g):
+        v = pl.multVec(FreeCAD.Vector(x, y, 0))
+        np.testing.assert_allclose(q, [v.x, v.y, v.z], atol=1e-12)
+    # and the sketch's own shape (global) holds the mapped curve points
+    c = sg.curve_of_geometry(geo["ArcOfEllipse"])
+    p = sg.to_global(c.point(np.linspace(c.t0, c.t1, 5)))
+    dist = [sk.Shape.distToShape(__import__("Part").Vertex(FreeCAD.Vector(*q)))[0] for q in p]
+    assert max(dist) < 1e-9
+
+
+def test_not_a_sketch_is_refused(doc):
+    box = doc.addObject("Part::Box", "Box")
+    from anisomesh.freecad.sketch import SketchError
+    with pytest.raises(SketchError, match="not a Sketcher::SketchObject"):
+        read_sketch(box)
+
+
+def test_sketch_without_curves_is_refused(doc):
+    from anisomesh.freecad.sketch import SketchError
+    import Part
+    sk = doc.addObject("Sketcher::SketchObject", "OnlyPoint")
+    sk.addGeometry(Part.Point(FreeCAD.Vector(1, 2, 0)), False)
+    doc.recompute()
+    with pytest.raises(SketchError, match="no non-construction curves"):
+        read_sketch(sk)
+
+
+def test_second_derivative_evaluates_part(doc):
+    sk, geo = all_types_sketch(doc)
+    for c in read_sketch(sk).curves:
+        t = np.linspace(c.t0, c.t1, 9)[1:-1]
+        h = 1e-5 * (c.t1 - c.t0)
+        fd = (c.derivative(t + h) - c.derivative(t - h)) / (2 * h)
+        np.testing.assert_allclose(c.second_derivative(t), fd, rtol=1e-4, atol=1e-5 * (np.abs(fd).max() + 1))
