@@ -11,7 +11,7 @@ metric length (so sizes grow by about a factor ``beta`` per mesh edge), and it c
 exactly along a chain of points, so propagating it between grid neighbours reproduces the
 direct bound.  The graded metric is ``M_i ∩ grow(M_j, x_i - x_j)`` over all ``j``
 (intersection by simultaneous reduction: the smaller size wins), which is never coarser
-than the input.
+than the input at the grid nodes.
 
 Where the metric turns (a curved shock whose radius of curvature is comparable to the
 tangential size) the intersection of rotated thin ellipses also shrinks sizes below the
@@ -27,13 +27,17 @@ Computation: the input metric is sampled on a regular background grid over ``bou
 the constraint is propagated between the 8 grid neighbours by directional sweeps (for each
 of the 8 neighbour offsets, one sweep through the grid in that direction, a whole
 column/row at a time, vectorised), repeated until a pass changes no node (at most
-``max_passes``).  Grid spacing: a third of the smallest size found by sampling the metric on a
+``max_passes``).  Grid spacing: half the smallest size found by sampling the metric on a
 200 x 200 lattice (and the metric's own ``h_min`` when it has one), enlarged when needed to
 keep the grid at or below ``max_nodes`` (default 1 M nodes; measured: 201 x 201 in 0.1 s per
 pass, 1001 x 1001 in 0.8 s per pass; a pass is 8 sweeps).
 Between nodes the graded tensors are interpolated bilinearly in log-Euclidean space
-(``exp`` of interpolated ``log M``), then intersected with the raw metric at the query
-point.  Points outside ``bounds`` are clamped onto it.
+(``exp`` of interpolated ``log M``), which keeps the field as smooth as the grid made it.
+Intersecting the result with the raw metric at the query point as well (tried) brought back
+the raw metric's sharp minima between nodes and broke the gradation bound (shock: up to 3x
+per unit length), so the graded field is never coarser than the input at the grid nodes and,
+between them, only within the half-cell interpolation.  Points outside ``bounds`` are
+clamped onto it.
 """
 from __future__ import annotations
 
@@ -49,10 +53,8 @@ from .tensors import eig_abc, intersect_abc, join, spectral_abc, split
 
 #: side of the sampling lattice used to find the metric's smallest size
 SAMPLE_SIDE = 200
-#: grid nodes per smallest size: the graded field is intersected with the raw metric at each
-#: query point, so a grid no finer than the smallest size lets the raw metric's sharp minimum
-#: between nodes break the gradation bound (measured on ``shock``: up to 3x per unit length)
-GRID_REFINE = 3.0
+#: grid nodes per smallest size, so that the raw metric's minima fall near a node
+GRID_REFINE = 2.0
 #: a node is updated when A - grow(B) has an eigenvalue below -CHANGE_RTOL * trace(A)
 CHANGE_RTOL = 1e-6
 
@@ -210,8 +212,7 @@ class Graded(Metric):
         comps = [L[i, j] * w00 + L[i, j + 1] * w01 + L[i + 1, j] * w10 + L[i + 1, j + 1] * w11
                  for L in self._log]
         ga, gb, gc = spectral_abc(*comps, np.exp)
-        raw = split(check_metric(self.raw(pts), pts))
-        return join(*intersect_abc(ga, gb, gc, *raw))
+        return join(ga, gb, gc)
 
     def describe(self) -> str:
         ny, nx = self.shape
@@ -225,7 +226,7 @@ def graded(metric: MetricFn, beta: float, bounds: Bounds, max_nodes: int = 1_000
     ``(xmin, ymin, xmax, ymax)`` or an object with ``.bbox`` (e.g. a Domain).
 
     ``beta`` >= 1 (1.3 in MMG, 1.5 is anisomesh's default); ``max_nodes`` caps the
-    background grid, ``max_passes`` the sweeps.  Never coarser than ``metric``.
+    background grid, ``max_passes`` the sweeps.  Never coarser than ``metric`` at the grid nodes.
     ``keep_directions`` switches from the full intersection to the direction-preserving
     reduction (see the module docstring): less refinement where the metric turns, but the
     growth bound then holds only along the principal directions.
