@@ -13,7 +13,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from .errors import AnisomeshError, MetricError, SiteBudgetError
+from .errors import AnisomeshError, Cancelled, MetricError, SiteBudgetError
 from .mesh import Mesh
 from .voronoi.refine import RefineOptions, Refiner
 
@@ -48,12 +48,17 @@ def _clamped(metric, h_min: Optional[float], h_max: Optional[float]):
 #: 1.9-2.4x the graded metric's expected count (shock, boundary_layer_hole), against
 #: 1.30-1.43x at 1.3 for about the same triangle count.
 DEFAULT_GRADATION = 1.3
+#: largest Voronoi radius of a triangle, in metric units.  An equilateral unit triangle has
+#: 1/sqrt(3) = 0.58; refinement stops short of the bound, so 0.9 is what centres the metric
+#: edge lengths on 1 (measured on the reference cases: mean 1.00-1.07, count 0.93-1.06x the
+#: expected; 0.72 gave means of 0.83-0.99 and up to 1.43x).
+SIZE_BOUND = 0.9
 
 
 def generate(domain, metric, min_angle: float = 20.0, gradation: Optional[float] = DEFAULT_GRADATION,
              max_sites: int = 1_000_000, progress: Optional[ProgressCallback] = None, *,
              h_min: Optional[float] = None, h_max: Optional[float] = None,
-             seed: bool = True, size_bound: float = 0.72) -> Mesh:
+             seed: bool = True, size_bound: float = SIZE_BOUND) -> Mesh:
     """Mesh ``domain`` for ``metric`` by anisotropic Voronoi refinement.
 
     Parameters
@@ -94,20 +99,24 @@ def generate(domain, metric, min_angle: float = 20.0, gradation: Optional[float]
                          progress=progress, expected=expected,
                          curve_length=1.0 if seed else np.inf, seed_interior=seed)
     ref = Refiner(domain, field, opts)
-    if progress is not None:
-        progress(0.0, "seeding curves")
     t1 = time.perf_counter()
-    ref.seed()
-    ref.recover_curves()
-    ref.drop_outside()
-    timings["initial_s"] = time.perf_counter() - t1
-    t2 = time.perf_counter()
     try:
+        _notify(progress, 0.0, f"seeding (about {expected:.0f} triangles expected)")
+        ref.seed()
+        _notify(progress, 0.05, f"initial triangulation of {ref.tri.n} sites")
+        ref.recover_curves()
+        ref.drop_outside()
+        timings["initial_s"] = time.perf_counter() - t1
+        _notify(progress, 0.1, "refining")
+        t2 = time.perf_counter()
         ref.refine()
     except AnisomeshError as exc:
-        if hasattr(exc, "mesh") and exc.mesh is None:
-            exc.mesh = _to_mesh(ref, domain, expected, timings)
-            exc.mesh.metric = field
+        if hasattr(exc, "mesh") and exc.mesh is None and getattr(ref, "tri", None) is not None:
+            try:  # the partial mesh, when the state has one (curves recovered)
+                exc.mesh = _to_mesh(ref, domain, expected, timings)
+                exc.mesh.metric = field
+            except AnisomeshError:
+                exc.mesh = None
         raise
     timings["refine_s"] = time.perf_counter() - t2
     timings["total_s"] = time.perf_counter() - t0
@@ -116,6 +125,12 @@ def generate(domain, metric, min_angle: float = 20.0, gradation: Optional[float]
     if progress is not None:
         progress(1.0, f"done: {mesh.n_triangles} triangles")
     return mesh
+
+
+def _notify(progress: Optional[ProgressCallback], fraction: float, message: str) -> None:
+    """Report progress; a callback returning False cancels the run."""
+    if progress is not None and progress(fraction, message) is False:
+        raise Cancelled("meshing cancelled by the caller")
 
 
 def _to_mesh(ref: Refiner, domain, expected: float, timings: dict) -> Mesh:

@@ -50,7 +50,7 @@ class CurveEdge:
 @dataclass
 class RefineOptions:
     min_angle: float = 20.0            # degrees, measured by each vertex's metric
-    size_bound: float = 0.72           # max Voronoi radius r_t, in metric units
+    size_bound: float = 0.9            # max Voronoi radius r_t, in metric units
     curve_length: float = 1.0          # target metric length of curve edges at seeding
     seed_interior: bool = True         # pack interior sites before refining
     max_sites: int = 2_000_000

@@ -6,11 +6,11 @@ vertex.  Instead the interior is seeded in one pass with sites about one metric 
 
 1. a quadtree over the domain's bounding box is refined until the metric is nearly constant on
    each leaf (log-Euclidean variation between a leaf's centre and its corners below a bound);
-2. each leaf is filled with the points of the unit equilateral lattice of its centre metric
-   (lattice points ``F^-1 u`` for ``u`` on the unit triangular lattice), those inside the leaf;
+2. each leaf is filled with the points of an equilateral lattice of its centre metric
+   (``F^-1 u`` for ``u`` on a triangular lattice of half a metric unit), those inside the leaf;
 3. points outside the domain, or closer than ``clearance`` metric units to a curve site, are
    dropped, and points closer than ``spacing_min`` to an earlier kept point (in either metric)
-   are dropped greedily in a deterministic order.
+   are dropped greedily in a deterministic order: a maximal well-spaced subset.
 
 Refinement then only mends the seams between leaves and the layer next to the curves.
 """
@@ -28,6 +28,12 @@ LEAF_VARIATION = 0.35
 #: a leaf is split at least while it is larger than this many of its largest sizes
 LEAF_SIZES = 6.0
 MAX_LEVELS = 24
+#: candidates come from a lattice twice finer than the target (metric units), so that the
+#: greedy thinning fills narrow leaves and the seams between leaves (measured: shock at scale
+#: 3 seeded 2618 sites instead of 2063 of the 3515 expected)
+CANDIDATE_SPACING = 0.5
+#: kept sites are at least this far apart (metric units, in either site's metric)
+SPACING_MIN = 0.8
 
 
 def _spd_parts(M: np.ndarray):
@@ -68,11 +74,12 @@ def _leaves(metric, bbox) -> List[np.ndarray]:
     return leaves
 
 
-def _lattice_in_leaf(cx: float, cy: float, half: float, M: np.ndarray) -> np.ndarray:
-    """Points of the unit equilateral lattice of metric M inside the square leaf."""
+def _lattice_in_leaf(cx: float, cy: float, half: float, M: np.ndarray, spacing: float) -> np.ndarray:
+    """Points of the equilateral lattice of metric M with edges of ``spacing`` metric units
+    inside the square leaf."""
     w, U = np.linalg.eigh(M)
-    F = (U * np.sqrt(w)) @ U.T
-    Finv = (U / np.sqrt(w)) @ U.T
+    F = (U * np.sqrt(w)) @ U.T / spacing
+    Finv = (U / np.sqrt(w)) @ U.T * spacing
     box = np.array([[cx - half, cy - half], [cx + half, cy - half], [cx + half, cy + half], [cx - half, cy + half]])
     u = box @ F.T
     r3 = math.sqrt(3.0) / 2.0
@@ -139,11 +146,12 @@ def _thin(X: np.ndarray, M: np.ndarray, radius: float, keep_fixed: int, only_fix
 
 
 def interior_sites(domain, metric, fixed: np.ndarray, fixed_metrics: np.ndarray,
-                   spacing_min: float = 0.75, clearance: float = 0.8) -> np.ndarray:
+                   spacing_min: float = SPACING_MIN, clearance: float = 0.8,
+                   candidate_spacing: float = CANDIDATE_SPACING) -> np.ndarray:
     """Interior sites about one metric unit apart, clear of the ``fixed`` (curve) sites."""
     leaves = np.vstack(_leaves(metric, domain.bbox))
     Mc = np.asarray(metric(leaves[:, :2]), dtype=float)
-    chunks = [_lattice_in_leaf(cx, cy, h, M) for (cx, cy, h), M in zip(leaves, Mc)]
+    chunks = [_lattice_in_leaf(cx, cy, h, M, candidate_spacing) for (cx, cy, h), M in zip(leaves, Mc)]
     X = np.vstack([c for c in chunks if len(c)]) if any(len(c) for c in chunks) else np.zeros((0, 2))
     if not len(X):
         return X
