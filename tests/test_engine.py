@@ -171,3 +171,21 @@ def test_save_formats(tmp_path):
     assert np.allclose(back.points[:, :2], mesh.points)
     mesh.save(tmp_path / "m.msh")
     assert len(meshio.read(tmp_path / "m.msh").cells_dict["triangle"]) == mesh.n_triangles
+
+
+@pytest.mark.parametrize("degrees", [10.0, 3.0])
+def test_small_input_angles_terminate_with_exemptions(degrees):
+    a = math.radians(degrees)
+    tip = (math.cos(a), math.sin(a))
+    d = Domain([Segment((0, 0), (1, 0)), CircularArc((0, 0), 1.0, 0.0, a), Segment(tip, (0, 0))])
+    mesh = anisomesh.generate(d, am.constant(0.05, 0.05))
+    check(mesh, d)
+    assert mesh.stats["exempt_triangles"] > 0 and mesh.exempt.sum() == mesh.stats["exempt_triangles"]
+
+
+def test_angle_above_the_proven_bound_stops_at_the_budget_with_the_partial_mesh():
+    d = Domain(square())
+    with pytest.raises(SiteBudgetError) as err:
+        anisomesh.generate(d, am.constant(0.1, 0.1), min_angle=45.0, max_sites=600)
+    partial = err.value.mesh
+    assert partial is not None and partial.n_triangles > 100

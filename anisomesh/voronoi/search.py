@@ -33,13 +33,15 @@ class SiteIndex:
 
     def __init__(self, P: np.ndarray, M: np.ndarray):
         self.P, self.M = P, M
+        self.buckets: List[Tuple[np.ndarray, np.ndarray, float, cKDTree, np.ndarray, np.ndarray]] = []
+        if not len(P):
+            return
         L = _sym_fn(M, np.log)
         key = np.floor(np.stack([L[:, 0, 0], L[:, 0, 1], L[:, 1, 1]], axis=1) / LOG_STEP).astype(np.int64)
         _, label = np.unique(key, axis=0, return_inverse=True)
         label = label.reshape(-1)
         order = np.argsort(label, kind="stable")
         bounds = np.flatnonzero(np.diff(label[order])) + 1
-        self.buckets: List[Tuple[np.ndarray, np.ndarray, float, cKDTree, np.ndarray, np.ndarray]] = []
         for ids in np.split(order, bounds):
             MB = _sym_fn(L[ids].mean(axis=0), np.exp)
             FB = _sym_fn(MB, np.sqrt)
