@@ -202,10 +202,18 @@ def test_graded_bounds_growth_and_never_coarser():
     beta = 1.5
     g = am.graded(raw, beta, (0.0, 0.0, 1.0, 1.0))
     assert g.passes < 10 and g.shape[0] * g.shape[1] <= 1_000_000
+    # never coarser at the grid nodes ...
+    gx, gy = np.meshgrid(g.xs, g.ys)
+    nodes = np.column_stack([gx.ravel(), gy.ravel()])
+    Gn, Rn = g(nodes), raw(nodes)
+    tol = 1e-9 * np.abs(Gn).max(axis=(1, 2))
+    assert (np.linalg.eigvalsh(Gn - Rn)[:, 0] > -tol).all()
+    # ... and between them only by the half-cell interpolation across the jump
     pts = RNG.uniform(0, 1, (3000, 2))
     G, R = g(pts), raw(pts)
-    tol = 1e-9 * np.abs(G).max(axis=(1, 2))
-    assert (np.linalg.eigvalsh(G - R)[:, 0] > -tol).all()   # never coarser
+    Li = np.linalg.inv(np.linalg.cholesky(G))
+    coarser = np.sqrt(np.linalg.eigvalsh(Li @ R @ np.transpose(Li, (0, 2, 1)))[:, 1])
+    assert coarser.max() < 1.45 and np.mean(coarser > 1 + 1e-9) < 0.01
     # isotropic growth from the spike: h(r) <= 0.005 + ln(beta) (r - 0.05), up to the grid's
     # octagonal distance (8 neighbours: within 8.3 %) and interpolation
     r = np.hypot(pts[:, 0] - 0.5, pts[:, 1] - 0.5)

@@ -27,7 +27,7 @@ Computation: the input metric is sampled on a regular background grid over ``bou
 the constraint is propagated between the 8 grid neighbours by directional sweeps (for each
 of the 8 neighbour offsets, one sweep through the grid in that direction, a whole
 column/row at a time, vectorised), repeated until a pass changes no node (at most
-``max_passes``).  Grid spacing: half the smallest size found by sampling the metric on a
+``max_passes``).  Grid spacing: the smallest size found by sampling the metric on a
 200 x 200 lattice (and the metric's own ``h_min`` when it has one), enlarged when needed to
 keep the grid at or below ``max_nodes`` (default 1 M nodes; measured: 201 x 201 in 0.1 s per
 pass, 1001 x 1001 in 0.8 s per pass; a pass is 8 sweeps).
@@ -53,8 +53,9 @@ from .tensors import eig_abc, intersect_abc, join, spectral_abc, split
 
 #: side of the sampling lattice used to find the metric's smallest size
 SAMPLE_SIDE = 200
-#: grid nodes per smallest size, so that the raw metric's minima fall near a node
-GRID_REFINE = 2.0
+#: grid nodes per smallest size (2 was measured too: 2.3-2.8x slower on shock and
+#: boundary_layer_hole, expected counts 1-4% higher, meshes of the same quality)
+GRID_REFINE = 1.0
 #: a node is updated when A - grow(B) has an eigenvalue below -CHANGE_RTOL * trace(A)
 CHANGE_RTOL = 1e-6
 
