@@ -64,12 +64,13 @@ class SiteIndex:
                                   (q[:, 1] >= lo[1] - reach) & (q[:, 1] <= hi[1] + reach))
             if not len(near):
                 continue
-            lists = tree.query_ball_point(q[near] @ FB.T, radius[near])
-            lens = np.fromiter((len(x) for x in lists), dtype=np.int64, count=len(lists))
-            if not lens.sum():
+            # all pairs within the largest radius at once (C loop), then the exact test
+            pairs = cKDTree(q[near] @ FB.T).sparse_distance_matrix(
+                tree, float(radius[near].max()), output_type="ndarray")
+            if not len(pairs):
                 continue
-            qi = np.repeat(near, lens)
-            w = ids[np.concatenate([np.asarray(x, dtype=np.int64) for x in lists if len(x)])]
+            qi = near[pairs["i"]]
+            w = ids[pairs["j"]]
             close = dist2(q[qi], self.P[w], self.M[w]) < r2[qi]
             out_q.append(qi[close])
             out_w.append(w[close])
