@@ -62,6 +62,8 @@ class SiteIndex:
             reach = radius / np.sqrt(np.linalg.eigvalsh(FB.T @ FB)[0])
             near = np.flatnonzero((q[:, 0] >= lo[0] - reach) & (q[:, 0] <= hi[0] + reach) &
                                   (q[:, 1] >= lo[1] - reach) & (q[:, 1] <= hi[1] + reach))
+            if len(near) > 64:
+                near = near[self._near_cells(ids, q[near], float(reach[near].max()))]
             if not len(near):
                 continue
             # all pairs within the largest radius at once (C loop), then the exact test
@@ -77,6 +79,32 @@ class SiteIndex:
         if not out_q:
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
         return np.concatenate(out_q), np.concatenate(out_w)
+
+    def _near_cells(self, ids: np.ndarray, q: np.ndarray, reach: float) -> np.ndarray:
+        """Mask of the queries within ``reach`` (Euclidean, up to a cell) of a site of ``ids``.
+
+        A bucket's bounding box can span the domain (a bucket of a long thin shock band); an
+        occupancy grid of cells of side ``reach``, dilated by one cell, keeps only the
+        queries next to its sites.
+        """
+        origin = self.P[ids].min(axis=0)
+        cs = np.floor((self.P[ids] - origin) / reach).astype(np.int64)
+        nx, ny = int(cs[:, 0].max()) + 3, int(cs[:, 1].max()) + 3
+        if nx * ny > 16_000_000:
+            return np.ones(len(q), dtype=bool)
+        occ = np.zeros((nx, ny), dtype=bool)
+        occ[cs[:, 0] + 1, cs[:, 1] + 1] = True
+        grown = occ.copy()
+        grown[1:] |= occ[:-1]
+        grown[:-1] |= occ[1:]
+        occ = grown.copy()
+        occ[:, 1:] |= grown[:, :-1]
+        occ[:, :-1] |= grown[:, 1:]
+        cq = np.floor((q - origin) / reach).astype(np.int64) + 1
+        inside = (cq[:, 0] >= 0) & (cq[:, 0] < nx) & (cq[:, 1] >= 0) & (cq[:, 1] < ny)
+        hit = np.zeros(len(q), dtype=bool)
+        hit[inside] = occ[cq[inside, 0], cq[inside, 1]]
+        return hit
 
     def any_closer(self, q: np.ndarray, r2: np.ndarray, owners: np.ndarray, rel: float = 1e-9) -> np.ndarray:
         """For each query point, is some site other than its ``owners`` closer than r2?
