@@ -191,6 +191,7 @@ class Refiner:
         if not len(ids):
             return ids
         self._grow_flags()
+        self.stats["evaluated"] = self.stats.get("evaluated", 0) + len(ids)
         T = tri.T[ids]
         Pt, Mt = tri.P[T], tri.M[T]
         q, r2, ok = voronoi_vertices_newton(Pt, Mt)
