@@ -255,18 +255,39 @@ class DualTriangulation:
         return ids
 
     def flip(self, t: int, i: int) -> Optional[List[int]]:
-        """Flip the edge opposite vertex i of t, if the quadrilateral is strictly convex."""
-        u = int(self.N[t, i])
-        if u < 0 or self.C[t, i]:
+        """Flip the edge opposite vertex i of t, if the quadrilateral is strictly convex.
+
+        Triangle t = (p, a, b) and its neighbour u = (w, b, a) become (p, a, w) and
+        (p, w, b); the four outer links are re-pointed directly (the general
+        :meth:`replace` gives the same result, more slowly, and flips are the most frequent
+        change).
+        """
+        N, C, T = self.N, self.C, self.T
+        u = int(N[t, i])
+        if u < 0 or C[t, i]:
             return None
-        tt = self.T[t]
-        p, a, b = int(tt[i]), int(tt[(i + 1) % 3]), int(tt[(i + 2) % 3])
+        p, a, b = int(T[t, i]), int(T[t, (i + 1) % 3]), int(T[t, (i + 2) % 3])
         j = self.edge_index(u, a, b)
-        w = int(self.T[u, j])
+        w = int(T[u, j])
         P = self.P
         if _orient(P[p], P[a], P[w]) <= 0 or _orient(P[p], P[w], P[b]) <= 0:
             return None
-        return self.replace([t, u], [(p, a, w), (p, w, b)])
+        i1, i2, j1, j2 = (i + 1) % 3, (i + 2) % 3, (j + 1) % 3, (j + 2) % 3
+        nb_bp, c_bp = int(N[t, i1]), bool(C[t, i1])    # across (b, p)
+        nb_pa, c_pa = int(N[t, i2]), bool(C[t, i2])    # across (p, a)
+        nb_aw, c_aw = int(N[u, j1]), bool(C[u, j1])    # across (a, w)
+        nb_wb, c_wb = int(N[u, j2]), bool(C[u, j2])    # across (w, b)
+        self.alive[[t, u]] = False
+        t1, t2 = self._add_triangles([(p, a, w), (p, w, b)])
+        N[t1] = (nb_aw, t2, nb_pa)
+        C[t1] = (c_aw, False, c_pa)
+        N[t2] = (nb_wb, nb_bp, t1)
+        C[t2] = (c_wb, c_bp, False)
+        for nb, old, new in ((nb_aw, u, t1), (nb_wb, u, t2), (nb_pa, t, t1), (nb_bp, t, t2)):
+            if nb >= 0:
+                row = N[nb]
+                row[row == old] = new
+        return [t1, t2]
 
     def cavity(self, q: np.ndarray, Mq: np.ndarray, seeds: Sequence[int],
                removed_edge: Optional[Edge] = None, grow: bool = True
