@@ -189,3 +189,14 @@ def test_angle_above_the_proven_bound_stops_at_the_budget_with_the_partial_mesh(
         anisomesh.generate(d, am.constant(0.1, 0.1), min_angle=45.0, max_sites=600)
     partial = err.value.mesh
     assert partial is not None and partial.n_triangles > 100
+
+
+def test_bare_prcg_switch_runs_the_seed_algorithm_without_seeding():
+    """seed=False starts from the bare PRCG (no curve or interior seeding), for comparison."""
+    d = Domain(square())
+    m = am.from_sizes(lambda x, y: (0.05 + 0.2 * np.abs(x - 0.5), 0.1 + 0 * x, 0.3 + 0 * x))
+    bare = anisomesh.generate(d, m, seed=False)
+    seeded = anisomesh.generate(d, m)
+    check(bare, d)
+    assert bare.stats["seeded_sites"] == 4          # the corners only
+    assert seeded.stats["seeded_sites"] > 10 * bare.stats["seeded_sites"]
