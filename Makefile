@@ -17,8 +17,9 @@ $(APT_STAMP):
 	else echo "not root or no apt-get: install$(APT_PACKAGES) yourself"; fi
 	@touch $@
 
-$(PIP_STAMP): pyproject.toml
+$(PIP_STAMP): pyproject.toml bench/requirements.txt
 	$(PYTHON) -m pip install -q -e '.[test]'
+	$(PYTHON) -m pip install -q -r bench/requirements.txt
 	@touch $@
 
 deps-core: $(PIP_STAMP)

@@ -9,6 +9,11 @@ __version__ = "0.1.0"
 
 __all__ = ["Domain", "Mesh", "generate", "verify", "geometry", "metric", "errors"]
 
+# bound eagerly: a lazy attribute would be shadowed by the submodule of the same name as soon
+# as anything imports ``anisomesh.verify`` (the module), and ``anisomesh.verify(...)`` would
+# then call a module
+from .verify import verify  # noqa: E402
+
 
 def __getattr__(name):  # PEP 562 lazy re-exports
     if name == "Domain":
@@ -20,9 +25,6 @@ def __getattr__(name):  # PEP 562 lazy re-exports
     if name == "generate":
         from .engine import generate
         return generate
-    if name == "verify":
-        from .verify import verify
-        return verify
     if name in ("geometry", "metric", "errors", "examples"):
         import importlib
         return importlib.import_module(f".{name}", __name__)

@@ -200,3 +200,8 @@ def test_bare_prcg_switch_runs_the_seed_algorithm_without_seeding():
     check(bare, d)
     assert bare.stats["seeded_sites"] == 4          # the corners only
     assert seeded.stats["seeded_sites"] > 10 * bare.stats["seeded_sites"]
+
+
+def test_verify_stays_the_function_after_importing_its_module():
+    import anisomesh.verify  # noqa: F401  (the submodule of the same name)
+    assert callable(anisomesh.verify)

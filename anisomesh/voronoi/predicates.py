@@ -108,3 +108,28 @@ def in_wedge(q: np.ndarray, v: np.ndarray, Mv: np.ndarray, w: np.ndarray, Mw: np
     s1 = np.einsum("...i,...ij,...j->...", q - v, Mv, w - v)
     s2 = np.einsum("...i,...ij,...j->...", q - w, Mw, v - w)
     return (s1 > 0) & (s2 > 0)
+
+
+def wedge_bisector_points(pa: np.ndarray, Ma: np.ndarray, pb: np.ndarray, Mb: np.ndarray) -> np.ndarray:
+    """Where the two boundary lines of wedge(a, b) meet the bisector d_a = d_b.
+
+    The boundary through a is ``{q : (q-a)^T M_a (b-a) = 0}``, a line; on it the bisector
+    equation is a quadratic in the line parameter.  Returns (k, 4, 2): two roots per line,
+    NaN where there is none.  A Voronoi arc of (a, b) leaves the wedge exactly where it
+    crosses one of these points (DESIGN.md section 3: wedges are tested on arcs).
+    """
+    pts = []
+    for o, g in ((pa, np.einsum("kij,kj->ki", Ma, pb - pa)), (pb, np.einsum("kij,kj->ki", Mb, pa - pb))):
+        n = np.stack([-g[:, 1], g[:, 0]], axis=1)            # direction of the boundary line
+        da, db = o - pa, o - pb
+        A = dist2(n, 0.0, Ma) - dist2(n, 0.0, Mb)
+        B = np.einsum("ki,kij,kj->k", n, Ma, da) - np.einsum("ki,kij,kj->k", n, Mb, db)
+        C = dist2(da, 0.0, Ma) - dist2(db, 0.0, Mb)
+        disc = B * B - A * C
+        with np.errstate(invalid="ignore", divide="ignore"):
+            sq = np.sqrt(disc)
+            qq = -(B + np.where(B < 0, -sq, sq))
+            for s in (qq / A, C / qq):
+                s = np.where(disc >= 0, s, np.nan)
+                pts.append(o + s[:, None] * n)
+    return np.stack(pts, axis=1)

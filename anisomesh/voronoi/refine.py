@@ -23,7 +23,7 @@ from ..errors import Cancelled, RefinementError, SiteBudgetError
 from ..geometry import ops
 from .conic import voronoi_vertices_all_roots_batch
 from .corners import exempt_triangles, small_input_angles
-from .predicates import dist2, in_wedge, metric_angles, voronoi_vertices_newton
+from .predicates import dist2, in_wedge, metric_angles, voronoi_vertices_newton, wedge_bisector_points
 from .search import SiteIndex
 from .seeding import interior_sites
 from .triangulation import Blocked, Deferred, DualTriangulation, Refused
@@ -85,6 +85,8 @@ class Refiner:
         self.site_curve: List[int] = []
         self.site_param: List[float] = []
         self.refused: Set[int] = set()
+        self.wedge_points: Dict[int, np.ndarray] = {}
+        self.blocked_once: Set[int] = set()
         self.stats: Dict[str, float] = {"inserted": 0, "curve_splits": 0, "flips": 0, "refused": 0,
                                         "deferred": 0, "global_passes": 0, "fallback_vertices": 0,
                                         "rounds": 0}
@@ -351,17 +353,23 @@ class Refiner:
         return out
 
     # ----------------------------------------------------------------- insertion
-    def split_point(self, e: CurveEdge) -> Tuple[float, np.ndarray]:
-        """Where to split curve edge e: on a concentric shell near a small-angle apex, else
-        at the point of the exact curve equidistant (each in its own metric) from both ends."""
+    def split_point_equidistant(self, e: CurveEdge) -> Tuple[float, np.ndarray]:
+        """The point of the exact curve piece of e equidistant (each in its own metric) from
+        its ends."""
         tri = self.tri
         curve = self.domain.curves[e.curve]
-        t = self._shell_parameter(e)
-        if t is None:
-            t = float(ops.equidistant_parameter(curve, e.ta, e.tb, tri.P[e.a], tri.M[e.a], tri.P[e.b], tri.M[e.b]))
+        t = float(ops.equidistant_parameter(curve, e.ta, e.tb, tri.P[e.a], tri.M[e.a], tri.P[e.b], tri.M[e.b]))
         if not (e.ta < t < e.tb):
             t = 0.5 * (e.ta + e.tb)
         return t, np.asarray(curve.point(t), dtype=float)
+
+    def split_point(self, e: CurveEdge) -> Tuple[float, np.ndarray]:
+        """Where to split curve edge e: on a concentric shell near a small-angle apex, else
+        at the point of the exact curve equidistant (each in its own metric) from both ends."""
+        t = self._shell_parameter(e)
+        if t is None:
+            return self.split_point_equidistant(e)
+        return t, np.asarray(self.domain.curves[e.curve].point(t), dtype=float)
 
     def split_edges(self, keys: Sequence[Tuple[int, int]]) -> int:
         """Split several curve edges (metric evaluated once for all split points)."""
@@ -434,8 +442,11 @@ class Refiner:
         return bool(self.tri.triangles_of_edge(e.a, e.b))
 
     def violator_point(self, t: int) -> np.ndarray:
-        """The point to insert for bad triangle t: its Voronoi vertex (centroid if none)."""
+        """The point to insert for bad triangle t: where one of its arcs leaves its wedge,
+        else its Voronoi vertex (the centroid if it has none)."""
         tri = self.tri
+        if t in self.wedge_points:
+            return self.wedge_points[t].copy()
         return tri.V[t].copy() if tri.vstate[t] == 1 else tri.P[tri.T[t]].mean(axis=0)
 
     def insert_violator(self, t: int, q: np.ndarray, Mq: np.ndarray) -> bool:
@@ -468,8 +479,14 @@ class Refiner:
             self.stats["deferred"] += 1
             return False
         except Blocked as blk:
+            # q lies beyond a curve edge: split it, once per triangle (a triangle whose
+            # vertex is not its own, far behind the boundary, would otherwise split the same
+            # edge again and again); then the caller falls back to the centroid
             k = self.key(*blk.edge)
-            return self.split_edges([k]) > 0 if k in self.edges else None
+            if k not in self.edges or t in self.blocked_once:
+                return None
+            self.blocked_once.add(int(t))
+            return self.split_edges([k]) > 0
         except Refused:
             return None
         hit = self._encroached_curve(q, Mq, cav, boundary)
@@ -625,12 +642,20 @@ class Refiner:
             self._report(f"refining: {tri.n} sites")
             if not progress:
                 self.evaluate_pending()
-                if not tri.pending and all((self.flags[t] == 0) or t in self.refused for t in bad):
-                    if self.global_checks():
-                        continue
+                if tri.pending:
+                    continue
+                stuck = [int(t) for t in bad if tri.alive[t] and self.flags[t] != 0]
+                if not stuck and self.global_checks():
+                    continue
+                stuck += [t for t in self.refused if tri.alive[t] and self.flags[t] != 0]
+                if not stuck:
                     return
-                if not tri.pending:
-                    raise RefinementError(f"refinement stagnated with {len(bad)} violators that cannot be removed")
+                t = stuck[0]
+                names = [n for bit, n in ((NO_VERTEX, "no Voronoi vertex"), (POOR, "poor angle"), (SIZE, "too large"),
+                                          (WEDGE, "not wedged"), (NONLOCAL, "not Delaunay")) if self.flags[t] & bit]
+                x, y = tri.P[tri.T[t]].mean(axis=0)
+                raise RefinementError(f"refinement stagnated: {len(set(stuck))} violator(s) cannot be removed, "
+                                      f"e.g. a triangle at ({x:.6g}, {y:.6g}) ({', '.join(names)})")
 
     def global_checks(self) -> bool:
         """Sound searches over all sites for missed intruders; returns True if any was found."""
@@ -663,8 +688,73 @@ class Refiner:
                 if h:
                     self.encroached.add(k)
                     found = True
+        found |= self._arc_wedges(index)
         if found and self.stats["global_passes"] > 50:
             raise RefinementError("global checks keep finding violators")
+        return found
+
+    def _arc_wedges(self, index: SiteIndex) -> bool:
+        """Voronoi arcs that leave their wedge between their ends; marks their triangles.
+
+        An arc of edge (a, b) runs between the vertices of its two triangles (for a curve
+        edge on the boundary: from the vertex to the point of the curve equidistant from a
+        and b).  Where a wedge boundary line meets the bisector between those ends, with no
+        site closer than a and b, the arc leaves the wedge: that point is a wedge violator,
+        inserted for the edge's triangle.
+        """
+        tri = self.tri
+        live = tri.live_ids()
+        live = live[tri.vstate[live] == 1]
+        tk, ik, e1, e2 = [], [], [], []
+        for i in range(3):
+            u = tri.N[live, i]
+            a, b = tri.T[live, (i + 1) % 3], tri.T[live, (i + 2) % 3]
+            inner = (u >= 0) & (live < u)
+            inner[inner] &= tri.vstate[u[inner]] == 1
+            tk.append(live[inner])
+            ik.append(np.full(int(inner.sum()), i))
+            e1.append(tri.V[live[inner]])
+            e2.append(tri.V[u[inner]])
+            outer = np.flatnonzero((u < 0) & tri.C[live, i])
+            ends = []
+            keep = []
+            for k in outer:
+                e = self.edges.get(self.key(int(a[k]), int(b[k])))
+                if e is None:
+                    continue
+                t, z = self.split_point_equidistant(e)
+                ends.append(z)
+                keep.append(k)
+            keep = np.asarray(keep, dtype=np.int64)
+            tk.append(live[keep])
+            ik.append(np.full(len(keep), i))
+            e1.append(tri.V[live[keep]])
+            e2.append(np.asarray(ends, dtype=float).reshape(-1, 2))
+        tk, ik = np.concatenate(tk), np.concatenate(ik)
+        if not len(tk):
+            return False
+        e1, e2 = np.vstack(e1), np.vstack(e2)
+        a, b = tri.T[tk, (ik + 1) % 3], tri.T[tk, (ik + 2) % 3]
+        Z = wedge_bisector_points(tri.P[a], tri.M[a], tri.P[b], tri.M[b])
+        chord = e2 - e1
+        L2 = np.einsum("ki,ki->k", chord, chord)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            s = np.einsum("kmi,ki->km", Z - e1[:, None], chord) / L2[:, None]
+            between = np.isfinite(Z).all(axis=2) & (s > 1e-6) & (s < 1 - 1e-6)
+        kk, mm = np.nonzero(between)
+        if not len(kk):
+            return False
+        z = Z[kk, mm]
+        r2 = dist2(z, tri.P[a[kk]], tri.M[a[kk]])
+        on_arc = ~index.any_closer(z, r2, np.column_stack([a[kk], b[kk], b[kk]]))
+        found = False
+        for k, zz in zip(kk[on_arc], z[on_arc]):
+            t = int(tk[k])
+            if t not in self.wedge_points:
+                self.wedge_points[t] = zz
+                self.flags[t] |= WEDGE
+                found = True
+        self.stats["arc_wedge_violators"] = self.stats.get("arc_wedge_violators", 0) + int(found)
         return found
 
     # ----------------------------------------------------------------- result

@@ -279,6 +279,7 @@ class DualTriangulation:
         nb_wb, c_wb = int(N[u, j2]), bool(C[u, j2])    # across (w, b)
         self.alive[[t, u]] = False
         t1, t2 = self._add_triangles([(p, a, w), (p, w, b)])
+        N, C = self.N, self.C  # the arrays may have grown
         N[t1] = (nb_aw, t2, nb_pa)
         C[t1] = (c_aw, False, c_pa)
         N[t2] = (nb_wb, nb_bp, t1)

@@ -1,0 +1,56 @@
+"""Command line of the suite.
+
+``python3 -m bench run --out bench/results [--quick] [--scale] [--cases A,B] [--meshers X,Y]
+[--reps N] [--no-pictures] [--timeout S] [--merge] [--keep-meshes]`` runs the suite;
+``python3 -m bench profile CASE [--out FILE] [--lines]`` profiles ``anisomesh.generate`` on one
+case with cProfile (top functions by cumulative and own time), or with line_profiler on the
+functions cProfile ranks highest (``--lines``).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python3 -m bench", description=__doc__.split("\n\n")[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run", help="run the suite")
+    r.add_argument("--out", default="bench/results")
+    r.add_argument("--quick", action="store_true", help="small cases, one repetition")
+    r.add_argument("--scale", action="store_true", help="add the 1M-triangle case")
+    r.add_argument("--cases", help="comma-separated case names (default: the mode's list)")
+    r.add_argument("--meshers", help="comma-separated meshers (default: all)")
+    r.add_argument("--reps", type=int, help="repetitions per run (default 3, quick 1)")
+    r.add_argument("--no-pictures", action="store_true")
+    r.add_argument("--timeout", type=float, default=3600.0, help="seconds per worker run")
+    r.add_argument("--merge", action="store_true",
+                   help="keep earlier results in --out for the runs not redone")
+    r.add_argument("--keep-meshes", action="store_true", help="keep the meshes in OUT/runs/*.npz")
+    p = sub.add_parser("profile", help="profile anisomesh.generate on one case")
+    p.add_argument("case")
+    p.add_argument("--out", default=None, help="write the profile text here")
+    p.add_argument("--lines", action="store_true", help="line_profiler on the top functions")
+    p.add_argument("--quick", action="store_true")
+    a = ap.parse_args(argv)
+    if a.cmd == "run":
+        from .run import run_suite
+
+        run_suite(a.out, quick=a.quick, scale=a.scale,
+                  cases=a.cases.split(",") if a.cases else None,
+                  meshers=a.meshers.split(",") if a.meshers else None,
+                  reps=a.reps, pictures=not a.no_pictures, timeout=a.timeout,
+                  merge=a.merge, keep_meshes=a.keep_meshes)
+        return 0
+    from .profile import profile_case
+
+    text = profile_case(a.case, quick=a.quick, lines=a.lines)
+    if a.out:
+        with open(a.out, "w") as fh:
+            fh.write(text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,75 @@
+"""Smoke test of the benchmark harness (bench/): the error quadrature, the Hessian metric, and
+one end-to-end run of the suite on the small ``curves`` case with the peers that are installed.
+"""
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import sys
+
+import numpy as np
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+from bench.interp import Analytic, hessian_metric, interpolation_error, unit_square_count  # noqa: E402
+
+
+def _grid(n):
+    g = np.linspace(0.0, 1.0, n + 1)
+    X, Y = np.meshgrid(g, g)
+    P = np.stack([X.ravel(), Y.ravel()], axis=1)
+    I, J = np.meshgrid(np.arange(n), np.arange(n))
+    a = (J * (n + 1) + I).ravel()
+    T = np.vstack([np.stack([a, a + 1, a + n + 2], 1), np.stack([a, a + n + 2, a + n + 1], 1)])
+    return P, T
+
+
+def test_interpolation_error_exact_values():
+    lin = Analytic("lin", "2x-3y", lambda p: 2 * p[:, 0] - 3 * p[:, 1],
+                   lambda p: np.tile([2.0, -3.0], (len(p), 1)), None)
+    quad = Analytic("quad", "x^2", lambda p: p[:, 0] ** 2,
+                    lambda p: np.stack([2 * p[:, 0], 0 * p[:, 0]], axis=1), None)
+    P, T = _grid(8)
+    e = interpolation_error(lin, P, T)
+    assert e["L2"] < 1e-13 and e["H1"] < 1e-12
+    errs = [interpolation_error(quad, *_grid(n)) for n in (8, 16)]
+    # x^2 on right triangles of leg h: |e|_1 = h / sqrt(3) exactly; L2 halves twice per halving
+    assert errs[0]["H1"] == pytest.approx(1 / 8 / np.sqrt(3), rel=1e-9)
+    assert errs[0]["L2"] / errs[1]["L2"] == pytest.approx(4.0, rel=1e-6)
+    assert errs[1]["L2xN"] == pytest.approx(errs[1]["L2"] * 17 * 17)
+
+
+def test_hessian_metric_hits_the_count():
+    m = hessian_metric("tanh_front", 3000, n=400)
+    assert unit_square_count(m, 400) == pytest.approx(3000, rel=2e-3)
+    M = m(np.array([[0.5, 0.5], [0.1, 0.9]]))
+    assert np.all(np.linalg.eigvalsh(M) > 0)
+
+
+PEERS = [m for m, mod in (("bamg", "gmsh"), ("triangle", "triangle"), ("mmg2d", "mmgpy"))
+         if importlib.util.find_spec(mod) is not None]
+
+
+@pytest.mark.skipif(not PEERS, reason="no peer mesher installed (pip install -r bench/requirements.txt)")
+def test_suite_runs_on_a_small_case(tmp_path):
+    from bench.run import run_suite
+
+    records = run_suite(str(tmp_path), quick=True, cases=["curves"], meshers=PEERS, reps=1, log=lambda s: None)
+    assert [r["mesher"] for r in records] == PEERS
+    for r in records:
+        assert r["ok"], r.get("error")
+        assert r["triangles"] > 100 and r["time_s"] > 0 and r["peak_rss_mb"] > 10
+        assert 0.0 < r["angle_min"] <= r["angle_p1"] <= 60.0
+        assert os.path.exists(tmp_path / r["picture"])
+        assert r["deviation_rel"] < 1e-2
+    aniso = [r for r in records if r["mesher"] in ("bamg", "mmg2d")]
+    for r in aniso:  # the anisotropic peers follow the metric
+        assert 0.5 < r["count_ratio"] < 2.0
+        assert 0.8 < r["length_mean"] < 1.3
+    data = json.loads((tmp_path / "results.json").read_text())
+    assert len(data["records"]) == len(PEERS)
+    md = (tmp_path / "results.md").read_text()
+    assert "**curves**" in md and all(f"| {m} |" in md for m in PEERS)
