@@ -21,6 +21,11 @@ def face_of(sketch) -> "Part.Shape":
     return Part.makeFace(wires, "Part::FaceMakerBullseye")
 
 
+#: FreeCAD's own exception type (``Base.FreeCADError`` in 0.20; guarded: the name is not
+#: in every version's API)
+_FREECAD_ERROR = getattr(getattr(FreeCAD, "Base", None), "FreeCADError", RuntimeError)
+
+
 class SketchFace:
     """Proxy of the face object; its ``Sketch`` property links the source sketch."""
 
@@ -38,7 +43,7 @@ class SketchFace:
             shape = face_of(obj.Sketch)
             if not shape.isValid() or shape.Area <= 0.0:
                 raise ValueError("the face maker made an invalid face")
-        except (ValueError, Part.OCCError, FreeCAD.Base.FreeCADError) as exc:
+        except (ValueError, Part.OCCError, _FREECAD_ERROR) as exc:
             FreeCAD.Console.PrintWarning(f"{obj.Label}: no face from sketch {obj.Sketch.Label!r} "
                                          f"({exc}); keeping the previous face\n")
             return

@@ -116,7 +116,9 @@ def wedge_bisector_points(pa: np.ndarray, Ma: np.ndarray, pb: np.ndarray, Mb: np
     The boundary through a is ``{q : (q-a)^T M_a (b-a) = 0}``, a line; on it the bisector
     equation is a quadratic in the line parameter.  Returns (k, 4, 2): two roots per line,
     NaN where there is none.  A Voronoi arc of (a, b) leaves the wedge exactly where it
-    crosses one of these points (DESIGN.md section 3: wedges are tested on arcs).
+    crosses one of these points (DESIGN.md section 3: wedges are tested on arcs).  The
+    verifier computes the same points with its own code on purpose: it must not trust the
+    engine's.
     """
     pts = []
     for o, g in ((pa, np.einsum("kij,kj->ki", Ma, pb - pa)), (pb, np.einsum("kij,kj->ki", Mb, pa - pb))):
