@@ -266,19 +266,25 @@ class Refiner:
         self.stats["fallback_vertices"] += len(bad)
         roots = voronoi_vertices_all_roots_batch(Pt[bad], Mt[bad])          # (k, 4, 2)
         tri = self.tri
-        for row, k in enumerate(bad):
-            best, best_key = None, None
-            centre = Pt[k].mean(axis=0)
-            for r in roots[row]:
-                if not np.isfinite(r).all():
-                    continue
-                rr = float(np.mean([dist2(r, Pt[k, i], Mt[k, i]) for i in range(3)]))
-                intr = sum(1 for w in opp[k] if w >= 0 and dist2(r, tri.P[w], tri.M[w]) < rr * (1 - 1e-9))
-                key = (intr, float(np.hypot(*(r - centre))))
-                if best_key is None or key < best_key:
-                    best, best_key = (r, rr), key
-            if best is not None:
-                q[k], r2[k], ok[k] = best[0], best[1], True
+        P3, M3, O = Pt[bad], Mt[bad], opp[bad]
+        finite = np.isfinite(roots).all(axis=2)                              # (k, 4)
+        R = np.where(finite[..., None], roots, 0.0)
+        rr = np.mean([dist2(R, P3[:, None, i], M3[:, None, i]) for i in range(3)], axis=0)  # (k, 4)
+        intr = np.zeros(rr.shape, dtype=np.int64)
+        for j in range(3):
+            w = O[:, j]
+            has = w >= 0
+            wj = np.maximum(w, 0)
+            d = dist2(R, tri.P[wj][:, None], tri.M[wj][:, None])
+            intr += (has[:, None] & (d < rr * (1 - 1e-9))).astype(np.int64)
+        far = np.hypot(*(R - P3.mean(axis=1)[:, None]).transpose(2, 0, 1))
+        # best root: fewest intruders, then nearest the sites (lexicographic, as a sort key)
+        key = np.where(finite, intr * (1.0 + far.max(initial=0.0) * 4.0 + 1.0) + far, np.inf)
+        pick = np.argmin(key, axis=1)
+        rows = np.arange(len(bad))
+        good = np.isfinite(key[rows, pick])
+        k = bad[good]
+        q[k], r2[k], ok[k] = R[rows, pick][good], rr[rows, pick][good], True
 
     def _exempt(self, T: np.ndarray, ang_by_vertex: np.ndarray) -> np.ndarray:
         """Triangles whose poor angles are forced by small input angles (see corners.py)."""
@@ -716,20 +722,12 @@ class Refiner:
             e1.append(tri.V[live[inner]])
             e2.append(tri.V[u[inner]])
             outer = np.flatnonzero((u < 0) & tri.C[live, i])
-            ends = []
-            keep = []
-            for k in outer:
-                e = self.edges.get(self.key(int(a[k]), int(b[k])))
-                if e is None:
-                    continue
-                t, z = self.split_point_equidistant(e)
-                ends.append(z)
-                keep.append(k)
-            keep = np.asarray(keep, dtype=np.int64)
+            found_edges = [(k, self.edges.get(self.key(int(a[k]), int(b[k])))) for k in outer]
+            keep = np.asarray([k for k, e in found_edges if e is not None], dtype=np.int64)
             tk.append(live[keep])
             ik.append(np.full(len(keep), i))
             e1.append(tri.V[live[keep]])
-            e2.append(np.asarray(ends, dtype=float).reshape(-1, 2))
+            e2.append(self._equidistant_points([e for _, e in found_edges if e is not None]))
         tk, ik = np.concatenate(tk), np.concatenate(ik)
         if not len(tk):
             return False
@@ -756,6 +754,31 @@ class Refiner:
                 found = True
         self.stats["arc_wedge_violators"] = self.stats.get("arc_wedge_violators", 0) + int(found)
         return found
+
+    def _equidistant_points(self, edges: Sequence[CurveEdge]) -> np.ndarray:
+        """For many curve edges at once, the curve point equidistant from both ends (each in
+        its own metric): vectorised bisection on the parameter, curve by curve."""
+        tri = self.tri
+        out = np.zeros((len(edges), 2))
+        if not edges:
+            return out
+        cid = np.asarray([e.curve for e in edges])
+        A = np.asarray([e.a for e in edges])
+        B = np.asarray([e.b for e in edges])
+        lo0 = np.asarray([e.ta for e in edges], dtype=float)
+        hi0 = np.asarray([e.tb for e in edges], dtype=float)
+        for c in np.unique(cid):
+            sel = np.flatnonzero(cid == c)
+            curve = self.domain.curves[int(c)]
+            lo, hi = lo0[sel].copy(), hi0[sel].copy()
+            a, b = A[sel], B[sel]
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                z = np.asarray(curve.point(mid), dtype=float).reshape(-1, 2)
+                nearer_a = dist2(z, tri.P[a], tri.M[a]) < dist2(z, tri.P[b], tri.M[b])
+                lo, hi = np.where(nearer_a, mid, lo), np.where(nearer_a, hi, mid)
+            out[sel] = np.asarray(curve.point(0.5 * (lo + hi)), dtype=float).reshape(-1, 2)
+        return out
 
     # ----------------------------------------------------------------- result
     def result(self) -> RefineResult:
