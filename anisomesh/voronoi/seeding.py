@@ -34,6 +34,9 @@ MAX_LEVELS = 24
 CANDIDATE_SPACING = 0.5
 #: kept sites are at least this far apart (metric units, in either site's metric)
 SPACING_MIN = 0.8
+#: a leaf at least this many metric units wide (across its smallest size) is seeded with the
+#: unit lattice directly
+WIDE_LEAF = 6.0
 
 
 def _spd_parts(M: np.ndarray):
@@ -151,7 +154,12 @@ def interior_sites(domain, metric, fixed: np.ndarray, fixed_metrics: np.ndarray,
     """Interior sites about one metric unit apart, clear of the ``fixed`` (curve) sites."""
     leaves = np.vstack(_leaves(metric, domain.bbox))
     Mc = np.asarray(metric(leaves[:, :2]), dtype=float)
-    chunks = [_lattice_in_leaf(cx, cy, h, M, candidate_spacing) for (cx, cy, h), M in zip(leaves, Mc)]
+    # leaves many metric units wide get the unit lattice itself (already well spaced: only
+    # their seams need thinning); narrow ones the finer candidate lattice
+    h_small = 1.0 / np.sqrt(np.linalg.eigvalsh(Mc)[:, 1])
+    wide = 2.0 * leaves[:, 2] / h_small >= WIDE_LEAF
+    spacing = np.where(wide, 1.0, candidate_spacing)
+    chunks = [_lattice_in_leaf(cx, cy, h, M, sp) for (cx, cy, h), M, sp in zip(leaves, Mc, spacing)]
     X = np.vstack([c for c in chunks if len(c)]) if any(len(c) for c in chunks) else np.zeros((0, 2))
     if not len(X):
         return X
