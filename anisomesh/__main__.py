@@ -182,7 +182,8 @@ def run(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - start
     print(f"{title}: {mesh.n_points} points, {mesh.n_triangles} triangles in {elapsed:.2f} s")
     kwargs = {"min_angle": opts["min_angle"]} if "min_angle" in opts else {}
-    report = verify(mesh, domain, metric, **kwargs)
+    # the mesh is made for the metric after gradation: that is the one it must satisfy
+    report = verify(mesh, domain, mesh.metric if mesh.metric is not None else metric, **kwargs)
     print(str(report))
     _write(mesh, args, f"{title}: {mesh.n_triangles} triangles")
     return EXIT_OK if report.ok else EXIT_VERIFY

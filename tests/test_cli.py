@@ -268,3 +268,10 @@ def test_plot_mesh_with_metric_angle_colours(tmp_path):
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with pytest.raises(ValueError, match="one entry per triangle"):
         plot_mesh(mesh, out, values=ang[:2])
+
+
+def test_cli_example_with_a_graded_metric_verifies(tmp_path, capsys):
+    """A case whose metric gradation changes: verified against the metric it was made for."""
+    out = tmp_path / "shock.npz"
+    assert main(["example", "shock", "--scale", "0.5", "-o", str(out), "-q"]) == EXIT_OK
+    assert out.exists()
