@@ -14,7 +14,7 @@ of its three vertices' metrics (degrees), the same measure verify summarises.
 """
 from __future__ import annotations
 
-from typing import Dict, Tuple
+from typing import Tuple
 
 import numpy as np
 from scipy.spatial import cKDTree
