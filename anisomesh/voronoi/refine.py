@@ -598,14 +598,17 @@ class Refiner:
         nb = tri.N[: tri.m]
         dead = (nb >= 0) & ~tri.alive[np.maximum(nb, 0)]
         tri.N[: tri.m][dead] = -1
-        for v in range(tri.n):
-            t = tri.vert_tri[v]
-            if t >= 0 and not tri.alive[t]:
-                tri.vert_tri[v] = -1
-        for t in tri.live_ids():
-            for v in tri.T[t]:
-                if tri.vert_tri[v] < 0:
-                    tri.vert_tri[v] = t
+        # sites whose triangle went get the first live triangle around them (vectorised:
+        # assigning in reverse order makes the first occurrence win)
+        vt = tri.vert_tri[: tri.n]
+        gone = (vt >= 0) & ~tri.alive[np.maximum(vt, 0)]
+        vt[gone] = -1
+        live = tri.live_ids()
+        order = np.repeat(live, 3)[::-1]
+        verts = tri.T[live].ravel()[::-1]
+        first = np.full(tri.n, -1, dtype=np.int64)
+        first[verts] = order
+        vt[vt < 0] = first[vt < 0]
 
     def refine(self) -> None:
         """Seed step 2: insert violators (or split what they encroach) until none is left."""
