@@ -120,14 +120,20 @@ _CURVE_KEYS = {
 }
 
 
-def _curve(spec: Any, path: str):
+def _typed(spec: Any, path: str, keys: Mapping[str, Any], what: str) -> str:
+    """The ``type`` of a curve or metric object, checked with the keys it may have."""
     if not isinstance(spec, Mapping):
         raise CaseError(path, f"must be an object, got {type(spec).__name__}")
     kind = _get(spec, "type", path)
-    if kind not in _CURVE_KEYS:
-        raise CaseError(f"{path}.type", f"unknown curve type {json.dumps(kind)} "
-                                        f"(known: {', '.join(_CURVE_KEYS)})")
-    _obj(spec, path, _CURVE_KEYS[kind])
+    if kind not in keys:
+        raise CaseError(f"{path}.type", f"unknown {what} type {json.dumps(kind)} "
+                                        f"(known: {', '.join(keys)})")
+    _obj(spec, path, keys[kind])
+    return kind
+
+
+def _curve(spec: Any, path: str):
+    kind = _typed(spec, path, _CURVE_KEYS, "curve")
     if kind == "segment":
         return Segment(_point(_get(spec, "p0", path), f"{path}.p0"),
                        _point(_get(spec, "p1", path), f"{path}.p1"))
@@ -201,13 +207,7 @@ def _expression(spec: Mapping, key: str, path: str, default: Any = _MISSING) -> 
 
 
 def _metric(spec: Any, path: str, curves: List, ids: Dict[str, int]) -> am.Metric:
-    if not isinstance(spec, Mapping):
-        raise CaseError(path, f"must be an object, got {type(spec).__name__}")
-    kind = _get(spec, "type", path)
-    if kind not in _METRIC_KEYS:
-        raise CaseError(f"{path}.type", f"unknown metric type {json.dumps(kind)} "
-                                        f"(known: {', '.join(_METRIC_KEYS)})")
-    _obj(spec, path, _METRIC_KEYS[kind])
+    kind = _typed(spec, path, _METRIC_KEYS, "metric")
     if kind == "constant":
         f = _angle_units(spec, path)
         return am.constant(_num(spec, "h1", path, positive=True), _num(spec, "h2", path, positive=True),
