@@ -311,36 +311,42 @@ class Refiner:
 
     # ----------------------------------------------------------------- flips
     def flip_pass(self) -> None:
-        """Lawson flips of the triangles made since the last pass, until none is left.
+        """Lawson flips of the triangles made since the last pass, then their evaluation.
 
         The criterion is the in-circle test in the averaged metric of the quadrilateral's
         four sites: one consistent order between the two diagonals of each quadrilateral, so
         flipping cannot cycle on a quadrilateral (the exact anisotropic test can call both
-        diagonals non-dual, and cycled on rotating metrics).  What remains non-dual by the
-        exact test is left to the violator loop.
+        diagonals non-dual, and cycled on rotating metrics).  It needs only the sites, so the
+        flips run in vectorised rounds (each a set of disjoint quadrilaterals) before any
+        Voronoi vertex is computed, and only the triangles that survive are evaluated.  What
+        remains non-dual by the exact test is left to the violator loop.
         """
         tri = self.tri
+        ids = np.asarray(tri.pending, dtype=np.int64)
         for _ in range(self.opt.flip_rounds):
-            ids = self.evaluate_pending()
-            if not len(ids):
-                return
-            done = 0
-            for t, i in self._flip_candidates(ids):
-                if tri.alive[t] and tri.alive[tri.N[t, i]] and tri.flip(int(t), int(i)) is not None:
-                    done += 1
-            self.stats["flips"] += done
-            if not done:
-                return
+            t, i = self._flip_candidates(ids[tri.alive[ids]])
+            if not len(t):
+                break
+            # disjoint quadrilaterals: a candidate goes when it is the first to claim both
+            # of its triangles (the others wait for the next round)
+            u = tri.N[t, i]
+            k = np.arange(len(t))
+            first = np.full(tri.m, len(t), dtype=np.int64)
+            np.minimum.at(first, np.concatenate([t, u]), np.concatenate([k, k]))
+            go = (first[t] == k) & (first[u] == k)
+            made = tri.flip_many(t[go], i[go])
+            self.stats["flips"] += len(made)
+            if not len(made):
+                break
+            ids = np.concatenate([made.ravel(), t[~go], u[~go]])
         self.evaluate_pending()
 
-    def _flip_candidates(self, ids: np.ndarray) -> List[Tuple[int, int]]:
-        """(triangle, edge) pairs whose opposite site lies in the averaged-metric circumcircle."""
+    def _flip_candidates(self, ids: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """(triangles, edge indices) whose opposite site lies in the averaged-metric
+        circumcircle, for the live triangles ``ids``."""
         tri = self.tri
-        ids = ids[tri.alive[ids]]
-        out: List[Tuple[int, int]] = []
-        if not len(ids):
-            return out
         T, N, C = tri.T[ids], tri.N[ids], tri.C[ids]
+        ts, es = [], []
         for i in range(3):
             sel = (N[:, i] >= 0) & ~C[:, i]
             t, u = ids[sel], N[sel, i]
@@ -355,8 +361,9 @@ class Refiner:
                    + _row(pc) * (pa[:, 0] * pb[:, 1] - pa[:, 1] * pb[:, 0]))
             scale = (_row(pa) + _row(pb) + _row(pc)) ** 2
             hit = det > 1e-12 * scale
-            out.extend(zip(t[hit].tolist(), [i] * int(hit.sum())))
-        return out
+            ts.append(t[hit])
+            es.append(np.full(int(hit.sum()), i, dtype=np.int64))
+        return np.concatenate(ts), np.concatenate(es)
 
     # ----------------------------------------------------------------- insertion
     def split_point_equidistant(self, e: CurveEdge) -> Tuple[float, np.ndarray]:
@@ -786,6 +793,7 @@ class Refiner:
     # ----------------------------------------------------------------- result
     def result(self) -> RefineResult:
         tri = self.tri
+        self._grow_flags()  # a partial result (an error mid-run) may hold unevaluated slots
         regions = self.classify()
         live = tri.live_ids()
         keep = live[regions[live] >= 0]

@@ -254,41 +254,70 @@ class DualTriangulation:
                     inner[(a, b)] = (t, i)
         return ids
 
-    def flip(self, t: int, i: int) -> Optional[List[int]]:
-        """Flip the edge opposite vertex i of t, if the quadrilateral is strictly convex.
+    def flip_many(self, t: np.ndarray, i: np.ndarray) -> np.ndarray:
+        """Flip, all at once, the edges opposite vertex ``i[k]`` of triangles ``t[k]``.
 
         Triangle t = (p, a, b) and its neighbour u = (w, b, a) become (p, a, w) and
-        (p, w, b); the four outer links are re-pointed directly (the general
-        :meth:`replace` gives the same result, more slowly, and flips are the most frequent
-        change).
+        (p, w, b).  The quadrilaterals must be disjoint (no triangle in two of them); edges
+        that are curve edges, hull edges or whose quadrilateral is not strictly convex are
+        skipped.  Quadrilaterals may be adjacent: the links of the new triangles and of the
+        live triangles around them are re-made by matching edge vertices.  Returns the
+        ``(k, 2)`` pairs of new triangle ids of the flips done (k <= len(t)).
         """
-        N, C, T = self.N, self.C, self.T
-        u = int(N[t, i])
-        if u < 0 or C[t, i]:
-            return None
-        p, a, b = int(T[t, i]), int(T[t, (i + 1) % 3]), int(T[t, (i + 2) % 3])
-        j = self.edge_index(u, a, b)
-        w = int(T[u, j])
-        P = self.P
-        if _orient(P[p], P[a], P[w]) <= 0 or _orient(P[p], P[w], P[b]) <= 0:
-            return None
-        i1, i2, j1, j2 = (i + 1) % 3, (i + 2) % 3, (j + 1) % 3, (j + 2) % 3
-        nb_bp, c_bp = int(N[t, i1]), bool(C[t, i1])    # across (b, p)
-        nb_pa, c_pa = int(N[t, i2]), bool(C[t, i2])    # across (p, a)
-        nb_aw, c_aw = int(N[u, j1]), bool(C[u, j1])    # across (a, w)
-        nb_wb, c_wb = int(N[u, j2]), bool(C[u, j2])    # across (w, b)
-        self.alive[[t, u]] = False
-        t1, t2 = self._add_triangles([(p, a, w), (p, w, b)])
-        N, C = self.N, self.C  # the arrays may have grown
-        N[t1] = (nb_aw, t2, nb_pa)
-        C[t1] = (c_aw, False, c_pa)
-        N[t2] = (nb_wb, nb_bp, t1)
-        C[t2] = (c_wb, c_bp, False)
-        for nb, old, new in ((nb_aw, u, t1), (nb_wb, u, t2), (nb_pa, t, t1), (nb_bp, t, t2)):
-            if nb >= 0:
-                row = N[nb]
-                row[row == old] = new
-        return [t1, t2]
+        t = np.asarray(t, dtype=np.int64)
+        i = np.asarray(i, dtype=np.int64)
+        T, N, C, P = self.T, self.N, self.C, self.P
+        u = N[t, i]
+        ok = (u >= 0) & ~C[t, i]
+        t, i, u = t[ok], i[ok], u[ok]
+        i1, i2 = (i + 1) % 3, (i + 2) % 3
+        p, a, b = T[t, i], T[t, i1], T[t, i2]
+        Tu = T[u]
+        j = np.argmax((Tu != a[:, None]) & (Tu != b[:, None]), axis=1)
+        w = Tu[np.arange(len(u)), j]
+        convex = (_orient_rows(P[p], P[a], P[w]) > 0) & (_orient_rows(P[p], P[w], P[b]) > 0)
+        t, i, i1, i2, u, j, p, a, b, w = (x[convex] for x in (t, i, i1, i2, u, j, p, a, b, w))
+        k = len(t)
+        if not k:
+            return np.zeros((0, 2), dtype=np.int64)
+        j1, j2 = (j + 1) % 3, (j + 2) % 3
+        # curve flags of the four outer edges travel with them
+        c_bp, c_pa, c_aw, c_wb = C[t, i1], C[t, i2], C[u, j1], C[u, j2]
+        outer = np.unique(np.concatenate([N[t, i1], N[t, i2], N[u, j1], N[u, j2]]))
+        self.alive[t] = False
+        self.alive[u] = False
+        new = np.empty((2 * k, 3), dtype=np.int64)
+        new[0::2] = np.column_stack([p, a, w])
+        new[1::2] = np.column_stack([p, w, b])
+        ids = np.asarray(self._add_triangles(new), dtype=np.int64)
+        C = self.C  # the arrays may have grown
+        C[ids[0::2]] = np.column_stack([c_aw, np.zeros(k, dtype=bool), c_pa])
+        C[ids[1::2]] = np.column_stack([c_wb, c_bp, np.zeros(k, dtype=bool)])
+        outer = outer[outer >= 0]
+        self._relink(ids, outer[self.alive[outer]])
+        return ids.reshape(k, 2)
+
+    def _relink(self, new: np.ndarray, around: np.ndarray) -> None:
+        """Links of the ``new`` triangles, and of the live triangles ``around`` them that
+        pointed to a killed one, by matching edge vertices within the two sets."""
+        S = np.concatenate([new, around])
+        TS = self.T[S]
+        a = np.concatenate([TS[:, 1], TS[:, 2], TS[:, 0]])
+        b = np.concatenate([TS[:, 2], TS[:, 0], TS[:, 1]])
+        owner = np.tile(S, 3)
+        slot = np.repeat(np.arange(3), len(S))
+        n = max(self.n, 1)
+        key = a * n + b
+        order = np.argsort(key)
+        sk = key[order]
+        pos = np.minimum(np.searchsorted(sk, b * n + a), len(sk) - 1)
+        partner = np.where(sk[pos] == b * n + a, owner[order][pos], -1)
+        is_new = np.tile(np.arange(len(S)) < len(new), 3)
+        N = self.N
+        stale = ~is_new & (N[owner, slot] >= 0)
+        stale[stale] = ~self.alive[N[owner[stale], slot[stale]]]
+        upd = is_new | stale
+        N[owner[upd], slot[upd]] = partner[upd]
 
     def cavity(self, q: np.ndarray, Mq: np.ndarray, seeds: Sequence[int],
                removed_edge: Optional[Edge] = None, grow: bool = True
@@ -420,6 +449,11 @@ class DualTriangulation:
 
 def _orient(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
     return float((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+
+
+def _orient_rows(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Twice the signed areas of triangles (a, b, c), row by row."""
+    return (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
 
 
 def _area_eps(a: np.ndarray, b: np.ndarray) -> float:
