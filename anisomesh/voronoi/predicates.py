@@ -19,7 +19,8 @@ NEWTON_STEPS = 8
 def dist2(q: np.ndarray, v: np.ndarray, M: np.ndarray) -> np.ndarray:
     """Squared metric distance ``(q - v)^T M (q - v)``, broadcasting over leading axes."""
     d = q - v
-    return np.einsum("...i,...ij,...j->...", d, M, d)
+    x, y = d[..., 0], d[..., 1]
+    return M[..., 0, 0] * x * x + (M[..., 0, 1] + M[..., 1, 0]) * x * y + M[..., 1, 1] * y * y
 
 
 def circumcentres_in_metric(P: np.ndarray, M: np.ndarray) -> np.ndarray:

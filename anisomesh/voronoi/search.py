@@ -28,8 +28,63 @@ def _sym_fn(M: np.ndarray, fn) -> np.ndarray:
     return np.einsum("...ij,...j,...kj->...ik", U, fn(w), U)
 
 
+def _split_by(ids: np.ndarray, key: np.ndarray) -> List[np.ndarray]:
+    """``ids`` grouped by equal rows of the integer ``key`` (groups in key order)."""
+    key = key - key.min(axis=0)
+    flat = key[:, 0]
+    for k in range(1, key.shape[1]):
+        flat = flat * (int(key[:, k].max()) + 1) + key[:, k]
+    _, label = np.unique(flat, return_inverse=True)
+    order = np.argsort(label.reshape(-1), kind="stable")
+    return np.split(ids[order], np.flatnonzero(np.diff(label.reshape(-1)[order])) + 1)
+
+
+def _ranges(start: np.ndarray, stop: np.ndarray) -> np.ndarray:
+    """Concatenation of ``arange(start[k], stop[k])`` over k, vectorised."""
+    length = np.maximum(stop - start, 0)
+    total = int(length.sum())
+    if not total:
+        return np.zeros(0, dtype=np.int64)
+    offsets = np.repeat(start - np.cumsum(length) + length, length)
+    return offsets + np.arange(total)
+
+
+class _QueryGrid:
+    """Query points sorted into a uniform grid, so that the queries in a rectangle are found
+    row by row as contiguous runs (about ``PER_CELL`` queries per cell)."""
+
+    PER_CELL = 4
+
+    def __init__(self, q: np.ndarray):
+        self.origin = q.min(axis=0)
+        ext = np.maximum(q.max(axis=0) - self.origin, 1e-9 * (1.0 + np.abs(self.origin).max()))
+        cells = max(1.0, min(len(q) / self.PER_CELL, 4e6))
+        self.side = float(max(np.sqrt(ext[0] * ext[1] / cells), ext.max() / 2048.0))
+        self.nx, self.ny = (int(v) + 1 for v in ext // self.side)
+        c = np.minimum(((q - self.origin) // self.side).astype(np.int64), [self.nx - 1, self.ny - 1])
+        cid = c[:, 1] * self.nx + c[:, 0]
+        self.order = np.argsort(cid, kind="stable")
+        self.start = np.searchsorted(cid[self.order], np.arange(self.nx * self.ny + 1))
+
+    def in_rect(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Indices of the queries in the cells meeting the rectangle [lo, hi] (a superset)."""
+        top = np.array([self.nx - 1, self.ny - 1])
+        f0, f1 = (lo - self.origin) // self.side, (hi - self.origin) // self.side
+        if (f1 < 0).any() or (f0 > top).any():
+            return np.zeros(0, dtype=np.int64)
+        c0, c1 = np.clip(f0, 0, top).astype(np.int64), np.clip(f1, 0, top).astype(np.int64)
+        rows = np.arange(c0[1], c1[1] + 1) * self.nx
+        return self.order[_ranges(self.start[rows + c0[0]], self.start[rows + c1[0] + 1])]
+
+
 class SiteIndex:
-    """k-d trees over sites bucketed by similar metric tensors."""
+    """k-d trees over sites bucketed by similar metric tensors and by place.
+
+    A tensor class is split into square tiles of ``TILE`` times its largest size, so that
+    every bucket is compact and a query batch visits each bucket's neighbourhood only.
+    """
+
+    TILE = 32.0
 
     def __init__(self, P: np.ndarray, M: np.ndarray):
         self.P, self.M = P, M
@@ -38,37 +93,46 @@ class SiteIndex:
             return
         L = _sym_fn(M, np.log)
         key = np.floor(np.stack([L[:, 0, 0], L[:, 0, 1], L[:, 1, 1]], axis=1) / LOG_STEP).astype(np.int64)
-        _, label = np.unique(key, axis=0, return_inverse=True)
-        label = label.reshape(-1)
-        order = np.argsort(label, kind="stable")
-        bounds = np.flatnonzero(np.diff(label[order])) + 1
-        for ids in np.split(order, bounds):
-            MB = _sym_fn(L[ids].mean(axis=0), np.exp)
+        for cls in _split_by(np.arange(len(P)), key):
+            MB = _sym_fn(L[cls].mean(axis=0), np.exp)
             FB = _sym_fn(MB, np.sqrt)
             FBi = _sym_fn(MB, lambda w: 1.0 / np.sqrt(w))
-            S = np.einsum("ij,njk,kl->nil", FBi, M[ids], FBi)
-            c = float(np.linalg.eigvalsh(S)[:, 0].min())
-            Q = P[ids] @ FB.T
-            lo, hi = P[ids].min(axis=0), P[ids].max(axis=0)
-            self.buckets.append((ids, FB, c, cKDTree(Q), lo, hi))
+            tile = self.TILE / np.sqrt(np.linalg.eigvalsh(MB)[0])
+            for ids in _split_by(cls, np.floor(P[cls] / tile).astype(np.int64)):
+                S = np.einsum("ij,njk,kl->nil", FBi, M[ids], FBi)
+                c = float(np.linalg.eigvalsh(S)[:, 0].min())
+                lo, hi = P[ids].min(axis=0), P[ids].max(axis=0)
+                self.buckets.append((ids, FB, c, cKDTree(P[ids] @ FB.T), lo, hi))
 
     def pairs_within(self, q: np.ndarray, r2: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-        """All (query index, site id) with ``d_site(q)^2 < r2[query]`` (site's own metric)."""
+        """All (query index, site id) with ``d_site(q)^2 < r2[query]`` (site's own metric).
+
+        Each bucket gathers the queries of its neighbourhood from a grid of the queries,
+        so its cost follows its neighbourhood, not the whole query set.
+        """
         out_q, out_w = [], []
         r2 = np.maximum(np.asarray(r2, dtype=float), 0.0)
+        if not len(q) or not self.buckets:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        grid = _QueryGrid(q)
+        r_max = float(np.sqrt(r2.max()))
         for ids, FB, c, tree, lo, hi in self.buckets:
-            radius = np.sqrt(r2 / c) * (1 + 1e-12)
             # Euclidean reach of the mapped ball: |x| <= |F_B^-1| |F_B x|
-            reach = radius / np.sqrt(np.linalg.eigvalsh(FB.T @ FB)[0])
-            near = np.flatnonzero((q[:, 0] >= lo[0] - reach) & (q[:, 0] <= hi[0] + reach) &
-                                  (q[:, 1] >= lo[1] - reach) & (q[:, 1] <= hi[1] + reach))
+            stretch = 1.0 / np.sqrt(c * np.linalg.eigvalsh(FB.T @ FB)[0]) * (1 + 1e-12)
+            near = grid.in_rect(lo - r_max * stretch, hi + r_max * stretch)
+            if not len(near):
+                continue
+            reach = np.sqrt(r2[near]) * stretch
+            qn = q[near]
+            near = near[(qn[:, 0] >= lo[0] - reach) & (qn[:, 0] <= hi[0] + reach) &
+                        (qn[:, 1] >= lo[1] - reach) & (qn[:, 1] <= hi[1] + reach)]
             if len(near) > 64:
-                near = near[self._near_cells(ids, q[near], float(reach[near].max()))]
+                near = near[self._near_cells(ids, q[near], float(np.sqrt(r2[near].max()) * stretch))]
             if not len(near):
                 continue
             # all pairs within the largest radius at once (C loop), then the exact test
-            pairs = cKDTree(q[near] @ FB.T).sparse_distance_matrix(
-                tree, float(radius[near].max()), output_type="ndarray")
+            radius = float(np.sqrt(r2[near].max() / c)) * (1 + 1e-12)
+            pairs = cKDTree(q[near] @ FB.T).sparse_distance_matrix(tree, radius, output_type="ndarray")
             if not len(pairs):
                 continue
             qi = near[pairs["i"]]

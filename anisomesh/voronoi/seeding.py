@@ -120,17 +120,13 @@ def inside_domain(domain, xy: np.ndarray) -> np.ndarray:
     return out
 
 
-def _thin(X: np.ndarray, M: np.ndarray, radius: float, keep_fixed: int, only_fixed: bool = False) -> np.ndarray:
+def _thin(X: np.ndarray, M: np.ndarray, radius: float) -> np.ndarray:
     """Greedy thinning: drop points closer than ``radius`` (either metric) to a kept one.
 
-    The first ``keep_fixed`` points are always kept (they are the curve sites); with
-    ``only_fixed`` only closeness to those counts.
     Returns the mask of kept points, deterministic in the input order.
     """
     qi, w = SiteIndex(X, M).pairs_within(X, np.full(len(X), radius * radius))
     sel = qi != w
-    if only_fixed:
-        sel &= np.minimum(qi, w) < keep_fixed
     i, j = qi[sel], w[sel]
     keep = np.ones(len(X), dtype=bool)
     lo, hi = np.minimum(i, j), np.maximum(i, j)
@@ -142,9 +138,21 @@ def _thin(X: np.ndarray, M: np.ndarray, radius: float, keep_fixed: int, only_fix
         if not keep[p]:
             continue
         for k in range(starts[p], ends[p]):
-            q = hi[k]
-            if q >= keep_fixed:
-                keep[q] = False
+            keep[hi[k]] = False
+    return keep
+
+
+def _clear_of(X: np.ndarray, M: np.ndarray, fixed: np.ndarray, fixed_metrics: np.ndarray,
+              radius: float) -> np.ndarray:
+    """Mask of the points of X at least ``radius`` from every fixed site, in either metric."""
+    keep = np.ones(len(X), dtype=bool)
+    if not len(fixed) or not len(X):
+        return keep
+    r2 = radius * radius
+    qi, _ = SiteIndex(fixed, fixed_metrics).pairs_within(X, np.full(len(X), r2))
+    keep[qi] = False
+    _, w = SiteIndex(X, M).pairs_within(fixed, np.full(len(fixed), r2))
+    keep[w] = False
     return keep
 
 
@@ -167,10 +175,7 @@ def interior_sites(domain, metric, fixed: np.ndarray, fixed_metrics: np.ndarray,
     if not len(X):
         return X
     MX = np.asarray(metric(X), dtype=float)
-    # clearance from the curve sites, measured in the candidate's metric
-    allX = np.vstack([fixed, X])
-    allM = np.vstack([fixed_metrics, MX])
-    keep = _thin(allX, allM, clearance, keep_fixed=len(fixed), only_fixed=True)[len(fixed):]
+    keep = _clear_of(X, MX, fixed, fixed_metrics, clearance)
     X, MX = X[keep], MX[keep]
-    keep = _thin(X, MX, spacing_min, keep_fixed=0)
+    keep = _thin(X, MX, spacing_min)
     return X[keep]

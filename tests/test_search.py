@@ -1,0 +1,70 @@
+"""The engine's sound nearest-site index (``anisomesh.voronoi.search``) against brute force."""
+import numpy as np
+import pytest
+
+from anisomesh.voronoi.predicates import dist2
+from anisomesh.voronoi.search import SiteIndex
+
+
+def _rotating_metrics(P: np.ndarray, ratio: float) -> np.ndarray:
+    """Sizes 0.02 x 0.02*ratio, the long axis turning with x, and growing with y."""
+    th = 3.0 * P[:, 0]
+    h1 = 0.02 * (1 + 4 * P[:, 1])
+    h2 = h1 * ratio
+    c, s = np.cos(th), np.sin(th)
+    U = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+    D = np.zeros((len(P), 2, 2))
+    D[:, 0, 0], D[:, 1, 1] = 1 / h1 ** 2, 1 / h2 ** 2
+    return U @ D @ U.transpose(0, 2, 1)
+
+
+def _brute(q, r2, P, M):
+    d = dist2(q[:, None, :], P[None, :, :], M[None, :, :, :])
+    return {(int(i), int(j)) for i, j in zip(*np.nonzero(d < r2[:, None]))}
+
+
+@pytest.mark.parametrize("ratio", [1.0, 8.0, 50.0])
+def test_pairs_within_finds_exactly_the_close_pairs(ratio):
+    rng = np.random.default_rng(int(ratio))
+    P = rng.random((1500, 2))
+    M = _rotating_metrics(P, ratio)
+    q = rng.random((700, 2)) * 1.2 - 0.1          # some queries outside the sites' box
+    r2 = rng.uniform(0.0, 4.0, len(q))
+    qi, w = SiteIndex(P, M).pairs_within(q, r2)
+    got = set(zip(qi.tolist(), w.tolist()))
+    assert len(got) == len(qi)                    # no pair twice
+    assert got == _brute(q, r2, P, M)
+
+
+def test_pairs_within_degenerate_query_sets():
+    rng = np.random.default_rng(3)
+    P = rng.random((400, 2))
+    M = _rotating_metrics(P, 5.0)
+    index = SiteIndex(P, M)
+    line = np.column_stack([np.linspace(0, 1, 300), np.full(300, 0.5)])   # zero height
+    r2 = np.full(len(line), 2.0)
+    qi, w = index.pairs_within(line, r2)
+    assert set(zip(qi.tolist(), w.tolist())) == _brute(line, r2, P, M)
+    one = np.array([[0.3, 0.7]])
+    qi, w = index.pairs_within(one, np.array([9.0]))
+    assert set(zip(qi.tolist(), w.tolist())) == _brute(one, np.array([9.0]), P, M)
+    qi, w = index.pairs_within(np.zeros((0, 2)), np.zeros(0))
+    assert len(qi) == len(w) == 0
+    far = np.array([[50.0, 50.0]])
+    assert len(index.pairs_within(far, np.array([1.0]))[0]) == 0
+
+
+def test_any_closer_ignores_the_owners():
+    rng = np.random.default_rng(5)
+    P = rng.random((300, 2))
+    M = _rotating_metrics(P, 3.0)
+    index = SiteIndex(P, M)
+    q = rng.random((200, 2))
+    d = dist2(q[:, None, :], P[None], M[None])
+    nearest2 = np.argsort(d, axis=1)[:, :2]
+    r2 = d[np.arange(len(q)), nearest2[:, 1]]            # the second-nearest site's distance
+    owners = np.column_stack([nearest2, nearest2[:, 1]])
+    # only the nearest site is closer than the second, and both are owners
+    assert not index.any_closer(q, r2, owners).any()
+    hit = index.any_closer(q, r2, np.column_stack([nearest2[:, 1]] * 3))
+    assert hit.all()
