@@ -12,6 +12,7 @@ metric the ball is exact.  Candidates are then tested exactly.
 """
 from __future__ import annotations
 
+import math
 from typing import List, Tuple
 
 import numpy as np
@@ -28,15 +29,16 @@ def _sym_fn(M: np.ndarray, fn) -> np.ndarray:
     return np.einsum("...ij,...j,...kj->...ik", U, fn(w), U)
 
 
-def _split_by(ids: np.ndarray, key: np.ndarray) -> List[np.ndarray]:
-    """``ids`` grouped by equal rows of the integer ``key`` (groups in key order)."""
+def _labels(key: np.ndarray) -> np.ndarray:
+    """Dense labels 0..k-1 of the distinct rows of the integer ``key``, in row order."""
     key = key - key.min(axis=0)
+    span = [int(v) + 1 for v in key.max(axis=0)]
+    if math.prod(span) >= 2 ** 62:
+        return np.unique(key, axis=0, return_inverse=True)[1].reshape(-1)
     flat = key[:, 0]
     for k in range(1, key.shape[1]):
-        flat = flat * (int(key[:, k].max()) + 1) + key[:, k]
-    _, label = np.unique(flat, return_inverse=True)
-    order = np.argsort(label.reshape(-1), kind="stable")
-    return np.split(ids[order], np.flatnonzero(np.diff(label.reshape(-1)[order])) + 1)
+        flat = flat * span[k] + key[:, k]
+    return np.unique(flat, return_inverse=True)[1].reshape(-1)
 
 
 def _ranges(start: np.ndarray, stop: np.ndarray) -> np.ndarray:
@@ -93,16 +95,30 @@ class SiteIndex:
             return
         L = _sym_fn(M, np.log)
         key = np.floor(np.stack([L[:, 0, 0], L[:, 0, 1], L[:, 1, 1]], axis=1) / LOG_STEP).astype(np.int64)
-        for cls in _split_by(np.arange(len(P)), key):
-            MB = _sym_fn(L[cls].mean(axis=0), np.exp)
-            FB = _sym_fn(MB, np.sqrt)
-            FBi = _sym_fn(MB, lambda w: 1.0 / np.sqrt(w))
-            tile = self.TILE / np.sqrt(np.linalg.eigvalsh(MB)[0])
-            for ids in _split_by(cls, np.floor(P[cls] / tile).astype(np.int64)):
-                S = np.einsum("ij,njk,kl->nil", FBi, M[ids], FBi)
-                c = float(np.linalg.eigvalsh(S)[:, 0].min())
-                lo, hi = P[ids].min(axis=0), P[ids].max(axis=0)
-                self.buckets.append((ids, FB, c, cKDTree(P[ids] @ FB.T), lo, hi))
+        cls = _labels(key)
+        n_cls = int(cls.max()) + 1
+        count = np.bincount(cls, minlength=n_cls).astype(float)
+        Lmean = np.stack([np.bincount(cls, L[:, i, j], minlength=n_cls) for i in range(2) for j in range(2)],
+                         axis=1).reshape(n_cls, 2, 2) / count[:, None, None]
+        wB, UB = np.linalg.eigh(Lmean)          # M_B = exp(mean log M) per class
+        FB = np.einsum("kij,kj,klj->kil", UB, np.exp(0.5 * wB), UB)
+        FBi = np.einsum("kij,kj,klj->kil", UB, np.exp(-0.5 * wB), UB)
+        tile = self.TILE * np.exp(-0.5 * wB[:, 0])   # TILE times the class's largest size
+        cell = np.floor(P / tile[cls][:, None]).astype(np.int64)
+        label = _labels(np.column_stack([cls, cell]))
+        # c_B per bucket: the smallest eigenvalue of F_B^-1 M_w F_B^-1 over its sites
+        S = np.einsum("nij,njk,nkl->nil", FBi[cls], M, FBi[cls])
+        tr, det = S[:, 0, 0] + S[:, 1, 1], S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
+        lam = 0.5 * tr - np.sqrt(np.maximum(0.25 * tr * tr - det, 0.0))
+        Q = np.einsum("nij,nj->ni", FB[cls], P)
+        order = np.argsort(label, kind="stable")
+        first = np.flatnonzero(np.r_[True, np.diff(label[order]) != 0])
+        c = np.minimum.reduceat(lam[order], first)
+        lo = np.minimum.reduceat(P[order], first, axis=0)
+        hi = np.maximum.reduceat(P[order], first, axis=0)
+        for b, ids in enumerate(np.split(order, first[1:])):
+            k = int(cls[ids[0]])
+            self.buckets.append((ids, FB[k], float(c[b]), cKDTree(Q[ids]), lo[b], hi[b]))
 
     def pairs_within(self, q: np.ndarray, r2: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """All (query index, site id) with ``d_site(q)^2 < r2[query]`` (site's own metric).

@@ -77,26 +77,35 @@ def _leaves(metric, bbox) -> List[np.ndarray]:
     return leaves
 
 
-def _lattice_in_leaf(cx: float, cy: float, half: float, M: np.ndarray, spacing: float) -> np.ndarray:
-    """Points of the equilateral lattice of metric M with edges of ``spacing`` metric units
-    inside the square leaf."""
+def _lattices(leaves: np.ndarray, M: np.ndarray, spacing: np.ndarray) -> np.ndarray:
+    """Points of the equilateral lattice of metric ``M[k]`` with edges of ``spacing[k]``
+    metric units inside the square leaf k = (cx, cy, half), for all leaves at once (leaf by
+    leaf, row by row of each lattice)."""
     w, U = np.linalg.eigh(M)
-    F = (U * np.sqrt(w)) @ U.T / spacing
-    Finv = (U / np.sqrt(w)) @ U.T * spacing
-    box = np.array([[cx - half, cy - half], [cx + half, cy - half], [cx + half, cy + half], [cx - half, cy + half]])
-    u = box @ F.T
+    root = np.sqrt(w)
+    F = np.einsum("kij,kj,klj->kil", U, root, U) / spacing[:, None, None]
+    Finv = np.einsum("kij,kj,klj->kil", U, 1.0 / root, U) * spacing[:, None, None]
+    corners = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+    box = leaves[:, None, :2] + leaves[:, None, 2:3] * corners          # (k, 4, 2)
+    u = np.einsum("kij,kcj->kci", F, box)
     r3 = math.sqrt(3.0) / 2.0
-    j0, j1 = int(math.floor(u[:, 1].min() / r3)), int(math.ceil(u[:, 1].max() / r3))
-    jj = np.arange(j0, j1 + 1)
-    i0 = int(math.floor(u[:, 0].min() - 0.5 * j1 - 1))
-    i1 = int(math.ceil(u[:, 0].max() - 0.5 * j0 + 1))
-    if (i1 - i0 + 1) * len(jj) > 4_000_000:
+    j0 = np.floor(u[:, :, 1].min(axis=1) / r3).astype(np.int64)
+    j1 = np.ceil(u[:, :, 1].max(axis=1) / r3).astype(np.int64)
+    i0 = np.floor(u[:, :, 0].min(axis=1) - 0.5 * j1 - 1).astype(np.int64)
+    i1 = np.ceil(u[:, :, 0].max(axis=1) - 0.5 * j0 + 1).astype(np.int64)
+    ni, nj = i1 - i0 + 1, j1 - j0 + 1
+    count = ni * nj
+    if len(count) and count.max() > 4_000_000:
         raise MemoryError("seeding lattice too large for one leaf")
-    ii = np.arange(i0, i1 + 1)
-    I, J = np.meshgrid(ii, jj)
-    U2 = np.column_stack([I.ravel() + 0.5 * J.ravel(), r3 * J.ravel()])
-    X = U2 @ Finv.T
-    inside = (np.abs(X[:, 0] - cx) < half) & (np.abs(X[:, 1] - cy) < half)
+    leaf = np.repeat(np.arange(len(leaves)), count)
+    r = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+    J = j0[leaf] + r // ni[leaf]
+    I = i0[leaf] + r % ni[leaf]
+    a, b = I + 0.5 * J, r3 * J
+    X = np.column_stack([Finv[leaf, 0, 0] * a + Finv[leaf, 0, 1] * b,
+                         Finv[leaf, 1, 0] * a + Finv[leaf, 1, 1] * b])
+    c, half = leaves[leaf, :2], leaves[leaf, 2]
+    inside = (np.abs(X[:, 0] - c[:, 0]) < half) & (np.abs(X[:, 1] - c[:, 1]) < half)
     return X[inside]
 
 
@@ -167,8 +176,7 @@ def interior_sites(domain, metric, fixed: np.ndarray, fixed_metrics: np.ndarray,
     h_small = 1.0 / np.sqrt(np.linalg.eigvalsh(Mc)[:, 1])
     wide = 2.0 * leaves[:, 2] / h_small >= WIDE_LEAF
     spacing = np.where(wide, 1.0, candidate_spacing)
-    chunks = [_lattice_in_leaf(cx, cy, h, M, sp) for (cx, cy, h), M, sp in zip(leaves, Mc, spacing)]
-    X = np.vstack([c for c in chunks if len(c)]) if any(len(c) for c in chunks) else np.zeros((0, 2))
+    X = _lattices(leaves, Mc, spacing)
     if not len(X):
         return X
     X = X[inside_domain(domain, X)]

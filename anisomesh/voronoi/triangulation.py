@@ -188,20 +188,20 @@ class DualTriangulation:
         P, T, N, C = self.P, self.T, self.N, self.C
         qx, qy = float(q[0]), float(q[1])
         prev = -1
+        t = int(t)
         for _ in range(max_steps):
-            tt = T[t]
+            tt = T[t].tolist()
+            xy = P[tt].tolist()
             moved = False
             for k in range(3):
                 i = (k + t) % 3  # rotate the start edge: avoids cycling in degenerate walks
-                a, b = int(tt[(i + 1) % 3]), int(tt[(i + 2) % 3])
-                ax, ay = P[a]
-                bx, by = P[b]
+                (ax, ay), (bx, by) = xy[(i + 1) % 3], xy[(i + 2) % 3]
                 if (bx - ax) * (qy - ay) - (by - ay) * (qx - ax) < 0.0:
                     u = int(N[t, i])
                     if u == prev and k < 2:
                         continue
                     if u < 0 or (C[t, i] and not cross_curves):
-                        raise Blocked((a, b))
+                        raise Blocked((tt[(i + 1) % 3], tt[(i + 2) % 3]))
                     prev, t = t, u
                     moved = True
                     break
@@ -218,40 +218,47 @@ class DualTriangulation:
         set are linked by matching vertices; edges listed in ``constrained`` (either
         orientation) become curve edges.
         """
-        old = list(old)
-        boundary: Dict[Edge, Tuple[int, bool]] = {}
+        old = [int(t) for t in old]
         oldset = set(old)
-        for t in old:
-            tt = self.T[t]
+        boundary: Dict[Edge, Tuple[int, bool]] = {}
+        for tt, nn, cc in zip(self.T[old].tolist(), self.N[old].tolist(), self.C[old].tolist()):
             for i in range(3):
-                u = int(self.N[t, i])
-                if u in oldset:
-                    continue
-                boundary[(int(tt[(i + 1) % 3]), int(tt[(i + 2) % 3]))] = (u, bool(self.C[t, i]))
+                if nn[i] not in oldset:
+                    boundary[(tt[(i + 1) % 3], tt[(i + 2) % 3])] = (nn[i], cc[i])
         self.alive[old] = False
         ids = self._add_triangles(new)
+        links = [[-1, -1, -1] for _ in ids]
+        flags = [[False, False, False] for _ in ids]
+        outer: List[Tuple[int, int, int, int]] = []   # (outer triangle, a, b, new triangle)
         inner: Dict[Edge, Tuple[int, int]] = {}
-        for t, tt in zip(ids, new):
+        for k, tt in enumerate(new):
             for i in range(3):
                 a, b = tt[(i + 1) % 3], tt[(i + 2) % 3]
                 hit = boundary.get((a, b))
                 if hit is not None:
                     u, cflag = hit
-                    self.N[t, i] = u
-                    self.C[t, i] = cflag
+                    links[k][i] = u
+                    flags[k][i] = cflag
                     if u >= 0:
-                        j = self.edge_index(u, a, b)
-                        self.N[u, j] = t
+                        outer.append((u, a, b, ids[k]))
                     continue
                 if (a, b) in constrained or (b, a) in constrained:
-                    self.C[t, i] = True
+                    flags[k][i] = True
                 mate = inner.pop((b, a), None)
                 if mate is not None:
-                    s, j = mate
-                    self.N[t, i] = s
-                    self.N[s, j] = t
+                    m, j = mate
+                    links[k][i] = ids[m]
+                    links[m][j] = ids[k]
                 else:
-                    inner[(a, b)] = (t, i)
+                    inner[(a, b)] = (k, i)
+        self.N[ids] = links
+        self.C[ids] = flags
+        if outer:
+            us = [o[0] for o in outer]
+            # the slot of the outer triangle facing edge (a, b): its third vertex's
+            slots = [0 if tu[0] != a and tu[0] != b else (1 if tu[1] != a and tu[1] != b else 2)
+                     for tu, (_, a, b, _) in zip(self.T[us].tolist(), outer)]
+            self.N[us, slots] = [o[3] for o in outer]
         return ids
 
     def flip_many(self, t: np.ndarray, i: np.ndarray) -> np.ndarray:
@@ -342,18 +349,20 @@ class DualTriangulation:
                 return True
             return rem is not None and frozenset((int(T[t, (i + 1) % 3]), int(T[t, (i + 2) % 3]))) == rem
 
+        qx, qy = float(q[0]), float(q[1])
+        m00, m01, m11 = float(Mq[0, 0]), float(Mq[0, 1] + Mq[1, 0]), float(Mq[1, 1])
         while stack:
             t = stack.pop()
-            for i in range(3):
-                u = int(N[t, i])
+            for i, u in enumerate(N[t].tolist()):
                 if u < 0 or u in inside or not may_cross(t, i):
                     continue
                 st = vstate[u]
                 if st == 0:
                     raise Deferred()
                 if st == 1:
-                    d = V[u] - q
-                    if d @ Mq @ d < R2[u]:
+                    vx, vy = V[u].tolist()
+                    dx, dy = vx - qx, vy - qy
+                    if m00 * dx * dx + m01 * dx * dy + m11 * dy * dy < R2[u]:
                         inside.add(u)
                         cav.append(u)
                         stack.append(u)
@@ -435,9 +444,9 @@ class DualTriangulation:
         allowed = (len(boundary), len(boundary) + 1) if split_edge is not None else (len(boundary),)
         if len(loop_verts) not in allowed:  # a closed loop, or the open chain of a boundary split
             raise Refused("cavity boundary is not a simple loop")
-        for v in bverts:
-            if dist2(q, self.P[v], self.M[v]) < 1e-8:
-                raise Refused("new site too close to an existing site")
+        near = list(bverts)
+        if (dist2(q, self.P[near], self.M[near]) < 1e-8).any():
+            raise Refused("new site too close to an existing site")
         s = self.add_site(q, Mq)
         new = [(a, b, s) for a, b, _, _ in boundary]
         cons: Set[Edge] = set()
