@@ -243,7 +243,7 @@ def test_graded_speed_500_grid():
     g = am.graded(raw, 1.5, (0.0, 0.0, 2.5, 2.5))   # h_min 0.005 -> about 500 x 500
     elapsed = time.perf_counter() - start
     assert g.shape[0] * g.shape[1] >= 250_000
-    assert elapsed < 5.0   # ~1 s on the dev machine; generous for a loaded CI
+    assert elapsed < 5.0   # ~0.15 s on the dev machine; generous for a loaded CI
 
 
 def test_graded_keep_directions_preserves_smallest_size():

@@ -27,10 +27,16 @@ Computation: the input metric is sampled on a regular background grid over ``bou
 the constraint is propagated between the 8 grid neighbours by directional sweeps (for each
 of the 8 neighbour offsets, one sweep through the grid in that direction, a whole
 column/row at a time, vectorised), repeated until a pass changes no node (at most
-``max_passes``).  Grid spacing: the smallest size found by sampling the metric on a
-200 x 200 lattice (and the metric's own ``h_min`` when it has one), enlarged when needed to
-keep the grid at or below ``max_nodes`` (default 1 M nodes; measured: 201 x 201 in 0.1 s per
-pass, 1001 x 1001 in 0.8 s per pass; a pass is 8 sweeps).
+``max_passes``).  A line is relaxed again only when the line it is relaxed from has changed
+since (see ``_Sweeps``), so a pass after the first
+costs about as much as the changes it makes.  Grid spacing: the smallest size found by
+sampling the metric on a 200 x 200 lattice (and the metric's own ``h_min`` when it has
+one), enlarged when needed to keep the grid at or below ``max_nodes`` (default 1 M nodes).
+Measured (``graded``, beta 1.3, best of 3): ``shock_fine`` 1001 x 999, 2 passes, 0.53 s
+(sampling and checking the metric, and the logs, about 0.26 s; the second pass about 0.01 s);
+``shock(scale=3)`` 601 x 601, 5 passes, 0.41 s; ``boundary_layer_hole`` 401 x 201, 9 passes,
+0.40 s; with ``keep_directions``, ``shock(scale=3)`` 10 passes, 0.56 s (sweeping every line
+of strided columns, as before: 1.4 s, 1.1 s, 0.75 s and 4.2 s).
 Between nodes the graded tensors are interpolated bilinearly in log-Euclidean space
 (``exp`` of interpolated ``log M``), which keeps the field as smooth as the grid made it.
 Intersecting the result with the raw metric at the query point as well (tried) brought back
@@ -79,76 +85,146 @@ def _lattice(xmin, ymin, xmax, ymax, nx, ny):
     return xs, ys, np.column_stack([X.ravel(), Y.ravel()])
 
 
-def _reduce_keep_directions(a, b, c, ga, gb, gc):
+def _grown(sa, sb, sc, vx, vy, log_beta):
+    """``grow(source, v) = source / (1 + ln(beta) |v|_source)^2`` for sources ``(sa, sb, sc)``
+    (arrays of any common shape) and the vector ``v = (vx, vy)``.  Along the axes (row and
+    column sweeps) ``|v|_S`` takes a single ``sqrt``; the temporaries are updated in place
+    (this and :func:`_changes` are the hot loop: numpy's per-call overhead dominates)."""
+    if vx == 0.0:
+        d = np.sqrt(sc)
+        d *= log_beta * abs(vy)
+    elif vy == 0.0:
+        d = np.sqrt(sa)
+        d *= log_beta * abs(vx)
+    else:
+        d = sa * (vx * vx)
+        d += sb * (2.0 * vx * vy)
+        d += sc * (vy * vy)
+        np.sqrt(d, out=d)
+        d *= log_beta
+    d += 1.0
+    d *= d
+    s = np.reciprocal(d, out=d)
+    return sa * s, sb * s, sc * s
+
+
+def _changes(a, b, c, ga, gb, gc):
+    """Mask of the targets ``(a, b, c)`` that intersecting with the grown metrics
+    ``(ga, gb, gc)`` changes (beyond ``CHANGE_RTOL``)."""
+    # a change iff target - grown has an eigenvalue below -CHANGE_RTOL * trace(target), i.e.
+    # iff D = target - grown + CHANGE_RTOL * trace(target) I is not positive semidefinite:
+    # a diagonal entry or det(D) is negative
+    e = a + c
+    e *= CHANGE_RTOL
+    da, dc, db = a - ga, c - gc, b - gb
+    da += e
+    dc += e
+    change = np.minimum(da, dc) < 0.0
+    da *= dc
+    db *= db
+    change |= da < db
+    return change
+
+
+def _keep_directions(a, b, c, ga, gb, gc):
     """Direction-preserving reduction (Alauzet 2010): keep the eigenvectors of the target
     ``(a, b, c)`` and raise each eigenvalue to the grown metric's value along that
-    eigenvector.  Returns the result and a mask of the entries that change."""
+    eigenvector.  Returns the mask of the entries that change and the eigenvalues raised
+    (``l1``, ``l2``) with the cosine and sine of the first one's eigenvector, from which
+    :func:`_rebuild` makes the result."""
     lmax, lmin, th = eig_abc(a, b, c)
     co, si = np.cos(th), np.sin(th)
     q1 = ga * co * co + 2.0 * gb * co * si + gc * si * si
     q2 = ga * si * si - 2.0 * gb * co * si + gc * co * co
     change = (q1 > lmax * (1.0 + CHANGE_RTOL)) | (q2 > lmin * (1.0 + CHANGE_RTOL))
-    l1, l2 = np.maximum(lmax, q1), np.maximum(lmin, q2)
-    return (l1 * co * co + l2 * si * si, (l1 - l2) * co * si, l1 * si * si + l2 * co * co), change
+    return change, (np.maximum(lmax, q1), np.maximum(lmin, q2), co, si)
+
+
+def _rebuild(l1, l2, co, si):
+    """The tensor with eigenvalues ``l1``, ``l2`` along ``(co, si)`` and ``(-si, co)``."""
+    return l1 * co * co + l2 * si * si, (l1 - l2) * co * si, l1 * si * si + l2 * co * co
 
 
 def _relax(a, b, c, sa, sb, sc, vx, vy, log_beta, keep_directions):
-    """Bound target ``(a, b, c)`` by ``grow(source, v)``; returns updated copies, or None
-    when nothing changes."""
-    d = np.sqrt(sa * vx * vx + 2.0 * sb * vx * vy + sc * vy * vy)
-    s = 1.0 / (1.0 + log_beta * d) ** 2
-    ga, gb, gc = sa * s, sb * s, sc * s
+    """Bound the target line ``(a, b, c)`` by ``grow(source, v)``, in place; returns the
+    indices that change, or None.  The new values are computed on those indices only."""
+    ga, gb, gc = _grown(sa, sb, sc, vx, vy, log_beta)
     if keep_directions:
-        (ra, rb, rc), change = _reduce_keep_directions(a, b, c, ga, gb, gc)
-        if not change.any():
-            return None
-        return np.where(change, ra, a), np.where(change, rb, b), np.where(change, rc, c)
-    # grow(source) <= target (no change) iff target - grown is positive semidefinite
-    da, db, dc = a - ga, b - gb, c - gc
-    lam = 0.5 * (da + dc) - np.hypot(0.5 * (da - dc), db)
-    change = lam < -CHANGE_RTOL * (a + c)
+        change, parts = _keep_directions(a, b, c, ga, gb, gc)
+    else:
+        change = _changes(a, b, c, ga, gb, gc)
     if not change.any():
         return None
     idx = np.flatnonzero(change)
-    ra, rb, rc = intersect_abc(a[idx], b[idx], c[idx], ga[idx], gb[idx], gc[idx])
-    a, b, c = a.copy(), b.copy(), c.copy()
-    a[idx], b[idx], c[idx] = ra, rb, rc
-    return a, b, c
+    if keep_directions:
+        a[idx], b[idx], c[idx] = _rebuild(*(p[idx] for p in parts))
+    else:
+        a[idx], b[idx], c[idx] = intersect_abc(a[idx], b[idx], c[idx], ga[idx], gb[idx], gc[idx])
+    return idx
 
 
 # the 8 neighbour offsets (di, dj) = (row step, column step) of the source relative to target
 _OFFSETS = ((0, -1), (0, 1), (-1, 0), (1, 0), (-1, -1), (-1, 1), (1, -1), (1, 1))
 
 
-def _sweep(A, B, C, di, dj, hx, hy, log_beta, keep_directions) -> int:
-    """One sweep propagating from the neighbour at offset (di, dj), in place; returns the
-    number of node updates.  Sweeps go along columns when ``dj != 0`` (each step a whole
-    column), along rows otherwise, in the direction away from the source."""
-    ny, nx = A.shape
-    vx, vy = -dj * hx, -di * hy  # x_i - x_j
-    changed = 0
-    if dj != 0:
-        cols = range(1, nx) if dj < 0 else range(nx - 2, -1, -1)
-        # rows of the target slice and of the source slice
-        tr = slice(max(0, -di), ny - max(0, di))
-        sr = slice(max(0, di), ny - max(0, -di))
-        for k in cols:
-            src = k + dj
-            out = _relax(A[tr, k], B[tr, k], C[tr, k], A[sr, src], B[sr, src], C[sr, src],
-                         vx, vy, log_beta, keep_directions)
-            if out is not None:
-                A[tr, k], B[tr, k], C[tr, k] = out
-                changed += 1
-    else:
-        rows = range(1, ny) if di < 0 else range(ny - 2, -1, -1)
-        for k in rows:
-            src = k + di
-            out = _relax(A[k], B[k], C[k], A[src], B[src], C[src], vx, vy, log_beta,
-                         keep_directions)
-            if out is not None:
-                A[k], B[k], C[k] = out
-                changed += 1
-    return changed
+class _Sweeps:
+    """The grid tensors being graded, and the directional sweeps over them.
+
+    Layout: the components are kept twice, as ``rows`` (three ``(ny, nx)`` arrays) and as
+    ``cols`` (their contiguous transposes), so that every sweep reads contiguous lines (a
+    strided column made the column sweeps 2.5x slower than the row sweeps on a 1001 x 1001
+    grid); each update is written to both.
+
+    Skipping: relaxing line ``k`` from the neighbouring line cannot change it again while
+    that source line is unchanged, since targets only get finer (the intersection and the
+    direction-preserving reduction are monotone, and the change tolerance grows with the
+    target).  Every line relaxation gets a tick of
+    ``clock``; ``modified[layout][line]`` is the last tick that changed a node of the line
+    (an update of a row at columns ``idx`` stamps those columns too, and vice versa) and
+    ``done[offset][line]`` the last tick at which that offset relaxed the line.  A line is
+    relaxed only when its source was modified after that, so a pass that only confirms
+    convergence costs next to nothing."""
+
+    def __init__(self, A, B, C, hx, hy, log_beta, keep_directions):
+        self.rows = (A, B, C)
+        self.cols = tuple(np.ascontiguousarray(X.T) for X in self.rows)
+        self.hx, self.hy = hx, hy
+        self.log_beta = log_beta
+        self.keep_directions = keep_directions
+        ny, nx = A.shape
+        self.clock = 0
+        self.modified = {"rows": np.zeros(ny, np.int64), "cols": np.zeros(nx, np.int64)}
+        self.done = {(di, dj): np.full(nx if dj else ny, -1, np.int64) for di, dj in _OFFSETS}
+
+    def sweep(self, di, dj) -> int:
+        """One sweep propagating from the neighbour at offset (di, dj); returns the number of
+        lines updated.  Sweeps go along columns when ``dj != 0`` (each step a whole column),
+        along rows otherwise, in the direction away from the source."""
+        if dj != 0:   # lines are columns; along them, the source is shifted by di
+            lines, other, mine, cross, step, shift = self.cols, self.rows, "cols", "rows", dj, di
+        else:
+            lines, other, mine, cross, step, shift = self.rows, self.cols, "rows", "cols", di, 0
+        modified, crossed, done = self.modified[mine], self.modified[cross], self.done[(di, dj)]
+        n_lines, n = lines[0].shape
+        tgt = slice(max(0, -shift), n - max(0, shift))
+        src = slice(max(0, shift), n - max(0, -shift))
+        vx, vy = -dj * self.hx, -di * self.hy  # x_i - x_j
+        order = range(1, n_lines) if step < 0 else range(n_lines - 2, -1, -1)
+        changed = 0
+        for k in order:
+            if modified[k + step] < done[k]:
+                continue
+            self.clock += 1
+            done[k] = self.clock
+            idx = _relax(*(X[k, tgt] for X in lines), *(X[k + step, src] for X in lines),
+                         vx, vy, self.log_beta, self.keep_directions)
+            if idx is None:
+                continue
+            changed += 1
+            modified[k] = crossed[idx + tgt.start] = self.clock
+            for X, Y in zip(lines, other):
+                Y[tgt, k] = X[k, tgt]
+        return changed
 
 
 class Graded(Metric):
@@ -181,19 +257,19 @@ class Graded(Metric):
         self.spacing = (w / (nx - 1), h / (ny - 1))
         A, B, C = (v.reshape(ny, nx).copy() for v in split(check_metric(self.raw(nodes), nodes)))
         log_beta = np.log(beta)
+        sweeps = _Sweeps(A, B, C, *self.spacing, log_beta, self.keep_directions)
         self.passes = 0
         for _ in range(max_passes):
             self.passes += 1
-            changed = sum(_sweep(A, B, C, di, dj, self.spacing[0], self.spacing[1], log_beta,
-                                 self.keep_directions) for di, dj in _OFFSETS)
-            if not changed:
+            if not sum(sweeps.sweep(di, dj) for di, dj in _OFFSETS):
                 break
-        lmax, lmin, _ = eig_abc(A, B, C)
-        self.h_min = float(1.0 / np.sqrt(lmax.max()))
+        self._log = la, lb, lc = spectral_abc(A, B, C, np.log)
+        # the eigenvalues of log M are the logs of M's (cheaper than eig_abc on the grid)
+        mid, rad = 0.5 * (la + lc), np.hypot(0.5 * (la - lc), lb)
+        self.h_min = float(np.exp(-0.5 * (mid + rad).max()))
         if self.raw.h_min is not None:
             self.h_min = min(self.h_min, float(self.raw.h_min))
-        self.h_max = float(1.0 / np.sqrt(lmin.min()))
-        self._log = spectral_abc(A, B, C, np.log)
+        self.h_max = float(np.exp(-0.5 * (mid - rad).min()))
         self.seconds = time.perf_counter() - start
 
     def grid_tensors(self) -> np.ndarray:
