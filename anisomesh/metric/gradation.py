@@ -62,7 +62,8 @@ SAMPLE_SIDE = 200
 #: grid nodes per smallest size (2 was measured too: 2.3-2.8x slower on shock and
 #: boundary_layer_hole, expected counts 1-4% higher, meshes of the same quality)
 GRID_REFINE = 1.0
-#: a node is updated when A - grow(B) has an eigenvalue below -CHANGE_RTOL * trace(A)
+#: a node is updated when grow(B) exceeds A by more than a factor 1 + CHANGE_RTOL in some
+#: direction (squared metric length)
 CHANGE_RTOL = 1e-6
 
 Bounds = Union[Sequence[float], object]
@@ -111,14 +112,16 @@ def _grown(sa, sb, sc, vx, vy, log_beta):
 def _changes(a, b, c, ga, gb, gc):
     """Mask of the targets ``(a, b, c)`` that intersecting with the grown metrics
     ``(ga, gb, gc)`` changes (beyond ``CHANGE_RTOL``)."""
-    # a change iff target - grown has an eigenvalue below -CHANGE_RTOL * trace(target), i.e.
-    # iff D = target - grown + CHANGE_RTOL * trace(target) I is not positive semidefinite:
-    # a diagonal entry or det(D) is negative
-    e = a + c
-    e *= CHANGE_RTOL
-    da, dc, db = a - ga, c - gc, b - gb
-    da += e
-    dc += e
+    # a change iff the grown metric exceeds the target by more than a factor 1 + CHANGE_RTOL
+    # in some direction (in squared metric length; affine-invariant, so as strict along
+    # the small eigenvalue of a very anisotropic target as along the large one), i.e. iff
+    # D = (1 + CHANGE_RTOL) target - grown is not positive semidefinite: a diagonal entry
+    # or det(D) is negative
+    f = 1.0 + CHANGE_RTOL
+    da, dc, db = a * f, c * f, b * f
+    da -= ga
+    dc -= gc
+    db -= gb
     change = np.minimum(da, dc) < 0.0
     da *= dc
     db *= db
