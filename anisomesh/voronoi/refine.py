@@ -401,15 +401,17 @@ class Refiner:
             t, u = ids[sel], N[sel, i]
             p, a, b = T[sel, i], T[sel, (i + 1) % 3], T[sel, (i + 2) % 3]
             w = tri.T[u].sum(axis=1) - a - b
-            Mbar = 0.25 * (tri.M[p] + tri.M[a] + tri.M[b] + tri.M[w])
-            F = _sqrt_spd(Mbar)
+            F = _sqrt_spd(0.25 * (tri.M[p] + tri.M[a] + tri.M[b] + tri.M[w]))
             d = tri.P[w]
-            pa, pb, pc = (np.einsum("nij,nj->ni", F, tri.P[v] - d) for v in (p, a, b))
-            det = (_row(pa) * (pb[:, 0] * pc[:, 1] - pb[:, 1] * pc[:, 0])
-                   - _row(pb) * (pa[:, 0] * pc[:, 1] - pa[:, 1] * pc[:, 0])
-                   + _row(pc) * (pa[:, 0] * pb[:, 1] - pa[:, 1] * pb[:, 0]))
-            scale = (_row(pa) + _row(pb) + _row(pc)) ** 2
-            hit = det > 1e-12 * scale
+            f00, f01, f11 = F[:, 0, 0], F[:, 0, 1], F[:, 1, 1]
+            mapped = []
+            for v in (p, a, b):
+                x, y = (tri.P[v] - d).T
+                mapped.append((f00 * x + f01 * y, f01 * x + f11 * y))
+            (ax, ay), (bx, by), (cx, cy) = mapped
+            ra, rb, rc = ax * ax + ay * ay, bx * bx + by * by, cx * cx + cy * cy
+            det = ra * (bx * cy - by * cx) - rb * (ax * cy - ay * cx) + rc * (ax * by - ay * bx)
+            hit = det > 1e-12 * (ra + rb + rc) ** 2
             ts.append(t[hit])
             es.append(np.full(int(hit.sum()), i, dtype=np.int64))
         return np.concatenate(ts), np.concatenate(es)
@@ -849,10 +851,6 @@ class Refiner:
         return RefineResult(tri=tri, edges=self.edges, site_curve=np.asarray(self.site_curve),
                             site_param=np.asarray(self.site_param, dtype=float), triangles=tri.T[keep].copy(),
                             regions=regions[keep], exempt=self.exempt_[keep].copy(), stats=dict(self.stats))
-
-
-def _row(p: np.ndarray) -> np.ndarray:
-    return p[:, 0] ** 2 + p[:, 1] ** 2
 
 
 def _sqrt_spd(M: np.ndarray) -> np.ndarray:

@@ -110,22 +110,16 @@ def _lattices(leaves: np.ndarray, M: np.ndarray, spacing: np.ndarray) -> np.ndar
 
 
 def inside_domain(domain, xy: np.ndarray) -> np.ndarray:
-    """Which points lie strictly inside one of the domain's regions (fine-sampled polygons)."""
+    """Which points lie strictly inside one of the domain's regions (fine-sampled polygons),
+    by shapely's vectorised containment test (``contains_xy`` in shapely 2, its
+    predecessor ``shapely.vectorized.contains`` in the shapely 1.8 of Debian's FreeCAD)."""
+    try:
+        from shapely import contains_xy
+    except ImportError:  # shapely < 2
+        from shapely.vectorized import contains as contains_xy
     out = np.zeros(len(xy), dtype=bool)
     for poly in domain.regions:
-        rings = [np.asarray(poly.exterior.coords)] + [np.asarray(r.coords) for r in poly.interiors]
-        inside = np.zeros(len(xy), dtype=bool)
-        for ring in rings:
-            a, b = ring[:-1], ring[1:]
-            for k in range(0, len(a), 256):
-                ax, ay = a[k:k + 256, 0][:, None], a[k:k + 256, 1][:, None]
-                bx, by = b[k:k + 256, 0][:, None], b[k:k + 256, 1][:, None]
-                px, py = xy[:, 0][None, :], xy[:, 1][None, :]
-                cross = (ay > py) != (by > py)
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    xint = ax + (py - ay) * (bx - ax) / (by - ay)
-                inside ^= ((cross & (px < xint)).sum(axis=0) % 2).astype(bool)
-        out |= inside
+        out |= np.asarray(contains_xy(poly, xy[:, 0], xy[:, 1]), dtype=bool)
     return out
 
 

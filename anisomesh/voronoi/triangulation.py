@@ -60,7 +60,7 @@ class DualTriangulation:
         self.R2 = np.full(cap, np.nan)
         self.vstate = np.zeros(cap, dtype=np.int8)
         self.pending: List[int] = []
-        self._add_triangles([tuple(t) for t in np.asarray(triangles, dtype=np.int64)])
+        self._add_triangles(np.asarray(triangles, dtype=np.int64).reshape(-1, 3))
         self._link_all()
 
     # ------------------------------------------------------------------ storage
@@ -95,7 +95,8 @@ class DualTriangulation:
         self.n += 1
         return i
 
-    def _add_triangles(self, tris: Sequence[Tuple[int, int, int]]) -> List[int]:
+    def _add_triangles(self, tris) -> List[int]:
+        """Append triangles (a sequence of vertex triples or a (k, 3) array); returns their ids."""
         k = len(tris)
         self._grow_triangles(self.m + k)
         ids = list(range(self.m, self.m + k))
