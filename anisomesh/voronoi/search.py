@@ -18,15 +18,11 @@ from typing import List, Tuple
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..metric.tensors import eig_abc, spectral_abc
 from .predicates import dist2
 
 #: width of the log-tensor cells that make a bucket (a factor of about 2 in sizes)
 LOG_STEP = 0.7
-
-
-def _sym_fn(M: np.ndarray, fn) -> np.ndarray:
-    w, U = np.linalg.eigh(M)
-    return np.einsum("...ij,...j,...kj->...ik", U, fn(w), U)
 
 
 def _labels(key: np.ndarray) -> np.ndarray:
@@ -90,35 +86,42 @@ class SiteIndex:
 
     def __init__(self, P: np.ndarray, M: np.ndarray):
         self.P, self.M = P, M
-        self.buckets: List[Tuple[np.ndarray, np.ndarray, float, cKDTree, np.ndarray, np.ndarray]] = []
+        #: (site ids, F_B, c_B, k-d tree of F_B-mapped sites, box lo, box hi, reach per unit)
+        self.buckets: List[Tuple[np.ndarray, np.ndarray, float, cKDTree, np.ndarray, np.ndarray, float]] = []
         if not len(P):
             return
-        L = _sym_fn(M, np.log)
-        key = np.floor(np.stack([L[:, 0, 0], L[:, 0, 1], L[:, 1, 1]], axis=1) / LOG_STEP).astype(np.int64)
+        la, lb, lc = spectral_abc(M[:, 0, 0], 0.5 * (M[:, 0, 1] + M[:, 1, 0]), M[:, 1, 1], np.log)
+        key = np.floor(np.stack([la, lb, lc], axis=1) / LOG_STEP).astype(np.int64)
         cls = _labels(key)
         n_cls = int(cls.max()) + 1
         count = np.bincount(cls, minlength=n_cls).astype(float)
-        Lmean = np.stack([np.bincount(cls, L[:, i, j], minlength=n_cls) for i in range(2) for j in range(2)],
-                         axis=1).reshape(n_cls, 2, 2) / count[:, None, None]
-        wB, UB = np.linalg.eigh(Lmean)          # M_B = exp(mean log M) per class
-        FB = np.einsum("kij,kj,klj->kil", UB, np.exp(0.5 * wB), UB)
-        FBi = np.einsum("kij,kj,klj->kil", UB, np.exp(-0.5 * wB), UB)
-        tile = self.TILE * np.exp(-0.5 * wB[:, 0])   # TILE times the class's largest size
+        ma, mb, mc = (np.bincount(cls, v, minlength=n_cls) / count for v in (la, lb, lc))
+        # M_B = exp(mean log M) per class; F_B = M_B^(1/2) and its inverse
+        fa, fb, fc = spectral_abc(ma, mb, mc, lambda w: np.exp(0.5 * w))
+        ia, ib, ic = spectral_abc(ma, mb, mc, lambda w: np.exp(-0.5 * w))
+        log_lmin = eig_abc(ma, mb, mc)[1]
+        tile = self.TILE * np.exp(-0.5 * log_lmin)   # TILE times the class's largest size
         cell = np.floor(P / tile[cls][:, None]).astype(np.int64)
         label = _labels(np.column_stack([cls, cell]))
         # c_B per bucket: the smallest eigenvalue of F_B^-1 M_w F_B^-1 over its sites
-        S = np.einsum("nij,njk,nkl->nil", FBi[cls], M, FBi[cls])
-        tr, det = S[:, 0, 0] + S[:, 1, 1], S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
-        lam = 0.5 * tr - np.sqrt(np.maximum(0.25 * tr * tr - det, 0.0))
-        Q = np.einsum("nij,nj->ni", FB[cls], P)
+        f0, f1, f2 = ia[cls], ib[cls], ic[cls]
+        a, b, c = M[:, 0, 0], 0.5 * (M[:, 0, 1] + M[:, 1, 0]), M[:, 1, 1]
+        r0, r1 = f0 * a + f1 * b, f0 * b + f1 * c
+        r2, r3 = f1 * a + f2 * b, f1 * b + f2 * c
+        lam = eig_abc(r0 * f0 + r1 * f1, r0 * f1 + r1 * f2, r2 * f1 + r3 * f2)[1]
+        g0, g1, g2 = fa[cls], fb[cls], fc[cls]
+        Q = np.column_stack([g0 * P[:, 0] + g1 * P[:, 1], g1 * P[:, 0] + g2 * P[:, 1]])
         order = np.argsort(label, kind="stable")
         first = np.flatnonzero(np.r_[True, np.diff(label[order]) != 0])
-        c = np.minimum.reduceat(lam[order], first)
+        cb = np.minimum.reduceat(lam[order], first)
         lo = np.minimum.reduceat(P[order], first, axis=0)
         hi = np.maximum.reduceat(P[order], first, axis=0)
-        for b, ids in enumerate(np.split(order, first[1:])):
-            k = int(cls[ids[0]])
-            self.buckets.append((ids, FB[k], float(c[b]), cKDTree(Q[ids]), lo[b], hi[b]))
+        k = cls[order[first]]
+        # Euclidean reach per unit metric radius: |x| <= |F_B^-1| |F_B x| <= |F_B x| / sqrt(lmin)
+        stretch = np.exp(-0.5 * log_lmin[k]) / np.sqrt(cb) * (1 + 1e-12)
+        FB = np.stack([np.stack([fa, fb], -1), np.stack([fb, fc], -1)], -2)
+        for j, ids in enumerate(np.split(order, first[1:])):
+            self.buckets.append((ids, FB[k[j]], float(cb[j]), cKDTree(Q[ids]), lo[j], hi[j], float(stretch[j])))
 
     def pairs_within(self, q: np.ndarray, r2: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """All (query index, site id) with ``d_site(q)^2 < r2[query]`` (site's own metric).
@@ -132,9 +135,7 @@ class SiteIndex:
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
         grid = _QueryGrid(q)
         r_max = float(np.sqrt(r2.max()))
-        for ids, FB, c, tree, lo, hi in self.buckets:
-            # Euclidean reach of the mapped ball: |x| <= |F_B^-1| |F_B x|
-            stretch = 1.0 / np.sqrt(c * np.linalg.eigvalsh(FB.T @ FB)[0]) * (1 + 1e-12)
+        for ids, FB, c, tree, lo, hi, stretch in self.buckets:
             near = grid.in_rect(lo - r_max * stretch, hi + r_max * stretch)
             if not len(near):
                 continue
