@@ -237,3 +237,20 @@ def test_seed_smoothing_moves_only_free_seeds_and_improves_shapes():
     moved = np.linalg.norm(P2 - P0, axis=1) > 0
     assert moved.sum() > 0.5 * (~fixed).sum()
     assert np.median(ang2) > np.median(ang0)
+
+
+def test_no_curve_split_cascade_where_an_anisotropic_front_meets_the_boundary():
+    """The tanh front of the benchmark meets the square's sides obliquely with 50:1 sizes;
+    violators whose Voronoi vertex lies outside split short curve edges again and again
+    unless short edges are left alone (curve edges went down to 0.008 metric units)."""
+    from bench.interp import hessian_metric
+    from anisomesh.voronoi.predicates import dist2
+
+    domain = Domain(square())
+    mesh = anisomesh.generate(domain, hessian_metric("tanh_front", 1500))
+    check(mesh, domain)
+    P, E = mesh.points, mesh.edges
+    M = mesh.metric(P)
+    length = np.sqrt(np.maximum(dist2(P[E[:, 0]], P[E[:, 1]], M[E[:, 0]]),
+                                dist2(P[E[:, 0]], P[E[:, 1]], M[E[:, 1]])))
+    assert length.min() > 0.3

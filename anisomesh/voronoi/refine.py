@@ -30,6 +30,12 @@ from .triangulation import Blocked, Deferred, DualTriangulation, Refused
 
 # per-triangle violation bits
 NO_VERTEX, POOR, SIZE, WEDGE, NONLOCAL = 1, 2, 4, 8, 16
+#: a curve edge shorter than this (metric units, in both end metrics) is not split for a
+#: violator whose Voronoi vertex lies beyond it: its centroid is inserted instead.  Where a
+#: strongly anisotropic front meets a boundary obliquely, such vertices lie outside again
+#: and again and the splits cascaded (interp_tanh_front: curve edges down to 0.03 units,
+#: 5% of all edges shorter than 0.2; with the bound 0.4, and 8% fewer nodes)
+BLOCKED_SPLIT_MIN = 0.7
 #: interior parameters (fractions) at which curve edges are tested for encroachment: the
 #: verifier's k/9 and the k/8 between them, so that what the engine accepts the verifier does
 CURVE_SAMPLES = np.unique(np.concatenate([np.arange(1, 9) / 9.0, np.arange(1, 8) / 8.0]))
@@ -545,9 +551,10 @@ class Refiner:
         except Blocked as blk:
             # q lies beyond a curve edge: split it, once per triangle (a triangle whose
             # vertex is not its own, far behind the boundary, would otherwise split the same
-            # edge again and again); then the caller falls back to the centroid
+            # edge again and again) and only if the edge is not already short; otherwise the
+            # caller falls back to the centroid
             k = self.key(*blk.edge)
-            if k not in self.edges or t in self.blocked_once:
+            if k not in self.edges or t in self.blocked_once or self._short_curve_edge(*blk.edge):
                 return None
             self.blocked_once.add(int(t))
             return self.split_edges([k]) > 0
@@ -564,6 +571,11 @@ class Refiner:
         self.site_param.append(float("nan"))
         self.stats["inserted"] += 1
         return True
+
+    def _short_curve_edge(self, a: int, b: int) -> bool:
+        """Is curve edge (a, b) shorter than ``BLOCKED_SPLIT_MIN`` in both end metrics?"""
+        P, M = self.tri.P, self.tri.M
+        return max(float(dist2(P[a], P[b], M[a])), float(dist2(P[a], P[b], M[b]))) < BLOCKED_SPLIT_MIN ** 2
 
     def _encroached_curve(self, q: np.ndarray, Mq: np.ndarray, cav: List[int],
                           boundary) -> Optional[Tuple[int, int]]:
