@@ -46,7 +46,7 @@ def main(argv=None) -> int:
 
     text = profile_case(a.case, quick=a.quick, lines=a.lines)
     if a.out:
-        with open(a.out, "w") as fh:
+        with open(a.out, "w", encoding="utf-8") as fh:
             fh.write(text)
     print(text)
     return 0

@@ -77,15 +77,15 @@ def markdown(records: List[Dict], meta: Dict) -> str:
 
 def write(records: List[Dict], meta: Dict, out_dir: str) -> None:
     """Write ``results.json`` and ``results.md`` into ``out_dir``."""
-    with open(f"{out_dir}/results.json", "w") as fh:
+    with open(f"{out_dir}/results.json", "w", encoding="utf-8") as fh:
         json.dump({"meta": meta, "records": records}, fh, indent=1, default=_json_default)
-    with open(f"{out_dir}/results.md", "w") as fh:
+    with open(f"{out_dir}/results.md", "w", encoding="utf-8") as fh:
         fh.write(markdown(records, meta) + "\n")
 
 
 def load(out_dir: str):
     """``(meta, records)`` of an earlier ``results.json`` in ``out_dir``."""
-    with open(f"{out_dir}/results.json") as fh:
+    with open(f"{out_dir}/results.json", encoding="utf-8") as fh:
         data = json.load(fh)
     return data["meta"], data["records"]
 

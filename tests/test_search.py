@@ -68,3 +68,41 @@ def test_any_closer_ignores_the_owners():
     assert not index.any_closer(q, r2, owners).any()
     hit = index.any_closer(q, r2, np.column_stack([nearest2[:, 1]] * 3))
     assert hit.all()
+
+
+def _near_ties(P, M, rng, spread):
+    """Queries near sites, each with a radius 1e-11 beyond its own site's distance."""
+    j = rng.integers(0, len(P), len(P))
+    q = P[j] + rng.normal(0.0, spread, P.shape)
+    return j, q, dist2(q, P[j], M[j]) * (1 + 1e-11)
+
+
+def test_near_ties_far_from_the_origin_are_found():
+    rng = np.random.default_rng(0)
+    P = 1e6 + rng.random((2000, 2)) * 0.1
+    M = np.tile(np.eye(2) / 0.002 ** 2, (2000, 1, 1))
+    j, q, r2 = _near_ties(P, M, rng, 0.003)
+    qi, w = SiteIndex(P, M).pairs_within(q, r2)
+    found = set(zip(qi.tolist(), w.tolist()))
+    assert all((k, int(s)) in found for k, s in enumerate(j))
+
+
+@pytest.mark.parametrize("ratio", [1e3, 1e5, 1e6])
+def test_near_ties_in_extremely_anisotropic_metrics_are_found(ratio):
+    rng = np.random.default_rng(1)
+    th, h1 = 0.3, 1e-4
+    R = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    M0 = R @ np.diag([1 / h1 ** 2, 1 / (h1 * ratio) ** 2]) @ R.T
+    P = rng.random((3000, 2))
+    M = np.tile(M0, (3000, 1, 1))
+    j, q, r2 = _near_ties(P, M, rng, 2e-4)
+    qi, w = SiteIndex(P, M).pairs_within(q, r2)
+    found = set(zip(qi.tolist(), w.tolist()))
+    assert all((k, int(s)) in found for k, s in enumerate(j))
+
+
+def test_non_finite_radii_are_refused():
+    P = np.random.default_rng(2).random((50, 2))
+    index = SiteIndex(P, np.tile(np.eye(2), (50, 1, 1)))
+    with pytest.raises(ValueError):
+        index.pairs_within(P[:3], np.array([1.0, np.inf, 1.0]))

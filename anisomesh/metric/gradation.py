@@ -35,7 +35,8 @@ one), enlarged when needed to keep the grid at or below ``max_nodes`` (default 1
 Measured (``graded``, beta 1.3, best of 3): ``shock_fine`` 1001 x 999, 2 passes, 0.53 s
 (sampling and checking the metric, and the logs, about 0.26 s; the second pass about 0.01 s);
 ``shock(scale=3)`` 601 x 601, 5 passes, 0.41 s; ``boundary_layer_hole`` 401 x 201, 9 passes,
-0.40 s; with ``keep_directions``, ``shock(scale=3)`` 10 passes, 0.56 s (sweeping every line
+0.40 s; with ``keep_directions``, ``shock(scale=3)`` 10 passes (the ``max_passes`` cap: that
+reduction still changes about 190 lines per pass after 30), 0.56 s (sweeping every line
 of strided columns, as before: 1.4 s, 1.1 s, 0.75 s and 4.2 s).
 Between nodes the graded tensors are interpolated bilinearly in log-Euclidean space
 (``exp`` of interpolated ``log M``), which keeps the field as smooth as the grid made it.

@@ -33,8 +33,8 @@ NO_VERTEX, POOR, SIZE, WEDGE, NONLOCAL = 1, 2, 4, 8, 16
 #: a curve edge shorter than this (metric units, in both end metrics) is not split for a
 #: violator whose Voronoi vertex lies beyond it: its centroid is inserted instead.  Where a
 #: strongly anisotropic front meets a boundary obliquely, such vertices lie outside again
-#: and again and the splits cascaded (interp_tanh_front: curve edges down to 0.03 units,
-#: 5% of all edges shorter than 0.2; with the bound 0.4, and 8% fewer nodes)
+#: and again and the splits cascaded (the bench's tanh front at 1500 triangles: curve edges
+#: down to 0.008 metric units without the bound, 0.49 with it; at 6000, 8% fewer nodes)
 BLOCKED_SPLIT_MIN = 0.7
 #: interior parameters (fractions) at which curve edges are tested for encroachment: the
 #: verifier's k/9 and the k/8 between them, so that what the engine accepts the verifier does
@@ -203,12 +203,13 @@ class Refiner:
         move &= ~near_fixed & (count > 0)
         Q = P.copy()
         Q[move] = 0.5 * (P[move] + centroid[move])
-        for _ in range(20):
+        while True:   # each round puts back at least one moved site, or stops
             a, b, c = Q[T[:, 0]], Q[T[:, 1]], Q[T[:, 2]]
             flat = ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])) <= 0
-            if not flat.any():
-                break
             back = np.unique(T[flat])
+            back = back[move[back]]
+            if not len(back):
+                break
             Q[back] = P[back]
             move[back] = False
         M = tri.M[:n].copy()
@@ -417,7 +418,9 @@ class Refiner:
             (ax, ay), (bx, by), (cx, cy) = mapped
             ra, rb, rc = ax * ax + ay * ay, bx * bx + by * by, cx * cx + cy * cy
             det = ra * (bx * cy - by * cx) - rb * (ax * cy - ay * cx) + rc * (ax * by - ay * bx)
-            hit = det > 1e-12 * (ra + rb + rc) ** 2
+            # (relative to w, the flipped triangles (p, a, w) and (p, w, b) must be proper)
+            convex = (ax * by - ay * bx > 0) & (cx * ay - cy * ax > 0)
+            hit = (det > 1e-12 * (ra + rb + rc) ** 2) & convex
             ts.append(t[hit])
             es.append(np.full(int(hit.sum()), i, dtype=np.int64))
         return np.concatenate(ts), np.concatenate(es)

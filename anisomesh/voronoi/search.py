@@ -23,6 +23,7 @@ from .predicates import dist2
 
 #: width of the log-tensor cells that make a bucket (a factor of about 2 in sizes)
 LOG_STEP = 0.7
+EPS = float(np.finfo(float).eps)
 
 
 def _labels(key: np.ndarray) -> np.ndarray:
@@ -99,7 +100,7 @@ class SiteIndex:
         # M_B = exp(mean log M) per class; F_B = M_B^(1/2) and its inverse
         fa, fb, fc = spectral_abc(ma, mb, mc, lambda w: np.exp(0.5 * w))
         ia, ib, ic = spectral_abc(ma, mb, mc, lambda w: np.exp(-0.5 * w))
-        log_lmin = eig_abc(ma, mb, mc)[1]
+        log_lmax, log_lmin, _ = eig_abc(ma, mb, mc)
         tile = self.TILE * np.exp(-0.5 * log_lmin)   # TILE times the class's largest size
         cell = np.floor(P / tile[cls][:, None]).astype(np.int64)
         label = _labels(np.column_stack([cls, cell]))
@@ -109,14 +110,20 @@ class SiteIndex:
         r0, r1 = f0 * a + f1 * b, f0 * b + f1 * c
         r2, r3 = f1 * a + f2 * b, f1 * b + f2 * c
         lam = eig_abc(r0 * f0 + r1 * f1, r0 * f1 + r1 * f2, r2 * f1 + r3 * f2)[1]
-        g0, g1, g2 = fa[cls], fb[cls], fc[cls]
-        Q = np.column_stack([g0 * P[:, 0] + g1 * P[:, 1], g1 * P[:, 0] + g2 * P[:, 1]])
         order = np.argsort(label, kind="stable")
         first = np.flatnonzero(np.r_[True, np.diff(label[order]) != 0])
-        cb = np.minimum.reduceat(lam[order], first)
         lo = np.minimum.reduceat(P[order], first, axis=0)
         hi = np.maximum.reduceat(P[order], first, axis=0)
         k = cls[order[first]]
+        # rounding: c_B carries a relative error of about eps * cond(M_B); shrink it by a
+        # generous multiple so that the bound stays a bound for very anisotropic classes
+        cond = np.exp(log_lmax - log_lmin)[k]
+        cb = np.minimum.reduceat(lam[order], first) * np.maximum(0.5, 1.0 - 64.0 * EPS * cond)
+        # sites mapped by F_B relative to their bucket's corner (small coordinates: rounding
+        # of the k-d distances stays relative to the bucket's size, not to |P|)
+        g0, g1, g2 = fa[cls], fb[cls], fc[cls]
+        X = P - lo[label]
+        Q = np.column_stack([g0 * X[:, 0] + g1 * X[:, 1], g1 * X[:, 0] + g2 * X[:, 1]])
         # Euclidean reach per unit metric radius: |x| <= |F_B^-1| |F_B x| <= |F_B x| / sqrt(lmin)
         stretch = np.exp(-0.5 * log_lmin[k]) / np.sqrt(cb) * (1 + 1e-12)
         FB = np.stack([np.stack([fa, fb], -1), np.stack([fb, fc], -1)], -2)
@@ -131,6 +138,8 @@ class SiteIndex:
         """
         out_q, out_w = [], []
         r2 = np.maximum(np.asarray(r2, dtype=float), 0.0)
+        if not np.isfinite(r2).all():
+            raise ValueError("pairs_within: the squared radii must be finite")
         if not len(q) or not self.buckets:
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
         grid = _QueryGrid(q)
@@ -147,9 +156,14 @@ class SiteIndex:
                 near = near[self._near_cells(ids, q[near], float(np.sqrt(r2[near].max()) * stretch))]
             if not len(near):
                 continue
-            # all pairs within the largest radius at once (C loop), then the exact test
-            radius = float(np.sqrt(r2[near].max() / c)) * (1 + 1e-12)
-            pairs = cKDTree(q[near] @ FB.T).sparse_distance_matrix(tree, radius, output_type="ndarray")
+            # all pairs within the largest radius at once (C loop), then the exact test; the
+            # radius is padded by the rounding of mapped coordinates of the bucket's size
+            qm = (q[near] - lo) @ FB.T
+            radius = float(np.sqrt(r2[near].max() / c))
+            extent = max(float(np.abs(qm).max()), float(np.abs(tree.maxes).max()),
+                         float(np.abs(tree.mins).max()), radius)
+            radius = radius * (1 + 1e-12) + 64.0 * EPS * extent
+            pairs = cKDTree(qm).sparse_distance_matrix(tree, radius, output_type="ndarray")
             if not len(pairs):
                 continue
             qi = near[pairs["i"]]
@@ -168,6 +182,8 @@ class SiteIndex:
         occupancy grid of cells of side ``reach``, dilated by one cell, keeps only the
         queries next to its sites.
         """
+        if not reach > 0.0:   # no site is closer than a zero radius
+            return np.zeros(len(q), dtype=bool)
         origin = self.P[ids].min(axis=0)
         cs = np.floor((self.P[ids] - origin) / reach).astype(np.int64)
         nx, ny = int(cs[:, 0].max()) + 3, int(cs[:, 1].max()) + 3

@@ -252,8 +252,9 @@ class DualTriangulation:
                     links[m][j] = ids[k]
                 else:
                     inner[(a, b)] = (k, i)
-        self.N[ids] = links
-        self.C[ids] = flags
+        if ids:
+            self.N[ids] = links
+            self.C[ids] = flags
         if outer:
             us = [o[0] for o in outer]
             # the slot of the outer triangle facing edge (a, b): its third vertex's
