@@ -409,14 +409,17 @@ class _Verifier:
         rep.add_many("triangulation.points", np.ones(len(pairs), dtype=bool),
                      lambda i: f"points {_tup(pairs[i])} coincide", lambda i: P[pairs[i][0]],
                      lambda i: tuple(pairs[i]))
-        # area, total and per region
-        chord = self._chord_areas(boundary & on_curve)
-        self._check_areas(area, chord)
+        # area, total and per region: every curve edge's chord error counts for the regions on
+        # its sides (an interior curve bounds two regions), the boundary ones for the total
+        chord = self._chord_areas(on_curve)
+        on_boundary = np.isin(self.curve_key, self.edge_key[boundary & on_curve])
+        self._check_areas(area, chord, on_boundary)
 
-    def _chord_areas(self, boundary_curve_edge: np.ndarray) -> np.ndarray:
-        """Area between each curve edge and its chord (sampled polygon), for boundary edges."""
+    def _chord_areas(self, curve_edge: np.ndarray) -> np.ndarray:
+        """Area between each curve edge and its chord (sampled polygon), per curve edge, for
+        the triangulation edges selected by ``curve_edge``."""
         out = np.zeros(len(self.E))
-        sel = np.isin(self.curve_key, self.edge_key[boundary_curve_edge])
+        sel = np.isin(self.curve_key, self.edge_key[curve_edge])
         s = (np.arange(1, CURVE_SAMPLES + 1) / (CURVE_SAMPLES + 1))
         for c in np.unique(self.EC[sel]):
             k = np.flatnonzero(sel & (self.EC == c))
@@ -427,10 +430,10 @@ class _Verifier:
             out[k] = 0.5 * np.abs(np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1))
         return out
 
-    def _check_areas(self, area: np.ndarray, chord: np.ndarray) -> None:
+    def _check_areas(self, area: np.ndarray, chord: np.ndarray, on_boundary: np.ndarray) -> None:
         rep, d = self.report, self.domain
         total = float(area.sum())
-        tol = 1.5 * float(chord.sum()) + 1e-9 * abs(float(d.area)) + 1e-12 * self.size ** 2
+        tol = 1.5 * float(chord[on_boundary].sum()) + 1e-9 * abs(float(d.area)) + 1e-12 * self.size ** 2
         self.report.figures["area"] = total
         self.report.figures["area_domain"] = float(d.area)
         if not abs(total - float(d.area)) <= tol:

@@ -352,3 +352,26 @@ def test_arc_wedge_check_matches_dense_sampling(iso):
     interior = {e for e, ts in edges.items() if len(ts) == 2}
     assert rep.counts["delaunay.wedge"] < 20                     # all stored
     assert dense and flagged & interior == dense
+
+
+def test_region_areas_allow_the_chord_error_of_interior_curves():
+    """A disk bridged to the boundary is a region whose arc is an interior curve; with long
+    edges along the arc (a 100:1 metric) the straight triangles miss the arc's segments, on
+    both sides of it.  Mislabelled regions are still caught."""
+    import anisomesh
+    from anisomesh import metric as am
+    from anisomesh.geometry import CircularArc, Domain, Segment
+
+    curves = [Segment((0, 0), (1, 0)), Segment((1, 0), (1, 1)), Segment((1, 1), (0, 1)),
+              Segment((0, 1), (0, 0.3)), Segment((0, 0.3), (0, 0)), Segment((0, 0.3), (0.2, 0.3)),
+              CircularArc((0.3, 0.3), 0.1, np.pi, 3 * np.pi)]
+    domain = Domain(curves)
+    mesh = anisomesh.generate(domain, am.constant(0.15, 0.0015, 0.3))
+    report = verify(mesh, domain, mesh.metric)
+    assert report.ok, str(report)
+    import dataclasses
+    disk = int(np.argmin([r.area for r in domain.regions]))
+    wrong = mesh.regions.copy()
+    wrong[np.flatnonzero(mesh.regions == disk)[:20]] = 1 - disk
+    bad = dataclasses.replace(mesh, regions=wrong)
+    assert "triangulation.regions" in {f.check for f in verify(bad, domain, mesh.metric).failures}
