@@ -82,3 +82,23 @@ def test_flip_many_skips_curve_hull_and_non_convex_edges():
     t = int(np.flatnonzero([set(tri.T[k]) == {0, 1, 2} for k in range(3)])[0])
     i = tri.edge_index(t, 1, 2)
     assert len(tri.flip_many(np.array([t]), np.array([i]))) == 0
+
+
+def test_splitting_the_edge_at_a_free_curve_end_keeps_the_end():
+    """The free end v of a dangling curve edge (v, x) has a full star of triangles; a cavity
+    holding all of them would make v vanish when the edge is split.  One of its triangles is
+    given up instead, and v keeps live triangles."""
+    ring = [(np.cos(a), np.sin(a)) for a in np.linspace(0.0, 2 * np.pi, 7)[:-1]]
+    P = np.array([(0.0, 0.0)] + ring)                   # v = 0, x = 1 at (1, 0)
+    tris = np.array([(0, 1 + k, 1 + (k + 1) % 6) for k in range(6)])
+    tri = DualTriangulation(P, np.tile(np.eye(2), (7, 1, 1)), tris)
+    for t in tri.live_ids():                             # the curve edge (0, 1), both sides
+        if 1 in tri.T[t]:
+            tri.C[t, tri.edge_index(t, 0, 1)] = True
+    live = tri.live_ids()
+    tri.V[live], tri.R2[live], tri.vstate[live] = (0.3, 0.0), 100.0, 1   # every triangle joins
+    q = np.array([0.5, 0.0])
+    seeds = tri.triangles_of_edge(0, 1)
+    s, _ = tri.insert(q, np.eye(2), seeds, split_edge=(0, 1))
+    assert len(tri.star(0)) >= 1 and len(tri.star(1)) >= 1 and len(tri.star(s)) >= 1
+    assert all(len(tri.star(v)) for v in range(tri.n))

@@ -391,7 +391,15 @@ class DualTriangulation:
                     if len(cav) != len(inside):
                         inside = set(cav)
                         continue
-                return cav, boundary
+                lost = self._swallowed_ends(cav, boundary, rem, seedset)
+                if lost is None:
+                    return cav, boundary
+                # an end of the split edge (the free end of a dangling curve) would vanish
+                # inside the cavity: give up one of its triangles so it stays on the boundary
+                inside.discard(lost)
+                cav.remove(lost)
+                excluded.add(lost)
+                continue
             a, b, u, cflag, owner = bad
             if not cflag and u >= 0 and u not in excluded:
                 if vstate[u] == 0:
@@ -408,6 +416,21 @@ class DualTriangulation:
             else:
                 raise Refused("cavity cannot be made star-shaped")
         raise Refused("cavity did not become star-shaped")
+
+    def _swallowed_ends(self, cav: List[int], boundary, rem, seedset: Set[int]) -> Optional[int]:
+        """A non-seed cavity triangle at an end of the split edge ``rem`` that is not on the
+        cavity's boundary, or None (Refused when only seeds hold that end)."""
+        if rem is None:
+            return None
+        on_boundary = {e[0] for e in boundary} | {e[1] for e in boundary}
+        for v in rem:
+            if v in on_boundary:
+                continue
+            around = [t for t in cav if t not in seedset and v in self.T[t].tolist()]
+            if not around:
+                raise Refused("the split would swallow an end of the curve edge")
+            return around[0]
+        return None
 
     def _connected_part(self, cav: List[int], inside: Set[int], seeds: Sequence[int]) -> List[int]:
         """The triangles of the cavity connected to its seeds (through shared edges)."""
@@ -438,8 +461,6 @@ class DualTriangulation:
         """Replace a cavity (from :meth:`cavity`) by the fan of new site q over its boundary."""
         verts = {int(v) for t in cav for v in self.T[t]}
         bverts = {e[0] for e in boundary} | {e[1] for e in boundary}
-        if split_edge is not None:
-            bverts |= set(split_edge)
         if verts - bverts:
             raise Refused("cavity would swallow a site")
         loop_verts = {e[0] for e in boundary} | {e[1] for e in boundary}
