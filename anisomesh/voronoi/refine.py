@@ -94,6 +94,8 @@ class Refiner:
         self.refused: Set[int] = set()
         self.wedge_points: Dict[int, np.ndarray] = {}
         self.blocked_once: Set[int] = set()
+        #: curve edge -> why its last split was refused (for the error when refinement is stuck)
+        self.split_refusals: Dict[Tuple[int, int], str] = {}
         self.stats: Dict[str, float] = {"inserted": 0, "curve_splits": 0, "flips": 0, "refused": 0,
                                         "deferred": 0, "global_passes": 0, "fallback_vertices": 0,
                                         "rounds": 0}
@@ -471,8 +473,9 @@ class Refiner:
         except Deferred:
             self.stats["deferred"] += 1
             return False
-        except (Blocked, Refused):
+        except (Blocked, Refused) as exc:
             self.stats["refused"] += 1
+            self.split_refusals[key] = str(exc) if isinstance(exc, Refused) else "blocked by a curve edge"
             return False
         self.site_curve.append(e.curve)
         self.site_param.append(t)
@@ -772,8 +775,24 @@ class Refiner:
                     found = True
         found |= self._arc_wedges(index)
         if found and self.stats["global_passes"] > 50:
-            raise RefinementError("global checks keep finding violators")
+            raise RefinementError(self._stuck_message())
         return found
+
+    def _stuck_message(self) -> str:
+        """Why refinement cannot finish: the curve edges that stay encroached (where, on
+        which curves, why their splits were refused), else the count of other violators."""
+        stuck = sorted(k for k in self.encroached if k in self.edges)
+        if not stuck:
+            return "refinement cannot finish: the global checks keep finding violators"
+        tri = self.tri
+        k = next((k for k in stuck if k in self.split_refusals), stuck[0])
+        e = self.edges[k]
+        x, y = np.asarray(self.domain.curves[e.curve].point(0.5 * (e.ta + e.tb)), dtype=float).reshape(2)
+        curves = sorted({self.edges[j].curve for j in stuck})
+        why = self.split_refusals.get(k, "the edge is encroached again after every split")
+        return (f"refinement cannot finish: {len(stuck)} curve edge(s) stay encroached (curves "
+                f"{', '.join(map(str, curves))}), e.g. on curve {e.curve} near ({x:.6g}, {y:.6g}), "
+                f"{float(np.linalg.norm(tri.P[e.a] - tri.P[e.b])):.3g} long; splitting it was refused: {why}")
 
     def _arc_wedges(self, index: SiteIndex) -> bool:
         """Voronoi arcs that leave their wedge between their ends; marks their triangles.
