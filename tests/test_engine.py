@@ -254,3 +254,14 @@ def test_no_curve_split_cascade_where_an_anisotropic_front_meets_the_boundary():
     length = np.sqrt(np.maximum(dist2(P[E[:, 0]], P[E[:, 1]], M[E[:, 0]]),
                                 dist2(P[E[:, 0]], P[E[:, 1]], M[E[:, 1]])))
     assert length.min() > 0.3
+
+
+def test_progress_is_reported_within_long_rounds_of_insertions():
+    """Without seeding, the first rounds insert thousands of violators each; the progress
+    callback (through which the GUI cancels) is called within them, not only between them."""
+    domain = Domain(square())
+    calls = []
+    mesh = anisomesh.generate(domain, am.constant(0.01, 0.01), seed=False,
+                              progress=lambda fraction, message: calls.append(message))
+    refining = [m for m in calls if m.startswith("refining")]
+    assert len(refining) > 2 * mesh.stats["rounds"], (len(refining), mesh.stats["rounds"])

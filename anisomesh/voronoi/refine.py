@@ -28,6 +28,9 @@ from .search import SiteIndex
 from .seeding import interior_sites
 from .triangulation import Blocked, Deferred, DualTriangulation, Refused
 
+#: within a round of insertions, progress is reported (and cancellation honoured) after
+#: every this many violators
+REPORT_EVERY = 256
 # per-triangle violation bits
 NO_VERTEX, POOR, SIZE, WEDGE, NONLOCAL = 1, 2, 4, 8, 16
 #: a curve edge shorter than this (metric units, in both end metrics) is not split for a
@@ -710,7 +713,9 @@ class Refiner:
                 bad = bad[tri.alive[bad]]
                 qs = np.asarray([self.violator_point(int(t)) for t in bad]).reshape(-1, 2)
                 Mqs = self._metric(qs) if len(qs) else np.zeros((0, 2, 2))
-                for t, q, Mq in zip(bad, qs, Mqs):
+                for k, (t, q, Mq) in enumerate(zip(bad, qs, Mqs)):
+                    if k % REPORT_EVERY == REPORT_EVERY - 1:   # long rounds stay cancellable
+                        self._report(f"refining: {tri.n} sites")
                     # a neighbour changed this round: its cavity would reach fresh triangles
                     nb = tri.N[t]
                     if tri.alive[t] and tri.alive[nb[nb >= 0]].all():
