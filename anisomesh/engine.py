@@ -69,7 +69,8 @@ def generate(domain, metric, min_angle: float = 20.0, gradation: Optional[float]
         metrics, except reported small-input-angle exemptions.  Termination is proven up to
         14.4 degrees; above, ``max_sites`` bounds the run.
     gradation : bound on size growth per unit metric length (``None`` leaves the metric as
-        is); the mesh is made for the graded metric, available as ``mesh.metric``
+        is: fields that turn or change size fast may then need far more sites than they ask
+        for, or stall); the mesh is made for the graded metric, available as ``mesh.metric``
     max_sites : site budget; exceeding it raises :class:`SiteBudgetError` (with the partial mesh)
     progress : ``progress(fraction, message)``; returning False cancels (:class:`Cancelled`)
     h_min, h_max : clamp the metric's sizes
