@@ -26,7 +26,7 @@ from .corners import exempt_triangles, small_input_angles
 from .predicates import dist2, in_wedge, metric_angles, voronoi_vertices_newton, wedge_bisector_points
 from .search import SiteIndex
 from .seeding import interior_sites
-from .triangulation import Blocked, Deferred, DualTriangulation, Refused
+from .triangulation import Blocked, Deferred, DualTriangulation, Refused, orient_rows
 
 #: within a round of insertions, progress is reported (and cancellation honoured) after
 #: every this many violators
@@ -209,8 +209,7 @@ class Refiner:
         Q = P.copy()
         Q[move] = 0.5 * (P[move] + centroid[move])
         while True:   # each round puts back at least one moved site, or stops
-            a, b, c = Q[T[:, 0]], Q[T[:, 1]], Q[T[:, 2]]
-            flat = ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])) <= 0
+            flat = orient_rows(Q[T[:, 0]], Q[T[:, 1]], Q[T[:, 2]]) <= 0
             back = np.unique(T[flat])
             back = back[move[back]]
             if not len(back):
@@ -236,7 +235,7 @@ class Refiner:
         dl = Delaunay((Q - Q.mean(axis=0)) / scale)
         tris = dl.simplices.astype(np.int64)
         a, b, c = P[tris[:, 0]], P[tris[:, 1]], P[tris[:, 2]]
-        neg = ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])) < 0
+        neg = orient_rows(a, b, c) < 0
         tris[neg] = tris[neg][:, [0, 2, 1]]
         return DualTriangulation(P, M, tris)
 

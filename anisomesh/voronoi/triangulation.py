@@ -284,7 +284,7 @@ class DualTriangulation:
         Tu = T[u]
         j = np.argmax((Tu != a[:, None]) & (Tu != b[:, None]), axis=1)
         w = Tu[np.arange(len(u)), j]
-        convex = (_orient_rows(P[p], P[a], P[w]) > 0) & (_orient_rows(P[p], P[w], P[b]) > 0)
+        convex = (orient_rows(P[p], P[a], P[w]) > 0) & (orient_rows(P[p], P[w], P[b]) > 0)
         t, i, i1, i2, u, j, p, a, b, w = (x[convex] for x in (t, i, i1, i2, u, j, p, a, b, w))
         k = len(t)
         if not k:
@@ -483,7 +483,7 @@ def _orient(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
     return float((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
 
 
-def _orient_rows(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+def orient_rows(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Twice the signed areas of triangles (a, b, c), row by row."""
     return (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
 
