@@ -207,38 +207,6 @@ def test_verify_stays_the_function_after_importing_its_module():
     assert callable(anisomesh.verify)
 
 
-def test_seed_smoothing_moves_only_free_seeds_and_improves_shapes():
-    """The Laplacian smoothing of the seeds keeps curve, frame and near-curve sites in place,
-    inverts nothing, and makes the seeded triangulation more regular."""
-    from anisomesh import examples
-    from anisomesh.metric import graded
-    from anisomesh.voronoi.predicates import metric_angles
-    from anisomesh.voronoi.refine import RefineOptions, Refiner
-
-    domain, raw = examples.shock()
-    field = graded(raw, 1.3, domain.bbox)
-    results = {}
-    for rounds in (0, 2):
-        ref = Refiner(domain, field, RefineOptions(seed_smoothing=rounds))
-        ref.seed()
-        ref._flip_rounds()
-        tri = ref.tri
-        live = tri.live_ids()
-        T = tri.T[live]
-        P = tri.P[: tri.n]
-        a, b, c = P[T[:, 0]], P[T[:, 1]], P[T[:, 2]]
-        assert (((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])) > 0).all()
-        results[rounds] = (P.copy(), np.asarray(ref.site_curve), metric_angles(P[T], tri.M[T]).min(axis=2))
-    (P0, curve0, ang0), (P2, curve2, ang2) = results[0], results[2]
-    assert len(P0) == len(P2) and (curve0 == curve2).all()
-    fixed = curve0 >= 0
-    fixed[-8:] = True                                  # the frame
-    assert np.array_equal(P0[fixed], P2[fixed])
-    moved = np.linalg.norm(P2 - P0, axis=1) > 0
-    assert moved.sum() > 0.5 * (~fixed).sum()
-    assert np.median(ang2) > np.median(ang0)
-
-
 def test_no_curve_split_cascade_where_an_anisotropic_front_meets_the_boundary():
     """The tanh front of the benchmark meets the square's sides obliquely with 50:1 sizes;
     violators whose Voronoi vertex lies outside split short curve edges again and again

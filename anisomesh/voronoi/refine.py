@@ -23,9 +23,11 @@ from ..errors import Cancelled, RefinementError, SiteBudgetError
 from ..geometry import ops
 from .conic import voronoi_vertices_all_roots_batch
 from .corners import exempt_triangles, small_input_angles
+from .flips import flip_rounds
+from .optimise import FIXED, FRAME, SEED, SeedOptimiser, Sites
 from .predicates import dist2, in_wedge, metric_angles, voronoi_vertices_newton, wedge_bisector_points
 from .search import SiteIndex
-from .seeding import interior_sites
+from .seeding import interior_sites, region_of
 from .triangulation import Blocked, Deferred, DualTriangulation, Refused, orient_rows
 
 #: within a round of insertions, progress is reported (and cancellation honoured) after
@@ -65,7 +67,7 @@ class RefineOptions:
     max_sites: int = 2_000_000
     max_rounds: int = 100_000
     flip_rounds: int = 30
-    seed_smoothing: int = 2            # rounds of Laplacian smoothing of the interior seeds
+    seed_cycles: int = 8               # cycles of metric-unit optimisation of the seeds
     progress: Optional[Callable[[float, str], Optional[bool]]] = None
     expected: float = 0.0              # expected triangle count (for progress only)
 
@@ -174,52 +176,43 @@ class Refiner:
         self.site_curve += [-1] * len(frame)
         self.site_param += [float("nan")] * len(frame)
         self.tri = self._initial_triangulation(P, M)
-        for _ in range(self.opt.seed_smoothing if self.opt.seed_interior else 0):
-            self._smooth_seeds(np.arange(n, self.stats["seeded_sites"]))
+        if self.opt.seed_interior and self.opt.seed_cycles > 0:
+            self._optimise_seeds(n, len(frame), pending_edges)
         for e in pending_edges:
             self.edges[self.key(e.a, e.b)] = e
 
-    def _smooth_seeds(self, seeds: np.ndarray) -> None:
-        """One round of Laplacian smoothing of the interior seeds on the flipped triangulation.
-
-        Each seed whose neighbours are all seeds moves halfway to their centroid (the
-        neighbourhood, made by the averaged-metric flips, carries the metric's shape, and
-        the centroid of a neighbourhood is an affine-invariant target); moves that would
-        invert a triangle are undone.  Seeds next to curve or frame sites stay, so that the
-        clearance from the curves holds.  The triangulation is then re-made on the moved
-        sites with the same triangles.  Measured on the interpolation study: about 5-10%
-        lower L2 error per node, better angles, and fewer insertions later.
-        """
-        self._flip_rounds()
+    def _optimise_seeds(self, n_fixed: int, n_frame: int, edges: Sequence[CurveEdge]) -> None:
+        """Metric-unit optimisation of the interior seeds (:mod:`.optimise`) on the initial
+        triangulation; the ``n_fixed`` curve and PRCG sites keep their ids, and no seed may
+        encroach the curve ``edges`` (in the sense of :meth:`_encroached_by`)."""
         tri = self.tri
-        n = tri.n
-        T = tri.T[tri.live_ids()]
-        src = T.ravel()
-        dst = T[:, [1, 2, 0]].ravel()
-        rows, cols = np.concatenate([src, dst]), np.concatenate([dst, src])   # each edge twice
-        P = tri.P[:n].copy()
-        count = np.bincount(rows, minlength=n).astype(float)
-        centroid = np.column_stack([np.bincount(rows, P[cols, i], minlength=n) for i in range(2)])
-        centroid /= np.maximum(count, 1.0)[:, None]
-        move = np.zeros(n, dtype=bool)
-        move[seeds] = True
-        near_fixed = np.zeros(n, dtype=bool)
-        near_fixed[rows[~move[cols]]] = True
-        move &= ~near_fixed & (count > 0)
-        Q = P.copy()
-        Q[move] = 0.5 * (P[move] + centroid[move])
-        while True:   # each round puts back at least one moved site, or stops
-            flat = orient_rows(Q[T[:, 0]], Q[T[:, 1]], Q[T[:, 2]]) <= 0
-            back = np.unique(T[flat])
-            back = back[move[back]]
-            if not len(back):
-                break
-            Q[back] = P[back]
-            move[back] = False
-        M = tri.M[:n].copy()
-        if move.any():
-            M[move] = self._metric(Q[move])
-        self.tri = DualTriangulation(Q, M, T)
+        z, own = [], []
+        for c in sorted({e.curve for e in edges}):
+            mine = [e for e in edges if e.curve == c]
+            ta = np.array([e.ta for e in mine])[:, None]
+            tb = np.array([e.tb for e in mine])[:, None]
+            zc = np.asarray(self.domain.curves[c].point((ta + (tb - ta) * CURVE_SAMPLES).ravel()),
+                            dtype=float).reshape(-1, 2)
+            a = np.repeat([e.a for e in mine], len(CURVE_SAMPLES))
+            b = np.repeat([e.b for e in mine], len(CURVE_SAMPLES))
+            z.append(zc)
+            own.append(np.minimum(dist2(zc, tri.P[a], tri.M[a]), dist2(zc, tri.P[b], tri.M[b])))
+        guarded = (np.vstack(z), np.concatenate(own)) if z else None
+        P, M = tri.P[: tri.n].copy(), tri.M[: tri.n].copy()
+        kind = np.full(len(P), SEED, dtype=np.int8)
+        kind[:n_fixed] = FIXED
+        kind[len(P) - n_frame:] = FRAME
+        region = np.full(len(P), -1, dtype=np.int64)
+        region[kind == SEED] = region_of(self.domain, P[kind == SEED])
+        opt = SeedOptimiser(self.domain, self._metric, self.opt.flip_rounds, guarded)
+        s = opt.run(Sites(P, M, kind, region, tri.T[tri.live_ids()]), self.opt.seed_cycles)
+        seeds = int(np.count_nonzero(s.kind == SEED))
+        self.site_curve = self.site_curve[:n_fixed] + [-1] * (len(s.P) - n_fixed)
+        self.site_param = self.site_param[:n_fixed] + [float("nan")] * (len(s.P) - n_fixed)
+        self.stats["seeded_sites"] = n_fixed + seeds
+        for k, v in opt.stats.items():
+            self.stats["seed_" + k] = v
+        self.tri = DualTriangulation(s.P, s.M, s.T)
 
     def _initial_triangulation(self, P: np.ndarray, M: np.ndarray) -> DualTriangulation:
         """Delaunay triangulation in coordinates mapped by the log-mean metric of the seeds.
@@ -367,67 +360,16 @@ class Refiner:
 
     # ----------------------------------------------------------------- flips
     def flip_pass(self) -> None:
-        """Lawson flips of the triangles made since the last pass, then their evaluation.
-
-        The criterion is the in-circle test in the averaged metric of the quadrilateral's
-        four sites: one consistent order between the two diagonals of each quadrilateral, so
-        flipping cannot cycle on a quadrilateral (the exact anisotropic test can call both
-        diagonals non-dual, and cycled on rotating metrics).  It needs only the sites, so the
-        flips run in vectorised rounds (each a set of disjoint quadrilaterals) before any
-        Voronoi vertex is computed, and only the triangles that survive are evaluated.  What
-        remains non-dual by the exact test is left to the violator loop.
-        """
+        """Lawson flips of the triangles made since the last pass (:mod:`.flips`: the
+        averaged-metric in-circle test, in vectorised rounds), then the evaluation of the
+        triangles that survive.  What remains non-dual by the exact test is left to the
+        violator loop."""
         self._flip_rounds()
         self.evaluate_pending()
 
     def _flip_rounds(self) -> None:
         """The flips of :meth:`flip_pass`, without evaluating the triangles they make."""
-        tri = self.tri
-        ids = np.asarray(tri.pending, dtype=np.int64)
-        for _ in range(self.opt.flip_rounds):
-            t, i = self._flip_candidates(ids[tri.alive[ids]])
-            if not len(t):
-                break
-            # disjoint quadrilaterals: a candidate goes when it is the first to claim both
-            # of its triangles (the others wait for the next round)
-            u = tri.N[t, i]
-            k = np.arange(len(t))
-            first = np.full(tri.m, len(t), dtype=np.int64)
-            np.minimum.at(first, np.concatenate([t, u]), np.concatenate([k, k]))
-            go = (first[t] == k) & (first[u] == k)
-            made = tri.flip_many(t[go], i[go])
-            self.stats["flips"] += len(made)
-            if not len(made):
-                break
-            ids = np.concatenate([made.ravel(), t[~go], u[~go]])
-
-    def _flip_candidates(self, ids: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-        """(triangles, edge indices) whose opposite site lies in the averaged-metric
-        circumcircle, for the live triangles ``ids``."""
-        tri = self.tri
-        T, N, C = tri.T[ids], tri.N[ids], tri.C[ids]
-        ts, es = [], []
-        for i in range(3):
-            sel = (N[:, i] >= 0) & ~C[:, i]
-            t, u = ids[sel], N[sel, i]
-            p, a, b = T[sel, i], T[sel, (i + 1) % 3], T[sel, (i + 2) % 3]
-            w = tri.T[u].sum(axis=1) - a - b
-            F = _sqrt_spd(0.25 * (tri.M[p] + tri.M[a] + tri.M[b] + tri.M[w]))
-            d = tri.P[w]
-            f00, f01, f11 = F[:, 0, 0], F[:, 0, 1], F[:, 1, 1]
-            mapped = []
-            for v in (p, a, b):
-                x, y = (tri.P[v] - d).T
-                mapped.append((f00 * x + f01 * y, f01 * x + f11 * y))
-            (ax, ay), (bx, by), (cx, cy) = mapped
-            ra, rb, rc = ax * ax + ay * ay, bx * bx + by * by, cx * cx + cy * cy
-            det = ra * (bx * cy - by * cx) - rb * (ax * cy - ay * cx) + rc * (ax * by - ay * bx)
-            # (relative to w, the flipped triangles (p, a, w) and (p, w, b) must be proper)
-            convex = (ax * by - ay * bx > 0) & (cx * ay - cy * ax > 0)
-            hit = (det > 1e-12 * (ra + rb + rc) ** 2) & convex
-            ts.append(t[hit])
-            es.append(np.full(int(hit.sum()), i, dtype=np.int64))
-        return np.concatenate(ts), np.concatenate(es)
+        self.stats["flips"] += flip_rounds(self.tri, self.tri.pending, self.opt.flip_rounds)
 
     # ----------------------------------------------------------------- insertion
     def split_point_equidistant(self, e: CurveEdge) -> Tuple[float, np.ndarray]:
@@ -889,14 +831,3 @@ class Refiner:
         return RefineResult(tri=tri, edges=self.edges, site_curve=np.asarray(self.site_curve),
                             site_param=np.asarray(self.site_param, dtype=float), triangles=tri.T[keep].copy(),
                             regions=regions[keep], exempt=self.exempt_[keep].copy(), stats=dict(self.stats))
-
-
-def _sqrt_spd(M: np.ndarray) -> np.ndarray:
-    """Symmetric square roots of SPD 2x2 tensors (closed form)."""
-    det = np.sqrt(np.maximum(M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0], 0.0))
-    tr = M[:, 0, 0] + M[:, 1, 1]
-    s = np.sqrt(tr + 2.0 * det)
-    out = M.copy()
-    out[:, 0, 0] += det
-    out[:, 1, 1] += det
-    return out / s[:, None, None]

@@ -109,18 +109,27 @@ def _lattices(leaves: np.ndarray, M: np.ndarray, spacing: np.ndarray) -> np.ndar
     return X[inside]
 
 
-def inside_domain(domain, xy: np.ndarray) -> np.ndarray:
-    """Which points lie strictly inside one of the domain's regions (fine-sampled polygons),
-    by shapely's vectorised containment test (``contains_xy`` in shapely 2, its
+def region_of(domain, xy: np.ndarray) -> np.ndarray:
+    """Index of the domain region (fine-sampled polygon) strictly containing each point, -1
+    for none, by shapely's vectorised containment test (``contains_xy`` in shapely 2, its
     predecessor ``shapely.vectorized.contains`` in the shapely 1.8 of Debian's FreeCAD)."""
     try:
         from shapely import contains_xy
     except ImportError:  # shapely < 2
         from shapely.vectorized import contains as contains_xy
-    out = np.zeros(len(xy), dtype=bool)
-    for poly in domain.regions:
-        out |= np.asarray(contains_xy(poly, xy[:, 0], xy[:, 1]), dtype=bool)
+    out = np.full(len(xy), -1, dtype=np.int64)
+    for k, poly in enumerate(domain.regions):
+        free = out < 0
+        if not free.any():
+            break
+        hit = np.asarray(contains_xy(poly, xy[free, 0], xy[free, 1]), dtype=bool)
+        out[np.flatnonzero(free)[hit]] = k
     return out
+
+
+def inside_domain(domain, xy: np.ndarray) -> np.ndarray:
+    """Which points lie strictly inside one of the domain's regions."""
+    return region_of(domain, xy) >= 0
 
 
 def _thin(X: np.ndarray, M: np.ndarray, radius: float) -> np.ndarray:
