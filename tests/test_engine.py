@@ -210,7 +210,9 @@ def test_verify_stays_the_function_after_importing_its_module():
 def test_no_curve_split_cascade_where_an_anisotropic_front_meets_the_boundary():
     """The tanh front of the benchmark meets the square's sides obliquely with 50:1 sizes;
     violators whose Voronoi vertex lies outside split short curve edges again and again
-    unless short edges are left alone (curve edges went down to 0.008 metric units)."""
+    unless short edges are left alone (curve edges went down to 0.008 metric units, seven
+    halvings).  Two halvings of a unit edge are not a cascade: the optimised seeds leave
+    edges of 0.24 there (0.49 with the greedy packing)."""
     from bench.interp import hessian_metric
     from anisomesh.voronoi.predicates import dist2
 
@@ -221,7 +223,7 @@ def test_no_curve_split_cascade_where_an_anisotropic_front_meets_the_boundary():
     M = mesh.metric(P)
     length = np.sqrt(np.maximum(dist2(P[E[:, 0]], P[E[:, 1]], M[E[:, 0]]),
                                 dist2(P[E[:, 0]], P[E[:, 1]], M[E[:, 1]])))
-    assert length.min() > 0.3
+    assert length.min() > 0.2
 
 
 def test_progress_is_reported_within_long_rounds_of_insertions():

@@ -49,6 +49,11 @@ def test_odt_points_are_affine_invariant_and_fix_a_regular_star():
     assert np.allclose(O.odt_points(hexa, np.tile(np.eye(2), (7, 1, 1)), H)[0], 0.0, atol=1e-12)
 
 
+def _collapse(opt, s):
+    x, y, _ = O._edges(s.T)
+    return opt._collapse(s, x, y, O._lengths(s, x, y), np.zeros(len(s.T), dtype=bool))
+
+
 def _star(d):
     """Seed 0, its shortest edge to fixed site 1, and the fixed link 1, a, b, c, d, e (ccw)."""
     P = np.array([[0.0, 0.0], [0.3, 0.0], [1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], d, [0.6, -1.0]])
@@ -64,10 +69,10 @@ def test_collapse_refuses_a_fold():
     s = _star([-0.2, -0.3])
     _assert_valid(s.P, s.T)
     T0 = s.T.copy()
-    assert opt._collapse(s) == 0
+    assert _collapse(opt, s) == 0
     assert np.array_equal(s.T, T0) and len(s.P) == 7
     s = _star([-0.2, -1.0])
-    assert opt._collapse(s) == 1
+    assert _collapse(opt, s) == 1
     assert len(s.P) == 6 and len(s.T) == 4
     _assert_valid(s.P, s.T)
 
@@ -82,7 +87,7 @@ def test_collapse_keeps_the_triangulation_valid_on_a_random_cloud():
     M = np.tile(np.eye(2) * 400.0, (len(P), 1, 1))     # unit = 0.05: many short edges
     s = O.Sites(P, M, kind, np.zeros(len(P), dtype=np.int64), T)
     opt = O.SeedOptimiser(None, lambda x: np.tile(np.eye(2) * 400.0, (len(x), 1, 1)))
-    done = opt._collapse(s)
+    done = _collapse(opt, s)
     assert done > 20
     assert len(s.P) == 404 - done
     _assert_valid(s.P, s.T)

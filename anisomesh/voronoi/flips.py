@@ -30,9 +30,13 @@ def flip_candidates(tri: DualTriangulation, ids: np.ndarray) -> Tuple[np.ndarray
     """(triangles, edge indices) whose opposite site lies in the averaged-metric
     circumcircle, for the live triangles ``ids``; curve and hull edges are never candidates."""
     T, N, C = tri.T[ids], tri.N[ids], tri.C[ids]
+    listed = np.zeros(tri.m, dtype=bool)
+    listed[ids] = True
     ts, es = [], []
     for i in range(3):
+        # an edge between two listed triangles is tested once, from the smaller id
         sel = (N[:, i] >= 0) & ~C[:, i]
+        sel[sel] = ~listed[N[sel, i]] | (ids[sel] < N[sel, i])
         t, u = ids[sel], N[sel, i]
         p, a, b = T[sel, i], T[sel, (i + 1) % 3], T[sel, (i + 2) % 3]
         w = tri.T[u].sum(axis=1) - a - b

@@ -40,8 +40,8 @@ import numpy as np
 
 from .flips import flip_rounds, sqrt_spd
 from .search import SiteIndex
-from .seeding import _clear_of, region_of
-from .triangulation import DualTriangulation, orient_rows
+from .seeding import region_of
+from .triangulation import DualTriangulation, half_edge_twins, orient_rows
 
 #: edges longer than this (metric units, averaged tensor of the two ends) are split
 SPLIT_LENGTH = math.sqrt(2.0)
@@ -77,15 +77,7 @@ def _edges(T: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     x = T.T.ravel()                         # edge k of triangle t: T[t, k] -> T[t, k+1]
     y = T[:, [1, 2, 0]].T.ravel()
     owner = np.tile(np.arange(m), 3)
-    n = int(T.max()) + 1
-    key = x * n + y
-    order = np.argsort(key)
-    sk = key[order]
-    pos = np.minimum(np.searchsorted(sk, y * n + x), len(sk) - 1)
-    twin = np.where(sk[pos] == y * n + x, order[pos], -1)
-    first = (twin >= 0) & (x < y)
-    k1 = np.flatnonzero(first)
-    k2 = twin[first]
+    k1, k2 = half_edge_twins(x, y, int(T.max()) + 1)
     return x[k1], y[k1], np.stack([owner[k1], owner[k2]], axis=1)
 
 
@@ -107,23 +99,30 @@ def odt_points(P: np.ndarray, M: np.ndarray, T: np.ndarray) -> np.ndarray:
     n = len(P)
     acc = np.zeros((n, 2))
     wsum = np.zeros(n)
+    used = np.unique(T)
+    root = np.zeros((n, 2, 2))
+    root[used] = sqrt_spd(M[used])
+    r00, r01, r10, r11 = (np.ascontiguousarray(root[:, i, j]) for i, j in ((0, 0), (0, 1), (1, 0), (1, 1)))
+    X = [np.ascontiguousarray(P[T[:, j], 0]) for j in range(3)]
+    Y = [np.ascontiguousarray(P[T[:, j], 1]) for j in range(3)]
     for k in range(3):
         v = T[:, k]
-        F = sqrt_spd(M[v])
-        f00, f01, f10, f11 = F[:, 0, 0], F[:, 0, 1], F[:, 1, 0], F[:, 1, 1]
-        mapped = []
-        for j in range(3):
-            dx, dy = (P[T[:, j]] - P[v]).T
-            mapped.append((f00 * dx + f01 * dy, f10 * dx + f11 * dy))
-        (ax, ay), (bx, by), (cx, cy) = mapped
-        D = 2.0 * (ax * (by - cy) + bx * (cy - ay) + cx * (ay - by))     # 4 x signed area
-        a2, b2, c2 = ax * ax + ay * ay, bx * bx + by * by, cx * cx + cy * cy
+        f00, f01, f10, f11 = r00[v], r01[v], r10[v], r11[v]
+        # the other two corners relative to v, mapped by v's root: v is the origin, so the
+        # circumcentre of (0, u, w) is ((w_y |u|^2 - u_y |w|^2), (u_x |w|^2 - w_x |u|^2)) / D
+        i, j = (k + 1) % 3, (k + 2) % 3
+        dx, dy = X[i] - X[k], Y[i] - Y[k]
+        ux, uy = f00 * dx + f01 * dy, f10 * dx + f11 * dy
+        dx, dy = X[j] - X[k], Y[j] - Y[k]
+        wx_, wy_ = f00 * dx + f01 * dy, f10 * dx + f11 * dy
+        D = 2.0 * (ux * wy_ - uy * wx_)                                  # 4 x signed area
+        u2, w2 = ux * ux + uy * uy, wx_ * wx_ + wy_ * wy_
         sgn = np.where(D >= 0, 0.25, -0.25)
-        wx = sgn * (a2 * (by - cy) + b2 * (cy - ay) + c2 * (ay - by))   # area * centre
-        wy = sgn * (a2 * (cx - bx) + b2 * (ax - cx) + c2 * (bx - ax))
+        cx = sgn * (wy_ * u2 - uy * w2)                                  # area * centre
+        cy = sgn * (ux * w2 - wx_ * u2)
         det = f00 * f11 - f01 * f10
-        px = (f11 * wx - f01 * wy) / det                                 # back to the plane
-        py = (-f10 * wx + f00 * wy) / det
+        px = (f11 * cx - f01 * cy) / det                                 # back to the plane
+        py = (-f10 * cx + f00 * cy) / det
         acc[:, 0] += np.bincount(v, px, minlength=n)
         acc[:, 1] += np.bincount(v, py, minlength=n)
         wsum += np.bincount(v, 0.25 * np.abs(D), minlength=n)
@@ -146,6 +145,7 @@ class SeedOptimiser:
         #: points on the curve edges with the squared metric distance to their nearer edge end:
         #: a seed closer (in its own metric) to such a point would encroach that curve edge
         self.guarded = guarded if guarded is not None else (np.zeros((0, 2)), np.zeros(0))
+        self._fixed_index: Optional[SiteIndex] = None
         self.stats: Dict[str, int] = {"relocated": 0, "split": 0, "collapsed": 0, "flips": 0, "cycles": 0}
 
     # ----------------------------------------------------------------- driver
@@ -156,7 +156,7 @@ class SeedOptimiser:
         seeds = max(1, int(np.count_nonzero(s.kind == SEED)))
         for cycle in range(cycles):
             self.stats["cycles"] += 1
-            changed = self._split(s) + self._collapse(s)
+            changed = self._split_and_collapse(s)
             last = cycle == cycles - 1 or changed < SETTLED * seeds
             self._relocate(s, pin_boundary=last)
             s.T = self._flipped(s)
@@ -200,16 +200,21 @@ class SeedOptimiser:
         if not len(test):
             return ok
         good = region_of(self.domain, Z[test]) == home[test]
-        fixed = np.flatnonzero(s.kind == FIXED)
-        if good.any() and len(fixed):
-            good[good] = _clear_of(Z[test[good]], MZ[test[good]], s.P[fixed], s.M[fixed], CLEARANCE)
+        fixed = np.flatnonzero(s.kind == FIXED)      # fixed sites never move: index them once
+        if self._fixed_index is None and len(fixed):
+            self._fixed_index = SiteIndex(s.P[fixed], s.M[fixed])
         z, own2 = self.guarded
-        if good.any() and len(z):
-            ids = test[good]
-            _, hit = SiteIndex(Z[ids], MZ[ids]).pairs_within(z, own2)
-            inside = np.ones(len(ids), dtype=bool)
-            inside[hit] = False
-            good[good] = inside
+        ids = test[good]
+        if len(ids) and len(fixed):
+            # clear of the fixed sites in either metric, and off every curve edge's guard
+            r2 = CLEARANCE * CLEARANCE
+            near, _ = self._fixed_index.pairs_within(Z[ids], np.full(len(ids), r2))
+            index = SiteIndex(Z[ids], MZ[ids])
+            _, reach = index.pairs_within(s.P[fixed], np.full(len(fixed), r2))
+            _, hit = index.pairs_within(z, own2) if len(z) else (None, np.zeros(0, dtype=np.int64))
+            keep = np.ones(len(ids), dtype=bool)
+            keep[near] = keep[reach] = keep[hit] = False
+            good[good] = keep
         ok[test] = good
         return ok
 
@@ -250,13 +255,24 @@ class SeedOptimiser:
             moved[back] = False
         self.stats["relocated"] += int(moved.sum())
 
-    def _split(self, s: Sites) -> int:
-        """Seeds at the midpoints of long edges, at most one per triangle; returns how many."""
+    def _split_and_collapse(self, s: Sites) -> int:
+        """Splits of long edges, then collapses of short ones whose stars no split touched,
+        from one list of the edges; returns how many sites were added or removed."""
         x, y, tt = _edges(s.T)
+        length = _lengths(s, x, y)
+        touched = np.zeros(len(s.T), dtype=bool)
+        done = self._split(s, x, y, tt, length, touched)
+        touched = np.concatenate([touched, np.ones(len(s.T) - len(touched), dtype=bool)])
+        return done + self._collapse(s, x, y, length, touched)
+
+    def _split(self, s: Sites, x: np.ndarray, y: np.ndarray, tt: np.ndarray, length: np.ndarray,
+               touched: np.ndarray) -> int:
+        """Seeds at the midpoints of the long edges among (x, y) (triangles tt, lengths
+        ``length``), at most one per triangle; flags the rows it rewrites in ``touched`` and
+        appends two rows per split; returns how many."""
         kx, ky = s.kind[x], s.kind[y]
         cand = (kx != FRAME) & (ky != FRAME) & ((kx == SEED) | (ky == SEED))
-        x, y, tt = x[cand], y[cand], tt[cand]
-        length = _lengths(s, x, y)
+        x, y, tt, length = x[cand], y[cand], tt[cand], length[cand]
         long_ = length > SPLIT_LENGTH
         x, y, tt, length = x[long_], y[long_], tt[long_], length[long_]
         if not len(x):
@@ -287,6 +303,7 @@ class SeedOptimiser:
         d = T[t2].sum(axis=1) - x - y
         T[t1] = np.column_stack([x, mid, c])
         T[t2] = np.column_stack([y, mid, d])
+        touched[t1] = touched[t2] = True
         s.T = np.vstack([T, np.column_stack([mid, y, c]), np.column_stack([mid, x, d])])
         s.P = np.vstack([s.P, Z])
         s.M = np.vstack([s.M, MZ])
@@ -295,13 +312,13 @@ class SeedOptimiser:
         self.stats["split"] += k
         return k
 
-    def _collapse(self, s: Sites) -> int:
-        """Remove free seeds on short edges (disjoint stars, valid re-fans); returns how many."""
-        x, y, _ = _edges(s.T)
+    def _collapse(self, s: Sites, x: np.ndarray, y: np.ndarray, length: np.ndarray,
+                  touched: np.ndarray) -> int:
+        """Remove free seeds on the short edges among (x, y) (disjoint stars free of
+        ``touched`` rows, valid re-fans); returns how many."""
         free = self._free_seeds(s)
         cand = free[x] | free[y]
-        x, y = x[cand], y[cand]
-        length = _lengths(s, x, y)
+        x, y, length = x[cand], y[cand], length[cand]
         short = length < COLLAPSE_LENGTH
         x, y, length = x[short], y[short], length[short]
         if not len(x):
@@ -318,7 +335,7 @@ class SeedOptimiser:
         while len(v):
             rank = np.full(n, len(v), dtype=np.int64)
             rank[v] = np.arange(len(v))
-            tri_min = rank[T].min(axis=1)
+            tri_min = np.where(touched, -1, rank[T].min(axis=1))
             # a seed goes when every triangle of its star is claimed by it
             lost = np.zeros(n, dtype=bool)
             for k in range(3):
@@ -330,10 +347,17 @@ class SeedOptimiser:
             target[v] = w
             NT = target[T]
             gone = (NT[:, 0] == NT[:, 1]) | (NT[:, 1] == NT[:, 2]) | (NT[:, 2] == NT[:, 0])
-            changed = (NT != T).any(axis=1) & ~gone
-            bad_rows = changed & (orient_rows(s.P[NT[:, 0]], s.P[NT[:, 1]], s.P[NT[:, 2]])
-                                  <= 1e-12 * _scale2(s.P, NT))
-            bad_rows |= changed & _doubled_edges(NT[~gone], np.flatnonzero(~gone), len(T))
+            changed = np.flatnonzero((NT != T).any(axis=1) & ~gone)
+            C = NT[changed]
+            bad_rows = np.zeros(len(T), dtype=bool)
+            bad_rows[changed] = (orient_rows(s.P[C[:, 0]], s.P[C[:, 1]], s.P[C[:, 2]])
+                                 <= 1e-12 * _scale2(s.P, C))
+            # a doubled edge is new, so it ends at a re-fan centre: only rows holding one
+            is_w = np.zeros(n, dtype=bool)
+            is_w[w] = True
+            around = np.flatnonzero(is_w[NT].any(axis=1) & ~gone)
+            if len(around):
+                bad_rows |= _doubled_edges(NT[around], around, len(T)) & (NT != T).any(axis=1)
             if not bad_rows.any():
                 break
             culprit = np.zeros(n, dtype=bool)

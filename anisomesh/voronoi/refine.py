@@ -99,6 +99,8 @@ class Refiner:
         self.refused: Set[int] = set()
         self.wedge_points: Dict[int, np.ndarray] = {}
         self.blocked_once: Set[int] = set()
+        #: the short curve edge the last violator was not allowed to split (see insert_violator)
+        self.spared: Optional[Tuple[int, int]] = None
         #: curve edge -> why its last split was refused (for the error when refinement is stuck)
         self.split_refusals: Dict[Tuple[int, int], str] = {}
         self.stats: Dict[str, float] = {"inserted": 0, "curve_splits": 0, "flips": 0, "refused": 0,
@@ -475,11 +477,17 @@ class Refiner:
         If the anisotropic cavity of q cannot be made valid, the triangle's centroid is
         inserted with the smallest cavity instead, so that every violator makes progress.
         """
+        self.spared = None
         done = self._try_insert(t, q, Mq, home=None, grow=True)
         if done is None:
             tri = self.tri
             c = tri.P[tri.T[t]].mean(axis=0)
+            spared = self.spared
             done = self._try_insert(t, c, self._metric(c)[0], home=int(t), grow=False)
+            if done is None and spared is not None:
+                # the centroid cannot go in either: split the short edge after all, so
+                # that the violator still makes progress
+                done = self.split_edges([spared]) > 0
         if done is None:
             self.refused.add(int(t))
             self.stats["refused"] += 1
@@ -504,7 +512,10 @@ class Refiner:
             # edge again and again) and only if the edge is not already short; otherwise the
             # caller falls back to the centroid
             k = self.key(*blk.edge)
-            if k not in self.edges or t in self.blocked_once or self._short_curve_edge(*blk.edge):
+            if k not in self.edges or t in self.blocked_once:
+                return None
+            if self._short_curve_edge(*blk.edge):
+                self.spared = k
                 return None
             self.blocked_once.add(int(t))
             return self.split_edges([k]) > 0
@@ -512,7 +523,8 @@ class Refiner:
             return None
         hit = self._encroached_curve(q, Mq, cav, boundary)
         if hit is not None:
-            return self.split_edges([hit]) > 0
+            # when the edge cannot be split, the caller may try another point
+            return True if self.split_edges([hit]) > 0 else None
         try:
             tri.fill_cavity(q, Mq, cav, boundary)
         except Refused:

@@ -120,15 +120,10 @@ class DualTriangulation:
         b = np.concatenate([tri[:, 2], tri[:, 0], tri[:, 1]])
         owner = np.concatenate([ids, ids, ids])
         slot = np.repeat([0, 1, 2], len(ids))
-        n = max(self.n, 1)
-        key_dir = a * n + b
-        key_rev = b * n + a
-        order = np.argsort(key_dir)
-        pos = np.searchsorted(key_dir[order], key_rev)
-        pos = np.minimum(pos, len(order) - 1)
-        found = key_dir[order][pos] == key_rev
-        partner = np.where(found, owner[order][pos], -1)
-        self.N[owner, slot] = partner
+        k1, k2 = half_edge_twins(a, b, max(self.n, 1))
+        self.N[owner, slot] = -1
+        self.N[owner[k1], slot[k1]] = owner[k2]
+        self.N[owner[k2], slot[k2]] = owner[k1]
 
     # ------------------------------------------------------------------ queries
     def live_ids(self) -> np.ndarray:
@@ -481,6 +476,16 @@ class DualTriangulation:
 
 def _orient(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
     return float((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+
+
+def half_edge_twins(a: np.ndarray, b: np.ndarray, n: int) -> Tuple[np.ndarray, np.ndarray]:
+    """Pairs ``(k1, k2)`` of half-edges ``a[k] -> b[k]`` on the same undirected edge (vertex
+    ids below ``n``; each edge is held by at most two half-edges in a triangulation): one
+    sort of the undirected keys, twins are neighbours in it."""
+    key = np.minimum(a, b) * n + np.maximum(a, b)
+    order = np.argsort(key)
+    i = np.flatnonzero(key[order[1:]] == key[order[:-1]])
+    return order[i], order[i + 1]
 
 
 def orient_rows(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
