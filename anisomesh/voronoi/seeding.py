@@ -9,8 +9,8 @@ vertex.  Instead the interior is seeded in one pass with sites about one metric 
 2. each leaf is filled with the points of an equilateral lattice of its centre metric
    (``F^-1 u`` for ``u`` on a triangular lattice of half a metric unit), those inside the leaf;
 3. points outside the domain, or closer than ``clearance`` metric units to a curve site, are
-   dropped, and points closer than ``spacing_min`` to an earlier kept point (in either metric)
-   are dropped greedily in a deterministic order: a maximal well-spaced subset.
+   dropped, and of the rest a maximal subset no two closer than ``spacing_min`` (in either
+   metric) is kept (vectorised independent-set rounds with fixed pseudo-random priorities).
 
 Refinement then only mends the seams between leaves and the layer next to the curves.
 """
@@ -133,25 +133,31 @@ def inside_domain(domain, xy: np.ndarray) -> np.ndarray:
 
 
 def _thin(X: np.ndarray, M: np.ndarray, radius: float) -> np.ndarray:
-    """Greedy thinning: drop points closer than ``radius`` (either metric) to a kept one.
+    """Thinning: a maximal subset of points no two closer than ``radius`` (either metric).
 
-    Returns the mask of kept points, deterministic in the input order.
+    Vectorised rounds of a maximal-independent-set construction on the graph of close
+    pairs: a point is kept when its priority beats every undecided neighbour's, and its
+    neighbours are dropped.  Priorities are a fixed pseudo-random permutation of the input
+    order, so the result is deterministic and the rounds are few (about log n).
     """
-    qi, w = SiteIndex(X, M).pairs_within(X, np.full(len(X), radius * radius))
+    n = len(X)
+    qi, w = SiteIndex(X, M).pairs_within(X, np.full(n, radius * radius))
     sel = qi != w
-    i, j = qi[sel], w[sel]
-    keep = np.ones(len(X), dtype=bool)
-    lo, hi = np.minimum(i, j), np.maximum(i, j)
-    order = np.lexsort((hi, lo))
-    lo, hi = lo[order], hi[order]
-    starts = np.searchsorted(lo, np.arange(len(X)))
-    ends = np.searchsorted(lo, np.arange(len(X)), side="right")
-    for p in range(len(X)):
-        if not keep[p]:
-            continue
-        for k in range(starts[p], ends[p]):
-            keep[hi[k]] = False
-    return keep
+    i, j = np.concatenate([qi[sel], w[sel]]), np.concatenate([w[sel], qi[sel]])   # both ways
+    prio = np.random.default_rng(0).permutation(n)
+    state = np.zeros(n, dtype=np.int8)          # 0 undecided, 1 kept, -1 dropped
+    while True:
+        live = (state[i] == 0) & (state[j] == 0)
+        i, j = i[live], j[live]
+        best = np.full(n, n, dtype=np.int64)
+        np.minimum.at(best, i, prio[j])
+        win = (state == 0) & (prio < best)
+        if not win.any():
+            break
+        state[win] = 1
+        state[j[win[i]]] = -1
+    state[state == 0] = 1                       # no undecided neighbour left
+    return state == 1
 
 
 def _clear_of(X: np.ndarray, M: np.ndarray, fixed: np.ndarray, fixed_metrics: np.ndarray,
