@@ -1,6 +1,6 @@
 """Metric-unit optimisation of the seeded sites, before curve recovery and refinement.
 
-The greedy packing of :mod:`.seeding` leaves a random-looking set: Delaunay edges between
+The packing of :mod:`.seeding` leaves a random-looking set: Delaunay edges between
 0.8 and 1.6 metric units, with the long ones where the error of an interpolant lives.  Each
 cycle here works on the triangulation of all sites (seeds, curve sites, frame), flipped
 toward the anisotropic dual (:mod:`.flips`):
@@ -27,8 +27,8 @@ the Voronoi properties and the angle guarantee; the better the seeds, the less i
 
 Measured on the bench's interpolation study (three functions at 3000, 6000 and 12000
 expected triangles, against the better of BAMG and MMG2D on each): L2 error per node from
-1.09-1.24x (at 6000) to 0.98-1.04x, H1 per node from 1.01-1.04x to 0.98-1.02x, refinement insertions
-down by 90-99% on the fronts and layers.
+1.09-1.24x (at 6000, two Laplacian rounds instead) to 0.97-1.03x, H1 per node from 1.01-1.04x
+to 0.98-1.03x, and refinement insertions down by 90-99% on the fronts and layers.
 """
 from __future__ import annotations
 
