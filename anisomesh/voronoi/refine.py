@@ -188,18 +188,7 @@ class Refiner:
         triangulation; the ``n_fixed`` curve and PRCG sites keep their ids, and no seed may
         encroach the curve ``edges`` (in the sense of :meth:`_encroached_by`)."""
         tri = self.tri
-        z, own = [], []
-        for c in sorted({e.curve for e in edges}):
-            mine = [e for e in edges if e.curve == c]
-            ta = np.array([e.ta for e in mine])[:, None]
-            tb = np.array([e.tb for e in mine])[:, None]
-            zc = np.asarray(self.domain.curves[c].point((ta + (tb - ta) * CURVE_SAMPLES).ravel()),
-                            dtype=float).reshape(-1, 2)
-            a = np.repeat([e.a for e in mine], len(CURVE_SAMPLES))
-            b = np.repeat([e.b for e in mine], len(CURVE_SAMPLES))
-            z.append(zc)
-            own.append(np.minimum(dist2(zc, tri.P[a], tri.M[a]), dist2(zc, tri.P[b], tri.M[b])))
-        guarded = (np.vstack(z), np.concatenate(own)) if z else None
+        guarded = self._guard_samples(edges)
         P, M = tri.P[: tri.n].copy(), tri.M[: tri.n].copy()
         kind = np.full(len(P), SEED, dtype=np.int8)
         kind[:n_fixed] = FIXED
@@ -345,14 +334,30 @@ class Refiner:
                                  count=T.size).reshape(T.shape)
         return exempt_triangles(T, ang_by_vertex, self.theta, self.small_angles, node_curve)
 
+    def _guard_samples(self, edges: Sequence[CurveEdge]) -> Tuple[np.ndarray, np.ndarray]:
+        """Points of the curve ``edges`` at ``CURVE_SAMPLES`` and the squared metric distance
+        of each to its edge's nearer end: a site closer than that to a point, in its own
+        metric, encroaches the edge.  Vectorised per curve."""
+        tri = self.tri
+        by_curve: Dict[int, List[CurveEdge]] = {}
+        for e in edges:
+            by_curve.setdefault(e.curve, []).append(e)
+        z, own = [np.zeros((0, 2))], [np.zeros(0)]
+        for c, mine in sorted(by_curve.items()):
+            ta = np.array([e.ta for e in mine])[:, None]
+            tb = np.array([e.tb for e in mine])[:, None]
+            zc = np.asarray(self.domain.curves[c].point((ta + (tb - ta) * CURVE_SAMPLES).ravel()),
+                            dtype=float).reshape(-1, 2)
+            a = np.repeat([e.a for e in mine], len(CURVE_SAMPLES))
+            b = np.repeat([e.b for e in mine], len(CURVE_SAMPLES))
+            z.append(zc)
+            own.append(np.minimum(dist2(zc, tri.P[a], tri.M[a]), dist2(zc, tri.P[b], tri.M[b])))
+        return np.vstack(z), np.concatenate(own)
+
     def _encroached_by(self, e: CurveEdge, sites: Sequence[int]) -> bool:
         """Does any of ``sites`` reach the curve piece of ``e`` in its Voronoi cell?"""
         tri = self.tri
-        curve = self.domain.curves[e.curve]
-        z = np.asarray(curve.point(e.ta + (e.tb - e.ta) * CURVE_SAMPLES), dtype=float)
-        da = dist2(z, tri.P[e.a], tri.M[e.a])
-        db = dist2(z, tri.P[e.b], tri.M[e.b])
-        own = np.minimum(da, db)
+        z, own = self._guard_samples([e])
         for w in sites:
             if w in (e.a, e.b):
                 continue
