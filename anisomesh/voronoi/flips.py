@@ -28,31 +28,42 @@ def sqrt_spd(M: np.ndarray) -> np.ndarray:
 
 def flip_candidates(tri: DualTriangulation, ids: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     """(triangles, edge indices) whose opposite site lies in the averaged-metric
-    circumcircle, for the live triangles ``ids``; curve and hull edges are never candidates."""
+    circumcircle, for the live triangles ``ids``; curve and hull edges are never candidates.
+
+    The in-circle determinant is taken in the plane, with the lifted values measured in the
+    sum ``S`` of the four tensors: mapping by ``S^(1/2)`` multiplies the determinant by
+    ``sqrt(det S) > 0`` and keeps orientations, so no square root of a tensor is needed.
+    """
+    px, py = tri.P[:, 0], tri.P[:, 1]
+    ma, mb, mc = tri.M[:, 0, 0], tri.M[:, 0, 1], tri.M[:, 1, 1]
     T, N, C = tri.T[ids], tri.N[ids], tri.C[ids]
     listed = np.zeros(tri.m, dtype=bool)
     listed[ids] = True
     ts, es = [], []
     for i in range(3):
         # an edge between two listed triangles is tested once, from the smaller id
-        sel = (N[:, i] >= 0) & ~C[:, i]
-        sel[sel] = ~listed[N[sel, i]] | (ids[sel] < N[sel, i])
-        t, u = ids[sel], N[sel, i]
-        p, a, b = T[sel, i], T[sel, (i + 1) % 3], T[sel, (i + 2) % 3]
+        Ni = N[:, i]
+        sel = (Ni >= 0) & ~C[:, i]
+        sel[sel] = ~listed[Ni[sel]] | (ids[sel] < Ni[sel])
+        k = np.flatnonzero(sel)
+        t, u = ids[k], Ni[k]
+        p, a, b = T[k, i], T[k, (i + 1) % 3], T[k, (i + 2) % 3]
         w = tri.T[u].sum(axis=1) - a - b
-        F = sqrt_spd(0.25 * (tri.M[p] + tri.M[a] + tri.M[b] + tri.M[w]))
-        d = tri.P[w]
-        f00, f01, f11 = F[:, 0, 0], F[:, 0, 1], F[:, 1, 1]
-        mapped = []
-        for v in (p, a, b):
-            x, y = (tri.P[v] - d).T
-            mapped.append((f00 * x + f01 * y, f01 * x + f11 * y))
-        (ax, ay), (bx, by), (cx, cy) = mapped
-        ra, rb, rc = ax * ax + ay * ay, bx * bx + by * by, cx * cx + cy * cy
-        det = ra * (bx * cy - by * cx) - rb * (ax * cy - ay * cx) + rc * (ax * by - ay * bx)
+        s00 = ma[p] + ma[a] + ma[b] + ma[w]
+        s01 = mb[p] + mb[a] + mb[b] + mb[w]
+        s11 = mc[p] + mc[a] + mc[b] + mc[w]
+        dx, dy = px[w], py[w]
+        ax, ay = px[p] - dx, py[p] - dy
+        bx, by = px[a] - dx, py[a] - dy
+        cx, cy = px[b] - dx, py[b] - dy
+        ra = s00 * ax * ax + 2.0 * s01 * ax * ay + s11 * ay * ay
+        rb = s00 * bx * bx + 2.0 * s01 * bx * by + s11 * by * by
+        rc = s00 * cx * cx + 2.0 * s01 * cx * cy + s11 * cy * cy
         # (relative to w, the flipped triangles (p, a, w) and (p, w, b) must be proper)
-        convex = (ax * by - ay * bx > 0) & (cx * ay - cy * ax > 0)
-        hit = (det > 1e-12 * (ra + rb + rc) ** 2) & convex
+        o_pa, o_bp = ax * by - ay * bx, cx * ay - cy * ax
+        det = ra * (bx * cy - by * cx) + rb * o_bp + rc * o_pa
+        root = np.sqrt(np.maximum(s00 * s11 - s01 * s01, 0.0))
+        hit = (det * root > 1e-12 * (ra + rb + rc) ** 2) & (o_pa > 0) & (o_bp > 0)
         ts.append(t[hit])
         es.append(np.full(int(hit.sum()), i, dtype=np.int64))
     return np.concatenate(ts), np.concatenate(es)

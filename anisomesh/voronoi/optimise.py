@@ -99,30 +99,31 @@ def odt_points(P: np.ndarray, M: np.ndarray, T: np.ndarray) -> np.ndarray:
     n = len(P)
     acc = np.zeros((n, 2))
     wsum = np.zeros(n)
-    used = np.unique(T)
+    used = np.zeros(n, dtype=bool)
+    used[T.ravel()] = True
     root = np.zeros((n, 2, 2))
     root[used] = sqrt_spd(M[used])
-    r00, r01, r10, r11 = (np.ascontiguousarray(root[:, i, j]) for i, j in ((0, 0), (0, 1), (1, 0), (1, 1)))
+    r00, r01, r11 = (np.ascontiguousarray(root[:, i, j]) for i, j in ((0, 0), (0, 1), (1, 1)))
     X = [np.ascontiguousarray(P[T[:, j], 0]) for j in range(3)]
     Y = [np.ascontiguousarray(P[T[:, j], 1]) for j in range(3)]
     for k in range(3):
         v = T[:, k]
-        f00, f01, f10, f11 = r00[v], r01[v], r10[v], r11[v]
+        f00, f01, f11 = r00[v], r01[v], r11[v]          # the root is symmetric
         # the other two corners relative to v, mapped by v's root: v is the origin, so the
         # circumcentre of (0, u, w) is ((w_y |u|^2 - u_y |w|^2), (u_x |w|^2 - w_x |u|^2)) / D
         i, j = (k + 1) % 3, (k + 2) % 3
         dx, dy = X[i] - X[k], Y[i] - Y[k]
-        ux, uy = f00 * dx + f01 * dy, f10 * dx + f11 * dy
+        ux, uy = f00 * dx + f01 * dy, f01 * dx + f11 * dy
         dx, dy = X[j] - X[k], Y[j] - Y[k]
-        wx_, wy_ = f00 * dx + f01 * dy, f10 * dx + f11 * dy
+        wx_, wy_ = f00 * dx + f01 * dy, f01 * dx + f11 * dy
         D = 2.0 * (ux * wy_ - uy * wx_)                                  # 4 x signed area
         u2, w2 = ux * ux + uy * uy, wx_ * wx_ + wy_ * wy_
         sgn = np.where(D >= 0, 0.25, -0.25)
         cx = sgn * (wy_ * u2 - uy * w2)                                  # area * centre
         cy = sgn * (ux * w2 - wx_ * u2)
-        det = f00 * f11 - f01 * f10
+        det = f00 * f11 - f01 * f01
         px = (f11 * cx - f01 * cy) / det                                 # back to the plane
-        py = (-f10 * cx + f00 * cy) / det
+        py = (f00 * cy - f01 * cx) / det
         acc[:, 0] += np.bincount(v, px, minlength=n)
         acc[:, 1] += np.bincount(v, py, minlength=n)
         wsum += np.bincount(v, 0.25 * np.abs(D), minlength=n)
@@ -166,7 +167,7 @@ class SeedOptimiser:
 
     def _flipped(self, s: Sites) -> np.ndarray:
         tri = DualTriangulation(s.P, s.M, s.T)
-        self.stats["flips"] += flip_rounds(tri, tri.pending, self.flip_budget)
+        self.stats["flips"] += flip_rounds(tri, tri.live_ids(), self.flip_budget)
         return tri.T[tri.live_ids()].copy()
 
     # ----------------------------------------------------------------- steps

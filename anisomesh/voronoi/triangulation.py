@@ -107,7 +107,7 @@ class DualTriangulation:
             self.C[self.m:self.m + k] = False
             self.alive[self.m:self.m + k] = True
             self.vstate[self.m:self.m + k] = 0
-            self.vert_tri[arr.ravel()] = np.repeat(ids, 3)
+            self.vert_tri[arr.ravel()] = np.repeat(np.arange(self.m, self.m + k), 3)
         self.m += k
         self.pending.extend(ids)
         return ids
