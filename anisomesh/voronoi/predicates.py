@@ -23,6 +23,14 @@ def dist2(q: np.ndarray, v: np.ndarray, M: np.ndarray) -> np.ndarray:
     return M[..., 0, 0] * x * x + (M[..., 0, 1] + M[..., 1, 0]) * x * y + M[..., 1, 1] * y * y
 
 
+def bilinear(u: np.ndarray, M: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``u^T M v`` over leading axes, written out by components (a three-operand einsum
+    costs several times more on long stacks)."""
+    u0, u1, v0, v1 = u[..., 0], u[..., 1], v[..., 0], v[..., 1]
+    return (M[..., 0, 0] * u0 * v0 + M[..., 0, 1] * u0 * v1
+            + M[..., 1, 0] * u1 * v0 + M[..., 1, 1] * u1 * v1)
+
+
 def circumcentres_in_metric(P: np.ndarray, M: np.ndarray) -> np.ndarray:
     """Circumcentres of the triangles ``P`` (n,3,2) in one metric per triangle ``M`` (n,2,2).
 
@@ -59,20 +67,29 @@ def voronoi_vertices_newton(P: np.ndarray, M: np.ndarray, q0: np.ndarray | None 
     q = circumcentres_in_metric(P, M.mean(axis=1)) if q0 is None else q0.copy()
     bad = ~np.isfinite(q).all(axis=1)
     q[bad] = P[bad].mean(axis=1)
+    # tensor components, contiguous (the loop below is component arithmetic throughout)
+    comps = [tuple(np.ascontiguousarray(X[:, i, j]) for i, j in ((0, 0), (0, 1), (1, 0), (1, 1)))
+             for X in (Ma, Mb, Mc)]
+    sites = [(np.ascontiguousarray(v[:, 0]), np.ascontiguousarray(v[:, 1])) for v in (a, b, c)]
+    qx, qy = q[:, 0].copy(), q[:, 1].copy()
     for _ in range(NEWTON_STEPS):
-        ga, gb, gc = (np.einsum("nij,nj->ni", Ma, q - a), np.einsum("nij,nj->ni", Mb, q - b),
-                      np.einsum("nij,nj->ni", Mc, q - c))
-        da = np.einsum("ni,ni->n", q - a, ga)
-        f1 = da - np.einsum("ni,ni->n", q - b, gb)
-        f2 = da - np.einsum("ni,ni->n", q - c, gc)
-        J1, J2 = 2.0 * (ga - gb), 2.0 * (ga - gc)
-        det = J1[:, 0] * J2[:, 1] - J1[:, 1] * J2[:, 0]
+        g, f = [], []
+        for (m00, m01, m10, m11), (sx, sy) in zip(comps, sites):
+            dx, dy = qx - sx, qy - sy
+            gx, gy = m00 * dx + m01 * dy, m10 * dx + m11 * dy      # M_s (q - s)
+            g.append((gx, gy))
+            f.append(dx * gx + dy * gy)                            # d_s(q)^2
+        f1, f2 = f[0] - f[1], f[0] - f[2]
+        j1x, j1y = 2.0 * (g[0][0] - g[1][0]), 2.0 * (g[0][1] - g[1][1])
+        j2x, j2y = 2.0 * (g[0][0] - g[2][0]), 2.0 * (g[0][1] - g[2][1])
+        det = j1x * j2y - j1y * j2x
         with np.errstate(divide="ignore", invalid="ignore"):
-            dx = (f1 * J2[:, 1] - J1[:, 1] * f2) / det
-            dy = (J1[:, 0] * f2 - f1 * J2[:, 0]) / det
-        step = np.stack([dx, dy], axis=1)
-        step[~np.isfinite(step).all(axis=1)] = 0.0
-        q = q - step
+            sx_ = (f1 * j2y - j1y * f2) / det
+            sy_ = (j1x * f2 - f1 * j2x) / det
+        finite = np.isfinite(sx_) & np.isfinite(sy_)
+        qx -= np.where(finite, sx_, 0.0)
+        qy -= np.where(finite, sy_, 0.0)
+    q = np.column_stack([qx, qy])
     r2a, r2b, r2c = dist2(q, a, Ma), dist2(q, b, Mb), dist2(q, c, Mc)
     r2 = (r2a + r2b + r2c) / 3.0
     resid = np.maximum(np.abs(r2a - r2b), np.abs(r2a - r2c))
@@ -90,9 +107,8 @@ def metric_angles(P: np.ndarray, M: np.ndarray) -> np.ndarray:
     for i in range(3):
         u = e[i]                 # i -> i+1
         w = -e[(i + 2) % 3]      # i -> i-1 (i+2)
-        uu = np.einsum("ni,nmij,nj->nm", u, M, u)
-        ww = np.einsum("ni,nmij,nj->nm", w, M, w)
-        uw = np.einsum("ni,nmij,nj->nm", u, M, w)
+        u, w = u[:, None], w[:, None]     # against the k metrics of each triangle
+        uu, ww, uw = bilinear(u, M, u), bilinear(w, M, w), bilinear(u, M, w)
         with np.errstate(invalid="ignore", divide="ignore"):
             cosv = uw / np.sqrt(uu * ww)
         out[:, :, i] = np.arccos(np.clip(cosv, -1.0, 1.0))
@@ -106,8 +122,8 @@ def orient(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
 
 def in_wedge(q: np.ndarray, v: np.ndarray, Mv: np.ndarray, w: np.ndarray, Mw: np.ndarray) -> np.ndarray:
     """True where q lies in wedge(v, w): ``(q-v)^T M_v (w-v) > 0`` and ``(q-w)^T M_w (v-w) > 0``."""
-    s1 = np.einsum("...i,...ij,...j->...", q - v, Mv, w - v)
-    s2 = np.einsum("...i,...ij,...j->...", q - w, Mw, v - w)
+    s1 = bilinear(q - v, Mv, w - v)
+    s2 = bilinear(q - w, Mw, v - w)
     return (s1 > 0) & (s2 > 0)
 
 
@@ -126,7 +142,7 @@ def wedge_bisector_points(pa: np.ndarray, Ma: np.ndarray, pb: np.ndarray, Mb: np
         n = np.stack([-g[:, 1], g[:, 0]], axis=1)            # direction of the boundary line
         da, db = o - pa, o - pb
         A = dist2(n, 0.0, Ma) - dist2(n, 0.0, Mb)
-        B = np.einsum("ki,kij,kj->k", n, Ma, da) - np.einsum("ki,kij,kj->k", n, Mb, db)
+        B = bilinear(n, Ma, da) - bilinear(n, Mb, db)
         C = dist2(da, 0.0, Ma) - dist2(db, 0.0, Mb)
         disc = B * B - A * C
         with np.errstate(invalid="ignore", divide="ignore"):

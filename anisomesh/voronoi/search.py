@@ -13,7 +13,7 @@ metric the ball is exact.  Candidates are then tested exactly.
 from __future__ import annotations
 
 import math
-from typing import List, Tuple
+from typing import List, Optional, Tuple
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -24,6 +24,10 @@ from .predicates import dist2
 #: width of the log-tensor cells that make a bucket (a factor of about 2 in sizes)
 LOG_STEP = 0.7
 EPS = float(np.finfo(float).eps)
+#: squared metric radius above which :meth:`SiteIndex.any_closer` tries the nearest sites first
+WIDE_R2 = 4.0
+#: how many Euclidean nearest sites that first test looks at
+NEAREST = 8
 
 
 def _labels(key: np.ndarray) -> np.ndarray:
@@ -87,6 +91,7 @@ class SiteIndex:
 
     def __init__(self, P: np.ndarray, M: np.ndarray):
         self.P, self.M = P, M
+        self._tree: Optional[cKDTree] = None    # Euclidean k-d tree of all sites, on demand
         #: (site ids, F_B, c_B, k-d tree of F_B-mapped sites, box lo, box hi, reach per unit)
         self.buckets: List[Tuple[np.ndarray, np.ndarray, float, cKDTree, np.ndarray, np.ndarray, float]] = []
         if not len(P):
@@ -208,11 +213,31 @@ class SiteIndex:
 
         ``q`` (k,2), ``r2`` (k,) squared metric radii, ``owners`` (k,m) site ids excluded.
         A site counts when ``d_w(q)^2 < r2 (1 - rel)``.
+
+        Queries with a wide radius (above :data:`WIDE_R2`) are first tested against their
+        :data:`NEAREST` Euclidean nearest sites: such a ball holds many sites (a wedge
+        boundary meeting a bisector far out held a thousand), and one of the nearest
+        usually settles the answer before the exhaustive search, which the rest still get.
         """
         hit = np.zeros(len(q), dtype=bool)
         if not len(q):
             return hit
-        qi, w = self.pairs_within(q, np.asarray(r2) * (1.0 - rel))
+        r2 = np.asarray(r2, dtype=float) * (1.0 - rel)
+        todo = np.arange(len(q))
+        wide = np.flatnonzero(r2 > WIDE_R2)
+        if len(wide) and len(self.P) > 1:
+            if self._tree is None:
+                self._tree = cKDTree(self.P)
+            k = min(NEAREST, len(self.P))
+            w = self._tree.query(q[wide], k=k)[1].reshape(len(wide), k)
+            rows = np.repeat(wide, k)
+            w = w.ravel()
+            close = dist2(q[rows], self.P[w], self.M[w]) < r2[rows]
+            close &= ~(owners[rows] == w[:, None]).any(axis=1)
+            hit[rows[close]] = True
+            todo = np.flatnonzero(~hit)
+        qi, w = self.pairs_within(q[todo], r2[todo])
+        qi = todo[qi]
         mine = (owners[qi] == w[:, None]).any(axis=1)
         hit[qi[~mine]] = True
         return hit
