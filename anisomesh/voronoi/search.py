@@ -21,8 +21,9 @@ from scipy.spatial import cKDTree
 from ..metric.tensors import eig_abc, spectral_abc
 from .predicates import dist2
 
-#: width of the log-tensor cells that make a bucket (a factor of about 2 in sizes)
-LOG_STEP = 0.7
+#: width of the log-tensor cells that make a bucket (sizes within a factor of about 1.6; 0.7
+#: made 2.5 times as many buckets at 100k sites and the whole run 4% slower)
+LOG_STEP = 1.0
 EPS = float(np.finfo(float).eps)
 #: squared metric radius above which :meth:`SiteIndex.any_closer` tries the nearest sites first
 WIDE_R2 = 4.0
@@ -87,7 +88,7 @@ class SiteIndex:
     every bucket is compact and a query batch visits each bucket's neighbourhood only.
     """
 
-    TILE = 32.0
+    TILE = 32
 
     def __init__(self, P: np.ndarray, M: np.ndarray):
         self.P, self.M = P, M
