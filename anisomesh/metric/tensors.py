@@ -42,30 +42,45 @@ def join(a: ArrayLike, b: ArrayLike, c: ArrayLike) -> np.ndarray:
     return out
 
 
-def eig_abc(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Eigenvalues ``(lam_max, lam_min)`` and the angle (radians) of the lam_max eigenvector.
+def _eigenvalues_abc(a: np.ndarray, b: np.ndarray, c: np.ndarray):
+    """``(lam_max, lam_min, m, h, r)``: the eigenvalues, the mean ``m``, the half difference
+    ``h = (a - c) / 2`` of the diagonal and the half gap ``r = hypot(h, b)``.
 
     For positive definite input ``lam_min`` is taken as ``det / lam_max`` so that it keeps
     full relative precision even for extreme anisotropy (where ``m - r`` would cancel).
     """
     m = 0.5 * (a + c)
-    r = np.hypot(0.5 * (a - c), b)
+    h = 0.5 * (a - c)
+    r = np.hypot(h, b)
     lam_max = m + r
     det = a * c - b * b
     pd = (det > 0.0) & (m > 0.0)
     lam_min = np.where(pd, det / np.where(pd, lam_max, 1.0), m - r)
+    return lam_max, lam_min, m, h, r
+
+
+def eig_abc(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eigenvalues ``(lam_max, lam_min)`` and the angle (radians) of the lam_max eigenvector
+    (``lam_min`` as in :func:`_eigenvalues_abc`)."""
+    lam_max, lam_min, _, _, _ = _eigenvalues_abc(a, b, c)
     theta = 0.5 * np.arctan2(2.0 * b, a - c)
     return lam_max, lam_min, theta
 
 
 def spectral_abc(a: np.ndarray, b: np.ndarray, c: np.ndarray,
                  f: Callable[[np.ndarray], np.ndarray]) -> Abc:
-    """``f(S)`` for symmetric ``S = [[a, b], [b, c]]``, ``f`` applied to the eigenvalues."""
-    lam_max, lam_min, _ = eig_abc(a, b, c)
-    phi = np.arctan2(b, 0.5 * (a - c))  # K = [[cos phi, sin phi], [sin phi, -cos phi]]
+    """``f(S)`` for symmetric ``S = [[a, b], [b, c]]``, ``f`` applied to the eigenvalues.
+
+    ``K = (S - m I) / r`` gives ``cos p = h / r`` and ``sin p = b / r`` without trigonometry
+    (any unit reflection serves when ``r = 0``: both eigenvalues are then the same).
+    """
+    lam_max, lam_min, _, h, r = _eigenvalues_abc(a, b, c)
     f1, f2 = f(lam_max), f(lam_min)
     mean, half = 0.5 * (f1 + f2), 0.5 * (f1 - f2)
-    cp, sp = np.cos(phi), np.sin(phi)
+    split_ = r > 0.0
+    safe = np.where(split_, r, 1.0)
+    cp = np.where(split_, h / safe, 1.0)
+    sp = np.where(split_, b / safe, 0.0)
     return mean + half * cp, half * sp, mean - half * cp
 
 
