@@ -91,16 +91,30 @@ def _lattices(leaves: np.ndarray, M: np.ndarray, spacing: np.ndarray) -> np.ndar
     r3 = math.sqrt(3.0) / 2.0
     j0 = np.floor(u[:, :, 1].min(axis=1) / r3).astype(np.int64)
     j1 = np.ceil(u[:, :, 1].max(axis=1) / r3).astype(np.int64)
-    i0 = np.floor(u[:, :, 0].min(axis=1) - 0.5 * j1 - 1).astype(np.int64)
-    i1 = np.ceil(u[:, :, 0].max(axis=1) - 0.5 * j0 + 1).astype(np.int64)
-    ni, nj = i1 - i0 + 1, j1 - j0 + 1
-    count = ni * nj
-    if len(count) and count.max() > 4_000_000:
+    nj = j1 - j0 + 1
+    # row by row, the span of the leaf's image (a parallelogram) at height r3 J: the lattice
+    # points of a row are I + J/2 for I between its two crossings (padded by one; the exact
+    # test below decides), not the whole bounding box of a thin, slanted image
+    row_leaf = np.repeat(np.arange(len(leaves)), nj)
+    J_row = j0[row_leaf] + np.arange(int(nj.sum())) - np.repeat(np.cumsum(nj) - nj, nj)
+    y = r3 * J_row
+    ux, uy = u[row_leaf, :, 0], u[row_leaf, :, 1]                     # (rows, 4) corners
+    vx, vy = np.roll(ux, -1, axis=1), np.roll(uy, -1, axis=1)          # the next corners
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = (y[:, None] - uy) / (vy - uy)
+    cross = (t >= 0.0) & (t <= 1.0)
+    xc = ux + np.where(cross, t, 0.0) * (vx - ux)
+    lo = np.where(cross, xc, np.inf).min(axis=1)
+    hi = np.where(cross, xc, -np.inf).max(axis=1)
+    has = lo <= hi
+    i0 = np.where(has, np.floor(lo - 0.5 * J_row) - 1, 0).astype(np.int64)
+    ni = np.where(has, np.ceil(hi - 0.5 * J_row) + 1 - i0 + 1, 0).astype(np.int64)
+    if len(ni) and ni.max() > 4_000_000:
         raise MemoryError("seeding lattice too large for one leaf")
-    leaf = np.repeat(np.arange(len(leaves)), count)
-    r = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
-    J = j0[leaf] + r // ni[leaf]
-    I = i0[leaf] + r % ni[leaf]
+    row = np.repeat(np.arange(len(ni)), ni)
+    leaf = row_leaf[row]
+    J = J_row[row]
+    I = i0[row] + np.arange(int(ni.sum())) - np.repeat(np.cumsum(ni) - ni, ni)
     a, b = I + 0.5 * J, r3 * J
     X = np.column_stack([Finv[leaf, 0, 0] * a + Finv[leaf, 0, 1] * b,
                          Finv[leaf, 1, 0] * a + Finv[leaf, 1, 1] * b])
