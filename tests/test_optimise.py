@@ -93,10 +93,10 @@ def test_collapse_keeps_the_triangulation_valid_on_a_random_cloud():
     _assert_valid(s.P, s.T)
 
 
-def _seeded(cycles):
+def _seeded(cycles, settle=0):
     domain, raw = examples.shock()
     field = graded(raw, 1.3, domain.bbox)
-    ref = Refiner(domain, field, RefineOptions(seed_cycles=cycles))
+    ref = Refiner(domain, field, RefineOptions(seed_cycles=cycles, seed_settle=settle))
     ref.seed()
     tri = ref.tri
     return domain, field, ref, tri.P[: tri.n].copy(), tri.T[tri.live_ids()].copy()
@@ -113,7 +113,7 @@ def _share_unit(P, T, field):
 
 def test_optimised_seeds_keep_fixed_sites_clearance_and_get_more_unit_edges():
     domain, field, _, P0, T0 = _seeded(0)
-    domain, field, ref, P, T = _seeded(8)
+    domain, field, ref, P, T = _seeded(8, 3)
     param = np.asarray(ref.site_param)
     n_fixed = int(np.isfinite(param).sum())              # curve and PRCG sites come first
     assert np.isfinite(param[:n_fixed]).all()
@@ -134,3 +134,21 @@ def test_optimised_seeds_keep_fixed_sites_clearance_and_get_more_unit_edges():
         Tz = inner(Pz, Tz)
         return np.median(metric_angles(Pz[Tz], field(Pz[Tz].reshape(-1, 2)).reshape(-1, 3, 2, 2)).min(axis=1))
     assert median_angle(P, T) > median_angle(P0, T0)
+
+
+def test_relocation_only_cycles_keep_the_sites_and_raise_the_angles():
+    from anisomesh.voronoi.predicates import metric_angles
+    _, field, ref0, P0, T0 = _seeded(7, 0)
+    _, field, ref, P, T = _seeded(7, 3)
+    assert ref.stats["seed_settle_cycles"] == 3 and ref0.stats["seed_settle_cycles"] == 0
+    assert ref.stats["seed_split"] == ref0.stats["seed_split"]          # same topology steps
+    assert ref.stats["seed_collapsed"] == ref0.stats["seed_collapsed"]
+    assert len(P) == len(P0)
+    _assert_valid(P, T)
+
+    def min_angles(Pz, Tz):
+        Tz = Tz[~(Tz >= len(Pz) - 8).any(axis=1)]
+        return np.degrees(metric_angles(Pz[Tz], field(Pz[Tz].reshape(-1, 2)).reshape(-1, 3, 2, 2)).min(axis=(1, 2)))
+    a0, a = min_angles(P0, T0), min_angles(P, T)
+    assert np.median(a) > np.median(a0) + 0.5
+    assert np.mean(a < 30.0) < 0.85 * np.mean(a0 < 30.0)

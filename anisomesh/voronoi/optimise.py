@@ -16,6 +16,11 @@ toward the anisotropic dual (:mod:`.flips`):
    re-fanned from the edge's other end (stars of removed seeds disjoint, no triangle
    inverted, no edge doubled).
 
+After the cycles, a few *settling* cycles only relocate (and flip): splits and collapses in
+the last cycles left fresh seeds that had one relocation, and those spots were the worst
+shaped triangles of the result.  One triangulation serves all settling cycles, since their
+topology changes by flips only.
+
 Curve sites and the frame never move.  Seeds stay :data:`CLEARANCE` metric units from curve
 sites, inside the region they started in, and encroach no curve edge (no seed is closer, in
 its own metric, to a sample of a curve edge than the edge's nearer end).  The last
@@ -27,8 +32,9 @@ the Voronoi properties and the angle guarantee; the better the seeds, the less i
 
 Measured on the bench's interpolation study (three functions at 3000, 6000 and 12000
 expected triangles, against the better of BAMG and MMG2D on each): L2 error per node from
-1.09-1.24x (at 6000, two Laplacian rounds instead) to 0.97-1.03x, H1 per node from 1.01-1.04x
-to 0.98-1.03x, and refinement insertions down by 90-99% on the fronts and layers.
+1.09-1.24x (at 6000, two Laplacian rounds instead) to 0.97-1.03x with 8 cycles, and to
+0.94-1.00x (geometric mean 0.978) with 7 cycles and 3 settling cycles; H1 per node from
+1.01-1.04x to 0.98-1.02x; refinement insertions down by 90-99% on the fronts and layers.
 """
 from __future__ import annotations
 
@@ -147,22 +153,34 @@ class SeedOptimiser:
         #: a seed closer (in its own metric) to such a point would encroach that curve edge
         self.guarded = guarded if guarded is not None else (np.zeros((0, 2)), np.zeros(0))
         self._fixed_index: Optional[SiteIndex] = None
-        self.stats: Dict[str, int] = {"relocated": 0, "split": 0, "collapsed": 0, "flips": 0, "cycles": 0}
+        self.stats: Dict[str, int] = {"relocated": 0, "split": 0, "collapsed": 0, "flips": 0, "cycles": 0,
+                                      "settle_cycles": 0}
 
     # ----------------------------------------------------------------- driver
-    def run(self, s: Sites, cycles: int) -> Sites:
-        """Up to ``cycles`` optimisation cycles; returns the sites ordered curve sites, seeds,
-        frame (curve sites keep their indices) with their flipped triangulation."""
+    def run(self, s: Sites, cycles: int, settle: int = 0) -> Sites:
+        """Up to ``cycles`` optimisation cycles, then ``settle`` relocation-only ones; returns
+        the sites ordered curve sites, seeds, frame (curve sites keep their indices) with
+        their flipped triangulation."""
         s.T = self._flipped(s)
         seeds = max(1, int(np.count_nonzero(s.kind == SEED)))
         for cycle in range(cycles):
             self.stats["cycles"] += 1
             changed = self._split_and_collapse(s)
-            last = cycle == cycles - 1 or changed < SETTLED * seeds
-            self._relocate(s, pin_boundary=last)
+            settled = changed < SETTLED * seeds
+            self._relocate(s, pin_boundary=settle == 0 and (settled or cycle == cycles - 1))
             s.T = self._flipped(s)
-            if last:
+            if settled:
                 break
+        if settle > 0:
+            # the topology stays: one triangulation serves every relocation and its flips
+            tri = DualTriangulation(s.P, s.M, s.T)
+            for k in range(settle):
+                self.stats["settle_cycles"] += 1
+                self._relocate(s, pin_boundary=k == settle - 1)
+                n = len(s.P)
+                tri.P[:n], tri.M[:n] = s.P, s.M
+                self.stats["flips"] += flip_rounds(tri, tri.live_ids(), self.flip_budget)
+                s.T = tri.T[tri.live_ids()]
         return _ordered(s)
 
     def _flipped(self, s: Sites) -> np.ndarray:

@@ -67,7 +67,8 @@ class RefineOptions:
     max_sites: int = 2_000_000
     max_rounds: int = 100_000
     flip_rounds: int = 30
-    seed_cycles: int = 8               # cycles of metric-unit optimisation of the seeds
+    seed_cycles: int = 7               # cycles of metric-unit optimisation of the seeds
+    seed_settle: int = 3               # then relocation-only cycles (no splits or collapses)
     progress: Optional[Callable[[float, str], Optional[bool]]] = None
     expected: float = 0.0              # expected triangle count (for progress only)
 
@@ -178,7 +179,7 @@ class Refiner:
         self.site_curve += [-1] * len(frame)
         self.site_param += [float("nan")] * len(frame)
         self.tri = self._initial_triangulation(P, M)
-        if self.opt.seed_interior and self.opt.seed_cycles > 0:
+        if self.opt.seed_interior and (self.opt.seed_cycles > 0 or self.opt.seed_settle > 0):
             self._optimise_seeds(n, len(frame), pending_edges)
         for e in pending_edges:
             self.edges[self.key(e.a, e.b)] = e
@@ -196,7 +197,8 @@ class Refiner:
         region = np.full(len(P), -1, dtype=np.int64)
         region[kind == SEED] = region_of(self.domain, P[kind == SEED])
         opt = SeedOptimiser(self.domain, self._metric, self.opt.flip_rounds, guarded)
-        s = opt.run(Sites(P, M, kind, region, tri.T[tri.live_ids()]), self.opt.seed_cycles)
+        s = opt.run(Sites(P, M, kind, region, tri.T[tri.live_ids()]), self.opt.seed_cycles,
+                    self.opt.seed_settle)
         seeds = int(np.count_nonzero(s.kind == SEED))
         self.site_curve = self.site_curve[:n_fixed] + [-1] * (len(s.P) - n_fixed)
         self.site_param = self.site_param[:n_fixed] + [float("nan")] * (len(s.P) - n_fixed)
