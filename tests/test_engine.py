@@ -183,6 +183,22 @@ def test_small_input_angles_terminate_with_exemptions(degrees):
     assert mesh.stats["exempt_triangles"] > 0 and mesh.exempt.sum() == mesh.stats["exempt_triangles"]
 
 
+@pytest.mark.parametrize("width, degrees, ratio", [(0.02, 40.0, 5.0), (0.005, 60.0, 20.0), (0.02, 140.0, 5.0)])
+def test_hole_corners_small_in_the_metric_on_the_hole_side_terminate(width, degrees, ratio):
+    """A slot's right-angled corners are 26 degrees or less *through the hole* in these
+    metrics: without shells there, the splits cascaded into the corners (edges of 1e-6,
+    then a refused split).  On the domain side they are reflex: the verifier, with its own
+    definition of input angles, grants no exemption there (only at the outer square's
+    corners, small on the domain side in the stretched metrics)."""
+    from anisomesh.voronoi.corners import small_input_angles
+    hole = square(0.2, 0.5 - width / 2, 0.8, 0.5 + width / 2)
+    d = Domain(square() + hole)
+    mesh = anisomesh.generate(d, am.constant(0.107, 0.107 / ratio, math.radians(degrees)))
+    check(mesh, d)
+    apexes = np.asarray(d.vertices, dtype=float)[[a.vertex for a in small_input_angles(d, mesh.metric)]]
+    assert len(apexes) == 0 or (np.abs(apexes - 0.5).max(axis=1) > 0.49).all()   # outer corners only
+
+
 def test_angle_above_the_proven_bound_stops_at_the_budget_with_the_partial_mesh():
     d = Domain(square())
     with pytest.raises(SiteBudgetError) as err:

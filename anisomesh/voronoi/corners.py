@@ -7,6 +7,13 @@ corner whose angle inside the domain is below 60 degrees is a *small input angle
 refinement cannot remove the small triangle angles it forces, so the engine protects it with
 concentric shells and the triangles it forces are exempt from the angle bound (DESIGN.md
 section 2).  The verifier uses the same definition.
+
+An angle small in the metric on the side *away* from the domain (a right-angled corner of a
+hole, seen by a metric stretched across it) needs the shells too, though it forces no
+triangle: encroachment is measured through the hole, so sites on one curve encroach the
+other's edges at the corner at every scale, and the splits cascade into the corner (a 0.02
+wide slot under a 5:1 metric at 30 degrees: curve edges of 5e-6 until a split was refused).
+Split on common shells, the sites of both curves stay clear of each other's edges.
 """
 from __future__ import annotations
 
@@ -50,8 +57,9 @@ def _outgoing(domain, k: int, at_start: bool) -> np.ndarray:
     raise ValueError(f"curve {int(domain.piece_curve[k])} has no tangent at its end")
 
 
-def input_angles(domain, metric) -> List[InputAngle]:
-    """Every angle inside the domain between consecutive curve pieces around each vertex."""
+def input_angles(domain, metric, outside: bool = False) -> List[InputAngle]:
+    """Every angle inside the domain between consecutive curve pieces around each vertex;
+    with ``outside``, also those facing away from the domain (``region`` -1)."""
     incident: Dict[int, List[Tuple[int, bool]]] = {}
     for k, (va, vb) in enumerate(np.asarray(domain.piece_vertices, dtype=np.int64)):
         incident.setdefault(int(va), []).append((k, True))
@@ -76,16 +84,17 @@ def input_angles(domain, metric) -> List[InputAngle]:
             ang = (a1 - a0) % (2 * math.pi)
             if len(dirs) == 2 and i == 1 and ang == 0.0:
                 ang = 2 * math.pi
-            if left0 < 0:
+            if left0 < 0 and not outside:
                 continue
             out.append(InputAngle(v, k0, k1, (int(domain.piece_curve[k0]), int(domain.piece_curve[k1])),
                                   left0, ang))
     return out
 
 
-def small_input_angles(domain, metric, limit: float = SMALL_ANGLE) -> List[InputAngle]:
-    """The input angles below ``limit`` (radians, default 60 degrees) in the apex metric."""
-    return [a for a in input_angles(domain, metric) if a.angle < limit]
+def small_input_angles(domain, metric, limit: float = SMALL_ANGLE, outside: bool = False) -> List[InputAngle]:
+    """The input angles below ``limit`` (radians, default 60 degrees) in the apex metric
+    (with ``outside``, also those facing away from the domain; see :func:`input_angles`)."""
+    return [a for a in input_angles(domain, metric, outside) if a.angle < limit]
 
 
 def exempt_triangles(triangles: np.ndarray, angles: np.ndarray, theta: float, small: Sequence[InputAngle],

@@ -107,8 +107,9 @@ class Refiner:
         self.stats: Dict[str, float] = {"inserted": 0, "curve_splits": 0, "flips": 0, "refused": 0,
                                         "deferred": 0, "global_passes": 0, "fallback_vertices": 0,
                                         "rounds": 0}
-        self.small_angles = small_input_angles(domain, metric)
-        self.apexes = {a.vertex for a in self.small_angles}
+        self.small_angles = small_input_angles(domain, metric)         # exemptions
+        # concentric shells also where the angle facing away from the domain is small
+        self.apexes = {a.vertex for a in small_input_angles(domain, metric, outside=True)}
         self.t_start = time.perf_counter()
 
     # ----------------------------------------------------------------- helpers
