@@ -106,7 +106,7 @@ class Refiner:
         self.split_refusals: Dict[Tuple[int, int], str] = {}
         self.stats: Dict[str, float] = {"inserted": 0, "curve_splits": 0, "flips": 0, "refused": 0,
                                         "deferred": 0, "global_passes": 0, "fallback_vertices": 0,
-                                        "rounds": 0}
+                                        "rounds": 0, "spared_splits": 0}
         self.small_angles = small_input_angles(domain, metric)         # exemptions
         # concentric shells also where the angle facing away from the domain is small
         self.apexes = {a.vertex for a in small_input_angles(domain, metric, outside=True)}
@@ -496,6 +496,7 @@ class Refiner:
                 # the centroid cannot go in either: split the short edge after all, so
                 # that the violator still makes progress
                 done = self.split_edges([spared]) > 0
+                self.stats["spared_splits"] += 1
         if done is None:
             self.refused.add(int(t))
             self.stats["refused"] += 1
@@ -663,6 +664,12 @@ class Refiner:
             bad = live[(self.flags[live] != 0)]
             bad = np.asarray([t for t in bad if t not in self.refused], dtype=np.int64)
             if not self.encroached and not len(bad):
+                if any(tri.alive[t] and self.flags[t] != 0 for t in self.refused):
+                    # violators refused earlier are still there: their surroundings have
+                    # changed since, so each gets one more try (a round that makes no
+                    # progress stops the run below)
+                    self.refused.clear()
+                    continue
                 if self.global_checks():
                     continue
                 return
