@@ -102,3 +102,33 @@ def test_splitting_the_edge_at_a_free_curve_end_keeps_the_end():
     s, _ = tri.insert(q, np.eye(2), seeds, split_edge=(0, 1))
     assert len(tri.star(0)) >= 1 and len(tri.star(1)) >= 1 and len(tri.star(s)) >= 1
     assert all(len(tri.star(v)) for v in range(tri.n))
+
+
+def test_a_cavity_that_would_swallow_a_site_gives_up_triangles_instead():
+    """A coarse new site (tensor 1e-4 I among unit ones) is closer, in its own metric, than
+    the owners of every Voronoi vertex around its neighbour v: the Bowyer-Watson cavity
+    encloses v.  It is shrunk until v is on its boundary, instead of refusing the insertion."""
+    from anisomesh.voronoi.predicates import circumcentres_in_metric
+    tri = _triangulation(80, 3)
+    live = tri.live_ids()
+    P3 = tri.P[tri.T[live]]
+    V = circumcentres_in_metric(P3, np.tile(np.eye(2), (len(live), 1, 1)))
+    tri.V[live], tri.R2[live], tri.vstate[live] = V, ((V - P3[:, 0]) ** 2).sum(axis=1), 1
+    v = int(np.argmin(((tri.P[: tri.n] - 0.5) ** 2).sum(axis=1)))     # an inner site
+    q = tri.P[v] + np.array([1e-3, 2e-3])
+    home = tri.locate(q, int(tri.vert_tri[v]))
+    n_before, sites_before = tri.n, set(np.unique(tri.T[live]).tolist())
+    s, new = tri.insert(q, 1e-4 * np.eye(2), [home])
+    assert s == n_before and len(new) >= 3
+    live = tri.live_ids()
+    T = tri.T[live]
+    assert sites_before | {s} == set(np.unique(T).tolist())           # nothing swallowed
+    P = tri.P
+    area = ((P[T[:, 1], 0] - P[T[:, 0], 0]) * (P[T[:, 2], 1] - P[T[:, 0], 1])
+            - (P[T[:, 1], 1] - P[T[:, 0], 1]) * (P[T[:, 2], 0] - P[T[:, 0], 0]))
+    assert (area > 0).all()
+    for t in live:
+        for i in range(3):
+            u = tri.N[t, i]
+            if u >= 0:
+                assert tri.alive[u] and t in tri.N[u]

@@ -386,11 +386,12 @@ class DualTriangulation:
                     if len(cav) != len(inside):
                         inside = set(cav)
                         continue
-                lost = self._swallowed_ends(cav, boundary, rem, seedset)
+                lost = self._swallowed(cav, boundary, rem, seedset)
                 if lost is None:
                     return cav, boundary
-                # an end of the split edge (the free end of a dangling curve) would vanish
-                # inside the cavity: give up one of its triangles so it stays on the boundary
+                # a site (an end of the split edge, the free end of a dangling curve, or a
+                # site the anisotropic cavity closed around) would vanish inside the cavity:
+                # give up one of its triangles so it stays on the boundary
                 inside.discard(lost)
                 cav.remove(lost)
                 excluded.add(lost)
@@ -412,18 +413,19 @@ class DualTriangulation:
                 raise Refused("cavity cannot be made star-shaped")
         raise Refused("cavity did not become star-shaped")
 
-    def _swallowed_ends(self, cav: List[int], boundary, rem, seedset: Set[int]) -> Optional[int]:
-        """A non-seed cavity triangle at an end of the split edge ``rem`` that is not on the
-        cavity's boundary, or None (Refused when only seeds hold that end)."""
-        if rem is None:
-            return None
+    def _swallowed(self, cav: List[int], boundary, rem, seedset: Set[int]) -> Optional[int]:
+        """A non-seed cavity triangle at a site that is not on the cavity's boundary (the
+        ends of the split edge ``rem`` first), or None; Refused when only seeds hold it."""
         on_boundary = {e[0] for e in boundary} | {e[1] for e in boundary}
-        for v in rem:
-            if v in on_boundary:
-                continue
+        inner = sorted({int(v) for t in cav for v in self.T[t]} - on_boundary)
+        if rem is not None:
+            inner = sorted(inner, key=lambda v: v not in rem)
+        for v in inner:
             around = [t for t in cav if t not in seedset and v in self.T[t].tolist()]
             if not around:
-                raise Refused("the split would swallow an end of the curve edge")
+                if rem is not None and v in rem:
+                    raise Refused("the split would swallow an end of the curve edge")
+                raise Refused("cavity would swallow a site")
             return around[0]
         return None
 
