@@ -5,7 +5,7 @@ from scipy.linalg import sqrtm
 from scipy.spatial import ConvexHull, Delaunay
 
 from anisomesh.voronoi.flips import flip_candidates, flip_rounds
-from anisomesh.voronoi.triangulation import DualTriangulation
+from anisomesh.voronoi.triangulation import DualTriangulation, orient_rows
 
 
 def _random_tensors(n: int, rng) -> np.ndarray:
@@ -32,9 +32,8 @@ def _triangulation(n: int, seed: int, smooth: bool = False) -> DualTriangulation
     rng = np.random.default_rng(seed)
     P = rng.random((n, 2))
     tris = Delaunay(P).simplices.astype(np.int64)
-    a, b, c = P[tris[:, 0]], P[tris[:, 1]], P[tris[:, 2]]
-    neg = ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])) < 0
-    tris[neg] = tris[neg][:, [0, 2, 1]]
+    cw = orient_rows(P[tris[:, 0]], P[tris[:, 1]], P[tris[:, 2]]) < 0
+    tris[cw] = tris[cw][:, [0, 2, 1]]                   # counter-clockwise, as the structure wants
     M = _smooth_tensors(P) if smooth else _random_tensors(n, rng)
     return DualTriangulation(P, M, tris)
 
