@@ -161,32 +161,33 @@ class SeedOptimiser:
         """Up to ``cycles`` optimisation cycles, then ``settle`` relocation-only ones; returns
         the sites ordered curve sites, seeds, frame (curve sites keep their indices) with
         their flipped triangulation."""
-        s.T = self._flipped(s)
+        tri = self._flipped(s)
         seeds = max(1, int(np.count_nonzero(s.kind == SEED)))
         for cycle in range(cycles):
             self.stats["cycles"] += 1
             changed = self._split_and_collapse(s)
             settled = changed < SETTLED * seeds
             self._relocate(s, pin_boundary=settle == 0 and (settled or cycle == cycles - 1))
-            s.T = self._flipped(s)
+            tri = self._flipped(s)
             if settled:
                 break
-        if settle > 0:
-            # the topology stays: one triangulation serves every relocation and its flips
-            tri = DualTriangulation(s.P, s.M, s.T)
-            for k in range(settle):
-                self.stats["settle_cycles"] += 1
-                self._relocate(s, pin_boundary=k == settle - 1)
-                n = len(s.P)
-                tri.P[:n], tri.M[:n] = s.P, s.M
-                self.stats["flips"] += flip_rounds(tri, tri.live_ids(), self.flip_budget)
-                s.T = tri.T[tri.live_ids()]
+        # settling: the topology changes by flips only, so the last triangulation serves
+        # every relocation and its flips
+        for k in range(settle):
+            self.stats["settle_cycles"] += 1
+            self._relocate(s, pin_boundary=k == settle - 1)
+            n = len(s.P)
+            tri.P[:n], tri.M[:n] = s.P, s.M
+            self.stats["flips"] += flip_rounds(tri, tri.live_ids(), self.flip_budget)
+            s.T = tri.T[tri.live_ids()]
         return _ordered(s)
 
-    def _flipped(self, s: Sites) -> np.ndarray:
+    def _flipped(self, s: Sites) -> DualTriangulation:
+        """The triangulation of ``s`` flipped toward the dual; ``s.T`` becomes its triangles."""
         tri = DualTriangulation(s.P, s.M, s.T)
         self.stats["flips"] += flip_rounds(tri, tri.live_ids(), self.flip_budget)
-        return tri.T[tri.live_ids()].copy()
+        s.T = tri.T[tri.live_ids()]
+        return tri
 
     # ----------------------------------------------------------------- steps
     def _free_seeds(self, s: Sites) -> np.ndarray:

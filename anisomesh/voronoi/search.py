@@ -21,8 +21,10 @@ from scipy.spatial import cKDTree
 from ..metric.tensors import eig_abc, spectral_abc
 from .predicates import dist2
 
-#: width of the log-tensor cells that make a bucket (sizes within a factor of about 1.6; 0.7
-#: made 2.5 times as many buckets at 100k sites and the whole run 4% slower)
+#: width of the log-tensor cells that make a bucket (sizes within a factor of about 1.6).  0.7
+#: made 2.5 times as many buckets at 100k sites and the whole run 4% slower; but wider cells
+#: loosen the bound c_B, and an ungraded field with jumps (120k triangles from 113 seeds) spent
+#: 107 s instead of 64 s in the global Voronoi-vertex check
 LOG_STEP = 1.0
 EPS = float(np.finfo(float).eps)
 #: squared metric radius above which :meth:`SiteIndex.any_closer` tries the nearest sites first
@@ -88,7 +90,7 @@ class SiteIndex:
     every bucket is compact and a query batch visits each bucket's neighbourhood only.
     """
 
-    TILE = 32
+    TILE = 32.0
 
     def __init__(self, P: np.ndarray, M: np.ndarray):
         self.P, self.M = P, M

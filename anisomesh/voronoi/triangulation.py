@@ -417,17 +417,16 @@ class DualTriangulation:
         """A non-seed cavity triangle at a site that is not on the cavity's boundary (the
         ends of the split edge ``rem`` first), or None; Refused when only seeds hold it."""
         on_boundary = {e[0] for e in boundary} | {e[1] for e in boundary}
-        inner = sorted({int(v) for t in cav for v in self.T[t]} - on_boundary)
-        if rem is not None:
-            inner = sorted(inner, key=lambda v: v not in rem)
-        for v in inner:
-            around = [t for t in cav if t not in seedset and v in self.T[t].tolist()]
-            if not around:
-                if rem is not None and v in rem:
-                    raise Refused("the split would swallow an end of the curve edge")
-                raise Refused("cavity would swallow a site")
+        inner = {int(v) for t in cav for v in self.T[t]} - on_boundary
+        if not inner:
+            return None
+        v = min(inner, key=lambda x: (rem is None or x not in rem, x))
+        around = [t for t in cav if t not in seedset and v in self.T[t].tolist()]
+        if around:
             return around[0]
-        return None
+        if rem is not None and v in rem:
+            raise Refused("the split would swallow an end of the curve edge")
+        raise Refused("cavity would swallow a site")
 
     def _connected_part(self, cav: List[int], inside: Set[int], seeds: Sequence[int]) -> List[int]:
         """The triangles of the cavity connected to its seeds (through shared edges)."""
