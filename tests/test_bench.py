@@ -69,7 +69,7 @@ def test_suite_runs_on_a_small_case(tmp_path):
     for r in aniso:  # the anisotropic peers follow the metric
         assert 0.5 < r["count_ratio"] < 2.0
         assert 0.8 < r["length_mean"] < 1.3
-    data = json.loads((tmp_path / "results.json").read_text())
+    data = json.loads((tmp_path / "results.json").read_text(encoding="utf-8"))
     assert len(data["records"]) == len(PEERS)
-    md = (tmp_path / "results.md").read_text()
+    md = (tmp_path / "results.md").read_text(encoding="utf-8")
     assert "**curves**" in md and all(f"| {m} |" in md for m in PEERS)

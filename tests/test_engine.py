@@ -251,3 +251,19 @@ def test_progress_is_reported_within_long_rounds_of_insertions():
                               progress=lambda fraction, message: calls.append(message))
     refining = [m for m in calls if m.startswith("refining")]
     assert len(refining) > 2 * mesh.stats["rounds"], (len(refining), mesh.stats["rounds"])
+
+
+def test_no_seed_in_the_sliver_between_a_circle_and_its_sampling_polygon():
+    """The README example without gradation: the interior lattice put a seed 1e-6 inside the
+    circular hole, outside the polygon that samples it and 0.83 metric units from both curve
+    sites of its edge.  The split of that edge landed next to the seed and could not be made
+    star-shaped ("curve edges stay encroached").  Seeds now keep off the curve edges
+    themselves (the encroachment guard), not only off their sites."""
+    outer = [Segment((0, 0), (2, 0)), CircularArc((2, 1), 1.0, -math.pi / 2, math.pi / 2),
+             Bezier([(2, 2), (1.5, 2.6), (0.5, 1.6), (0, 2)]), Segment((0, 2), (0, 0))]
+    hole = [CircularArc((1, 1), 0.3, 0.0, 2 * math.pi)]
+    d = Domain(outer + hole)
+    metric = am.intersect(am.constant(0.2, 0.05, math.radians(30)),
+                          am.boundary_layer(hole, h_normal=0.01, h_tangent=0.1, growth=1.3))
+    mesh = anisomesh.generate(d, metric, gradation=None)
+    check(mesh, d)

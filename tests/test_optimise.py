@@ -6,6 +6,7 @@ import numpy as np
 from scipy.spatial import Delaunay
 
 from anisomesh import examples
+from anisomesh import metric as am
 from anisomesh.metric import graded
 from anisomesh.voronoi import optimise as O
 from anisomesh.voronoi.refine import RefineOptions, Refiner
@@ -152,3 +153,32 @@ def test_relocation_only_cycles_keep_the_sites_and_raise_the_angles():
     a0, a = min_angles(P0, T0), min_angles(P, T)
     assert np.median(a) > np.median(a0) + 0.5
     assert np.mean(a < 30.0) < 0.85 * np.mean(a0 < 30.0)
+
+
+def test_seeding_drops_candidates_that_encroach_a_curve_edge():
+    """``interior_sites`` with a guard: no kept site is closer, in its own metric, to a guard
+    point than that point's radius; without the guard some are (the lattice of a fine metric
+    next to a coarsely sampled circle puts points between the curve sites)."""
+    from anisomesh.geometry import CircularArc, Domain, Segment
+    from anisomesh.voronoi.predicates import dist2
+    from anisomesh.voronoi.seeding import interior_sites
+
+    outer = [Segment((-1, -1), (1, -1)), Segment((1, -1), (1, 1)), Segment((1, 1), (-1, 1)), Segment((-1, 1), (-1, -1))]
+    circle = CircularArc((0, 0), 0.5, 0.0, 2 * np.pi)
+    d = Domain(outer + [circle])
+    metric = am.constant(0.02, 0.02)
+    t = np.linspace(0.0, 2 * np.pi, 9)              # curve sites 0.38 apart: 19 metric units
+    fixed = np.asarray(circle.point(t[:-1]), dtype=float).reshape(-1, 2)
+    Mf = metric(fixed)
+    ts = (t[:-1, None] + np.diff(t)[:, None] * np.arange(1, 16) / 16).ravel()
+    z = np.asarray(circle.point(ts), dtype=float).reshape(-1, 2)
+    a = np.repeat(np.arange(8), 15)
+    b = (a + 1) % 8
+    r2 = np.minimum(dist2(z, fixed[a], Mf[a]), dist2(z, fixed[b], Mf[b]))
+
+    def encroaching(X):
+        MX = metric(X)
+        return sum(int(np.any(dist2(z, X[i], MX[i]) < r2)) for i in range(len(X)))
+
+    assert encroaching(interior_sites(d, metric, fixed, Mf)) > 0
+    assert encroaching(interior_sites(d, metric, fixed, Mf, guard=(z, r2))) == 0

@@ -160,8 +160,12 @@ class Refiner:
                 pending_edges.append(CurveEdge(c, k, ids[i], ids[i + 1], tp[i], tp[i + 1]))
         P = np.vstack(pts)
         M = self._metric(P)
+        # no seed may encroach a curve edge: clearance from the curve sites alone let a
+        # lattice point into the sliver between a circle and the polygon that samples it
+        # (1e-6 inside a hole, halfway between two curve sites), where no split could clear it
+        self._seed_guard = self._guard_samples(pending_edges, P, M)
         if self.opt.seed_interior:
-            X = interior_sites(d, self.metric, P, M)
+            X = interior_sites(d, self.metric, P, M, guard=self._seed_guard)
             if len(X):
                 P = np.vstack([P, X])
                 M = np.vstack([M, self._metric(X)])
@@ -190,7 +194,7 @@ class Refiner:
         triangulation; the ``n_fixed`` curve and PRCG sites keep their ids, and no seed may
         encroach the curve ``edges`` (in the sense of :meth:`_encroached_by`)."""
         tri = self.tri
-        guarded = self._guard_samples(edges)
+        guarded = self._seed_guard
         P, M = tri.P[: tri.n].copy(), tri.M[: tri.n].copy()
         kind = np.full(len(P), SEED, dtype=np.int8)
         kind[:n_fixed] = FIXED
@@ -337,11 +341,14 @@ class Refiner:
                                  count=T.size).reshape(T.shape)
         return exempt_triangles(T, ang_by_vertex, self.theta, self.small_angles, node_curve)
 
-    def _guard_samples(self, edges: Sequence[CurveEdge]) -> Tuple[np.ndarray, np.ndarray]:
+    def _guard_samples(self, edges: Sequence[CurveEdge], P: Optional[np.ndarray] = None,
+                       M: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
         """Points of the curve ``edges`` at ``CURVE_SAMPLES`` and the squared metric distance
         of each to its edge's nearer end: a site closer than that to a point, in its own
-        metric, encroaches the edge.  Vectorised per curve."""
-        tri = self.tri
+        metric, encroaches the edge.  The ends are sites of the triangulation, or rows of
+        ``P`` (tensors ``M``) before there is one.  Vectorised per curve."""
+        if P is None:
+            P, M = self.tri.P, self.tri.M
         by_curve: Dict[int, List[CurveEdge]] = {}
         for e in edges:
             by_curve.setdefault(e.curve, []).append(e)
@@ -354,7 +361,7 @@ class Refiner:
             a = np.repeat([e.a for e in mine], len(CURVE_SAMPLES))
             b = np.repeat([e.b for e in mine], len(CURVE_SAMPLES))
             z.append(zc)
-            own.append(np.minimum(dist2(zc, tri.P[a], tri.M[a]), dist2(zc, tri.P[b], tri.M[b])))
+            own.append(np.minimum(dist2(zc, P[a], M[a]), dist2(zc, P[b], M[b])))
         return np.vstack(z), np.concatenate(own)
 
     def _encroached_by(self, e: CurveEdge, sites: Sequence[int]) -> bool:

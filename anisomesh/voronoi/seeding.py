@@ -17,7 +17,7 @@ Refinement then only mends the seams between leaves and the layer next to the cu
 from __future__ import annotations
 
 import math
-from typing import List
+from typing import List, Optional, Tuple
 
 import numpy as np
 
@@ -190,8 +190,14 @@ def _clear_of(X: np.ndarray, M: np.ndarray, fixed: np.ndarray, fixed_metrics: np
 
 def interior_sites(domain, metric, fixed: np.ndarray, fixed_metrics: np.ndarray,
                    spacing_min: float = SPACING_MIN, clearance: float = 0.8,
-                   candidate_spacing: float = CANDIDATE_SPACING) -> np.ndarray:
-    """Interior sites about one metric unit apart, clear of the ``fixed`` (curve) sites."""
+                   candidate_spacing: float = CANDIDATE_SPACING,
+                   guard: Optional[Tuple[np.ndarray, np.ndarray]] = None) -> np.ndarray:
+    """Interior sites about one metric unit apart, clear of the ``fixed`` (curve) sites.
+
+    ``guard`` = (points z on the curve edges, squared metric radii r2): a candidate closer
+    than ``sqrt(r2)`` to some ``z``, in its own metric, encroaches that curve edge and is
+    dropped.
+    """
     leaves = np.vstack(_leaves(metric, domain.bbox))
     Mc = np.asarray(metric(leaves[:, :2]), dtype=float)
     # leaves many metric units wide get the unit lattice itself (already well spaced: only
@@ -207,6 +213,9 @@ def interior_sites(domain, metric, fixed: np.ndarray, fixed_metrics: np.ndarray,
         return X
     MX = np.asarray(metric(X), dtype=float)
     keep = _clear_of(X, MX, fixed, fixed_metrics, clearance)
+    if guard is not None and len(guard[0]):
+        _, hit = SiteIndex(X, MX).pairs_within(*guard)
+        keep[hit] = False
     X, MX = X[keep], MX[keep]
     keep = _thin(X, MX, spacing_min)
     return X[keep]
