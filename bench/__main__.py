@@ -2,7 +2,9 @@
 
 ``python3 -m bench run --out bench/results [--quick] [--scale] [--cases A,B] [--meshers X,Y]
 [--reps N] [--no-pictures] [--timeout S] [--merge] [--keep-meshes]`` runs the suite;
-``python3 -m bench profile CASE [--out FILE] [--lines]`` profiles ``anisomesh.generate`` on one
+``python3 -m bench accuracy [--out DIR] [--counts 3000,6000,12000] [--functions F,G] [--reps N]``
+runs the accuracy study (``bench.accuracy``: the Hessian cases at several counts, ratios to
+the best peer); ``python3 -m bench profile CASE [--out FILE] [--lines]`` profiles ``anisomesh.generate`` on one
 case with cProfile (top functions by cumulative and own time), or with line_profiler on the
 functions cProfile ranks highest (``--lines``).
 """
@@ -27,6 +29,11 @@ def main(argv=None) -> int:
     r.add_argument("--merge", action="store_true",
                    help="keep earlier results in --out for the runs not redone")
     r.add_argument("--keep-meshes", action="store_true", help="keep the meshes in OUT/runs/*.npz")
+    acc = sub.add_parser("accuracy", help="the accuracy study: Hessian cases at several counts")
+    acc.add_argument("--out", default="bench/results/accuracy")
+    acc.add_argument("--counts", default="3000,6000,12000", help="comma-separated expected counts")
+    acc.add_argument("--functions", help="comma-separated functions of bench.interp (default: all)")
+    acc.add_argument("--reps", type=int, default=3, help="runs per mesher and case (default 3)")
     p = sub.add_parser("profile", help="profile anisomesh.generate on one case")
     p.add_argument("case")
     p.add_argument("--out", default=None, help="write the profile text here")
@@ -41,6 +48,12 @@ def main(argv=None) -> int:
                   meshers=a.meshers.split(",") if a.meshers else None,
                   reps=a.reps, pictures=not a.no_pictures, timeout=a.timeout,
                   merge=a.merge, keep_meshes=a.keep_meshes)
+        return 0
+    if a.cmd == "accuracy":
+        from .accuracy import run_study
+
+        run_study(a.out, counts=[int(c) for c in a.counts.split(",")],
+                  functions=a.functions.split(",") if a.functions else None, reps=a.reps)
         return 0
     from .profile import profile_case
 

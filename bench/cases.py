@@ -10,7 +10,8 @@ the field ``anisomesh.generate(..., gradation=GRADATION)`` meshes; its expected 
 - scale series ``scale_10k``/``scale_100k``/``scale_1m``: ``shock`` with its sizes divided so
   that the expected count is about 10k, 100k, 1M triangles;
 - ``interp_<function>``: the unit square with the interpolation metric of an analytic
-  function (``bench.interp``) at a fixed expected count.
+  function (``bench.interp``) at a fixed expected count (``INTERP_COUNT``), or at ``N`` for
+  ``interp_<function>@N`` (the accuracy study, ``bench.accuracy``).
 """
 from __future__ import annotations
 
@@ -86,8 +87,9 @@ def build(name: str, quick: bool = False, scale: Optional[float] = None) -> Case
     elif name.startswith("interp_"):
         from .interp import hessian_metric
 
-        count = INTERP_COUNT["quick" if quick else "full"]
-        domain, raw = _unit_square(), hessian_metric(name[len("interp_"):], count)
+        function, _, at = name[len("interp_"):].partition("@")
+        count = int(at) if at else INTERP_COUNT["quick" if quick else "full"]
+        domain, raw = _unit_square(), hessian_metric(function, count)
         meta.update(function=raw.fn.describe, target_count=count)
     else:
         domain, raw = examples.CASES[name]()

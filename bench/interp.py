@@ -13,7 +13,7 @@ suite reports ``L2*N`` and ``H1*sqrt(N)``: smaller is more accurate per node.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Dict, Tuple
+from typing import Callable, Dict, List, Tuple
 
 import numpy as np
 
@@ -177,3 +177,14 @@ def interpolation_error(fn: Analytic, points: np.ndarray, tri: np.ndarray, chunk
     n = len(points)
     l2, h1 = np.sqrt(l2), np.sqrt(h1)
     return {"nodes": int(n), "L2": l2, "H1": h1, "L2xN": l2 * n, "H1xsqrtN": h1 * np.sqrt(n)}
+
+
+def median_errors(reps: List[Dict[str, float]]) -> Dict[str, float]:
+    """The repetitions' figures, each the median over the repetitions (BAMG's meshes differ
+    from run to run: on these cases its H1 per node takes two or three values about 1% apart),
+    with ``H1xsqrtN_range`` and ``L2xN_range`` = (min, max) over them."""
+    out: Dict[str, float] = {k: float(np.median([r[k] for r in reps])) for k in reps[0]}
+    out["nodes"] = int(round(out["nodes"]))
+    for k in ("L2xN", "H1xsqrtN"):
+        out[k + "_range"] = (float(min(r[k] for r in reps)), float(max(r[k] for r in reps)))
+    return out

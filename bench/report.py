@@ -20,6 +20,15 @@ def _f(v, fmt: str) -> str:
     return format(v, fmt)
 
 
+def with_range(e: Dict, key: str, fmt: str) -> str:
+    """``e[key]`` formatted, followed by its ``(min–max)`` over the runs when they differ."""
+    lo, hi = e.get(key + "_range", (e[key], e[key]))
+    text = format(e[key], fmt)
+    if format(lo, fmt) != format(hi, fmt):
+        text += f" ({format(lo, fmt)}–{format(hi, fmt)})"
+    return text
+
+
 MAIN_COLS = [
     ("mesher", "mesher", "s"), ("triangles", "triangles", "d"), ("count_ratio", "/expected", ".2f"),
     ("time_s", "time s", ".3f"), ("tri_per_s", "tri/s", ",.0f"), ("angle_min", "min angle", ".1f"),
@@ -52,12 +61,14 @@ def markdown(records: List[Dict], meta: Dict) -> str:
     interp = [r for r in records if r.get("interp") and r.get("ok")]
     if interp:
         out += ["**Accuracy per node** (P1 interpolation of analytic functions, metric from the exact "
-                "Hessian at a fixed expected count; smaller is better)", "",
+                "Hessian at a fixed expected count; smaller is better; median over the runs, with "
+                "the range where the runs' meshes differ)", "",
                 "| case | mesher | nodes | L2 | H1 | L2·N | H1·√N | min angle |", "|---|---|---|---|---|---|---|---|"]
         for r in interp:
             e = r["interp"]
             out.append(f"| {r['case']} | {r['mesher']} | {e['nodes']} | {e['L2']:.3e} | {e['H1']:.3e} | "
-                       f"{e['L2xN']:.3g} | {e['H1xsqrtN']:.3g} | {_f(r.get('angle_min'), '.1f')} |")
+                       f"{with_range(e, 'L2xN', '.4g')} | {with_range(e, 'H1xsqrtN', '.4g')} | "
+                       f"{_f(r.get('angle_min'), '.1f')} |")
         out.append("")
     scale = [r for r in records if r["case"].startswith("scale_") and r.get("ok")]
     if scale:

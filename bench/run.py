@@ -100,9 +100,11 @@ def measure(case: Case, prob: Problem, mesher: str, result: Dict, arrays, pictur
                length_p95=f.get("edge_length_p95"), length_share_unit=f.get("edge_length_share"),
                tau_max=f.get("tau_max"), exempt=f.get("exempt"))
     if case.name.startswith("interp_"):
-        from .interp import interpolation_error
+        from .interp import interpolation_error, median_errors
 
-        rec["interp"] = interpolation_error(case.raw_metric.fn, mesh.points, mesh.triangles)
+        reps = result.get("interp_reps") or [interpolation_error(case.raw_metric.fn, mesh.points, mesh.triangles)]
+        rec["interp"] = median_errors(reps)
+        rec["interp_reps"] = reps
     if picture:
         from .plots import mesh_picture
 

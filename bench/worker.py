@@ -4,7 +4,9 @@ The spec holds ``case``, ``mesher``, ``reps``, ``quick``, ``scale`` (scale-serie
 null) and ``out`` (a path stem).  The worker
 builds the case (not timed), runs the mesher ``reps`` times, and writes ``<out>.npz`` (the
 last mesh: points, triangles and, for anisomesh, its curve edges and exemptions) and
-``<out>.json`` (times of every repetition, the mesher's own figures, peak memory).  Peak memory
+``<out>.json`` (times of every repetition, the mesher's own figures, peak memory, and on the
+Hessian cases the interpolation errors of every repetition's mesh, computed after the peak
+memory is read).  Peak memory
 is the process's peak resident set size while the mesher runs, which counts the peers' C/C++
 allocations too: after the case is built the kernel's high-water mark is reset
 (``/proc/self/clear_refs``), and ``VmHWM`` is read after the last repetition; it includes what
@@ -57,12 +59,17 @@ def run(spec: dict) -> dict:
     kwargs = {"expected": case.expected} if spec["mesher"] == "anisomesh" else {}
     rss0 = _reset_peak()
     times, setups, info = [], [], {}
+    interp = case.name.startswith("interp_")
+    meshes = []
     for _ in range(int(spec.get("reps", 1))):
         t0 = time.perf_counter()
         pts, tri, info = fn(prob, case.metric, raw_metric=case.raw_metric, domain=case.domain, **kwargs)
         wall = time.perf_counter() - t0
         times.append(float(info.get("mesh_s", wall)))
         setups.append(float(info.get("setup_s", 0.0)))
+        if interp:
+            meshes.append((np.asarray(pts, dtype=float), np.asarray(tri, dtype=np.int64)))
+    peak = _rss_mb()
     arrays = {"points": np.asarray(pts, dtype=float), "triangles": np.asarray(tri, dtype=np.int64)}
     mesh = info.pop("mesh", None)
     if mesh is not None:
@@ -70,8 +77,13 @@ def run(spec: dict) -> dict:
                       exempt=mesh.exempt, regions=mesh.regions)
     np.savez(spec["out"] + ".npz", **arrays)
     extra = {k: v for k, v in info.items() if k not in ("mesh_s", "setup_s")}
-    return {"ok": True, "times": times, "setup_times": setups, "rss_before_mb": rss0,
-            "peak_rss_mb": _rss_mb(), "info": extra, "expected": case.expected}
+    out = {"ok": True, "times": times, "setup_times": setups, "rss_before_mb": rss0,
+           "peak_rss_mb": peak, "info": extra, "expected": case.expected}
+    if interp:   # every repetition's accuracy: BAMG's meshes differ from run to run
+        from .interp import interpolation_error
+
+        out["interp_reps"] = [interpolation_error(case.raw_metric.fn, P, T) for P, T in meshes]
+    return out
 
 
 def main(argv=None) -> int:

@@ -73,3 +73,41 @@ def test_suite_runs_on_a_small_case(tmp_path):
     assert len(data["records"]) == len(PEERS)
     md = (tmp_path / "results.md").read_text(encoding="utf-8")
     assert "**curves**" in md and all(f"| {m} |" in md for m in PEERS)
+
+
+def test_accuracy_figures_are_medians_over_runs_and_ratios_use_the_better_peer():
+    from bench.accuracy import geometric_mean, ratios
+    from bench.interp import median_errors
+
+    runs = [{"nodes": 100, "L2": 1.0, "H1": 2.0, "L2xN": 1.0, "H1xsqrtN": 9.0},
+            {"nodes": 102, "L2": 1.1, "H1": 2.1, "L2xN": 1.2, "H1xsqrtN": 9.4},
+            {"nodes": 101, "L2": 1.0, "H1": 2.0, "L2xN": 1.1, "H1xsqrtN": 9.2}]
+    e = median_errors(runs)
+    assert e["H1xsqrtN"] == 9.2 and e["L2xN"] == 1.1 and e["nodes"] == 101
+    assert e["H1xsqrtN_range"] == (9.0, 9.4)
+
+    def rec(mesher, l2, h1):
+        return {"case": "interp_exp_layer@800", "mesher": mesher, "ok": True,
+                "interp": {"L2xN": l2, "H1xsqrtN": h1}}
+
+    rows = ratios([rec("anisomesh", 0.9, 10.0), rec("bamg", 1.0, 8.0), rec("mmg2d", 1.2, 12.5)])
+    (r,) = rows
+    assert (r["function"], r["count"]) == ("exp_layer", 800)
+    assert r["L2xN_ratio"] == pytest.approx(0.9) and r["L2xN_best_peer"] == "bamg"
+    assert r["H1xsqrtN_ratio"] == pytest.approx(1.25) and r["H1xsqrtN_best_peer"] == "bamg"
+    assert geometric_mean([0.5, 2.0]) == pytest.approx(1.0)
+
+
+@pytest.mark.skipif(not {"bamg", "mmg2d"} <= set(PEERS), reason="needs the anisotropic peers (pip install -r bench/requirements.txt)")
+def test_accuracy_study_runs_on_a_small_count(tmp_path):
+    from bench.accuracy import run_study
+
+    rows = run_study(str(tmp_path), counts=[800], functions=["exp_layer"], reps=2, log=lambda s: None)
+    (r,) = rows
+    assert set(r["figures"]) == {"anisomesh", "bamg", "mmg2d"}
+    for e in r["figures"].values():
+        lo, hi = e["H1xsqrtN_range"]
+        assert 0 < lo <= e["H1xsqrtN"] <= hi and e["nodes"] > 100
+    assert 0.5 < r["H1xsqrtN_ratio"] < 2.0 and 0.5 < r["L2xN_ratio"] < 2.0
+    md = (tmp_path / "accuracy.md").read_text(encoding="utf-8")
+    assert "| exp_layer | 800 |" in md and "Geometric means" in md
