@@ -64,7 +64,7 @@ def markdown(rows: List[Dict], meta: Dict) -> str:
                 "| function | count | anisomesh | " + " | ".join(peers) + " | ratio |",
                 "|---|---|---|" + "---|" * len(peers) + "---|"]
         for r in rows:
-            cells = [with_range(r["figures"][m], key, ".4g") if m in r["figures"] else "-" for m in ["anisomesh"] + peers]
+            cells = [with_range(r["figures"][m], key, "#.4g") if m in r["figures"] else "-" for m in ["anisomesh"] + peers]
             out.append(f"| {r['function']} | {r['count']} | " + " | ".join(cells) + f" | {r[key + '_ratio']:.3f} |")
         out.append("")
     out += ["**Geometric means of the ratios**", "", "| function | L2·N | H1·√N |", "|---|---|---|"]

@@ -67,7 +67,7 @@ def markdown(records: List[Dict], meta: Dict) -> str:
         for r in interp:
             e = r["interp"]
             out.append(f"| {r['case']} | {r['mesher']} | {e['nodes']} | {e['L2']:.3e} | {e['H1']:.3e} | "
-                       f"{with_range(e, 'L2xN', '.4g')} | {with_range(e, 'H1xsqrtN', '.4g')} | "
+                       f"{with_range(e, 'L2xN', '#.4g')} | {with_range(e, 'H1xsqrtN', '#.4g')} | "
                        f"{_f(r.get('angle_min'), '.1f')} |")
         out.append("")
     scale = [r for r in records if r["case"].startswith("scale_") and r.get("ok")]
