@@ -182,3 +182,32 @@ def test_seeding_drops_candidates_that_encroach_a_curve_edge():
 
     assert encroaching(interior_sites(d, metric, fixed, Mf)) > 0
     assert encroaching(interior_sites(d, metric, fixed, Mf, guard=(z, r2))) == 0
+
+
+def test_odt_points_measure_each_triangle_in_its_own_metric():
+    """Against the definition: per triangle, the circumcentre and area in the mean of its
+    vertex tensors (linear solve for the centre), then the area-weighted mean per site."""
+    rng = np.random.default_rng(5)
+    P = rng.random((40, 2))
+    T = _ccw(P, Delaunay(P).simplices)
+    h = 0.02 + 0.2 * P[:, 0]                                   # a graded, turning field
+    M = np.zeros((len(P), 2, 2))
+    for i, (x, y) in enumerate(P):
+        c, s_ = math.cos(3 * y), math.sin(3 * y)
+        R = np.array([[c, -s_], [s_, c]])
+        M[i] = R @ np.diag([1 / h[i] ** 2, 4 / h[i] ** 2]) @ R.T
+    want_acc, want_w = np.zeros((len(P), 2)), np.zeros(len(P))
+    for t in T:
+        Mt = M[t].mean(axis=0)
+        a, b, c = P[t]
+        # |x - a|_Mt = |x - b|_Mt = |x - c|_Mt: two linear equations for the centre x
+        A = 2.0 * np.array([(b - a) @ Mt, (c - a) @ Mt])
+        rhs = np.array([b @ Mt @ b - a @ Mt @ a, c @ Mt @ c - a @ Mt @ a])
+        centre = np.linalg.solve(A, rhs)
+        (ux, uy), (wx, wy) = b - a, c - a
+        area = 0.5 * abs(ux * wy - uy * wx) * math.sqrt(np.linalg.det(Mt))
+        for v in t:
+            want_acc[v] += area * centre
+            want_w[v] += area
+    want = want_acc / want_w[:, None]
+    assert np.allclose(O.odt_points(P, M, T), want, rtol=0, atol=1e-9)

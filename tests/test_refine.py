@@ -16,7 +16,7 @@ from anisomesh.voronoi.refine import RefineOptions, Refiner
 def test_refinement_does_not_stop_while_refused_violators_remain():
     """Violators refused once stay in the loop: when nothing else is left they get another
     try (before, they were skipped for good and the global checks kept finding them)."""
-    domain, raw = examples.shock()
+    domain, raw = examples.shock(scale=2)          # 16 violators after seeding
     field = graded(raw, 1.3, domain.bbox)
     ref = Refiner(domain, field, RefineOptions())
     ref.seed()

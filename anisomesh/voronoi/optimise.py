@@ -6,7 +6,7 @@ cycle here works on the triangulation of all sites (seeds, curve sites, frame), 
 toward the anisotropic dual (:mod:`.flips`):
 
 1. *relocation*: every free seed moves to its anisotropic ODT point, the area-weighted mean
-   of the circumcentres of its triangles, each measured in the seed's own metric.  Optimal
+   of the circumcentres of its triangles, each triangle measured in its own metric.  Optimal
    Delaunay triangulations minimise the interpolation error of a quadratic whose Hessian is
    the metric (Chen & Xu 2004), which is what an interpolation metric asks for; a Laplacian
    (centroid) move, by contrast, drifts seeds toward the coarse side of a graded field;
@@ -44,6 +44,7 @@ from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
 
+from ..metric.tensors import split as split_abc
 from .flips import flip_rounds, sqrt_spd
 from .search import SiteIndex
 from .seeding import region_of
@@ -97,42 +98,47 @@ def _lengths(s: Sites, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def odt_points(P: np.ndarray, M: np.ndarray, T: np.ndarray) -> np.ndarray:
     """Anisotropic ODT point of every site: the mean of the circumcentres of its triangles
-    weighted by their areas, both taken in the site's own metric (NaN for unused sites).
+    weighted by their areas, each triangle measured in its own metric, the mean of its three
+    vertex tensors (NaN for unused sites).
+
+    That is the ODT update for a varying metric (Chen & Xu's energy summed triangle by
+    triangle, each in its own metric).  Measuring the whole star in the site's metric instead
+    (tried first) over-weights the triangles on the coarse side of a graded field, whose
+    areas look large in a fine site's metric: seeds drifted out of the fine layers of a front
+    into the coarser band between them, where refinement then packed in more sites (tanh
+    front at 6000: the finest bands 8-12% under the metric's count, the band between them 10%
+    over, 191 refinement insertions; with triangle metrics 135).
 
     The weighted circumcentre ``area * centre`` is finite even for flat triangles, so no
     triangle needs to be excluded.
     """
     n = len(P)
+    # the triangle's metric and its root F: the triangle is mapped by F, corner 0 at the origin
+    f00, f01, f11 = (np.ascontiguousarray(c) for c in
+                     split_abc(sqrt_spd((M[T[:, 0]] + M[T[:, 1]] + M[T[:, 2]]) / 3.0)))
+    X0, Y0 = P[T[:, 0], 0], P[T[:, 0], 1]
+    dx, dy = P[T[:, 1], 0] - X0, P[T[:, 1], 1] - Y0
+    ux, uy = f00 * dx + f01 * dy, f01 * dx + f11 * dy
+    dx, dy = P[T[:, 2], 0] - X0, P[T[:, 2], 1] - Y0
+    wx, wy = f00 * dx + f01 * dy, f01 * dx + f11 * dy
+    # the circumcentre of (0, u, w) is ((w_y |u|^2 - u_y |w|^2), (u_x |w|^2 - w_x |u|^2)) / D
+    D = 2.0 * (ux * wy - uy * wx)                                       # 4 x signed area
+    u2, w2 = ux * ux + uy * uy, wx * wx + wy * wy
+    sgn = np.where(D >= 0, 0.25, -0.25)
+    cx = sgn * (wy * u2 - uy * w2)                                      # area * centre
+    cy = sgn * (ux * w2 - wx * u2)
+    det = f00 * f11 - f01 * f01
+    px = (f11 * cx - f01 * cy) / det                                    # back to the plane
+    py = (f00 * cy - f01 * cx) / det
+    area = 0.25 * np.abs(D)
     acc = np.zeros((n, 2))
     wsum = np.zeros(n)
-    used = np.zeros(n, dtype=bool)
-    used[T.ravel()] = True
-    root = np.zeros((n, 2, 2))
-    root[used] = sqrt_spd(M[used])
-    r00, r01, r11 = (np.ascontiguousarray(root[:, i, j]) for i, j in ((0, 0), (0, 1), (1, 1)))
-    X = [np.ascontiguousarray(P[T[:, j], 0]) for j in range(3)]
-    Y = [np.ascontiguousarray(P[T[:, j], 1]) for j in range(3)]
     for k in range(3):
         v = T[:, k]
-        f00, f01, f11 = r00[v], r01[v], r11[v]          # the root is symmetric
-        # the other two corners relative to v, mapped by v's root: v is the origin, so the
-        # circumcentre of (0, u, w) is ((w_y |u|^2 - u_y |w|^2), (u_x |w|^2 - w_x |u|^2)) / D
-        i, j = (k + 1) % 3, (k + 2) % 3
-        dx, dy = X[i] - X[k], Y[i] - Y[k]
-        ux, uy = f00 * dx + f01 * dy, f01 * dx + f11 * dy
-        dx, dy = X[j] - X[k], Y[j] - Y[k]
-        wx_, wy_ = f00 * dx + f01 * dy, f01 * dx + f11 * dy
-        D = 2.0 * (ux * wy_ - uy * wx_)                                  # 4 x signed area
-        u2, w2 = ux * ux + uy * uy, wx_ * wx_ + wy_ * wy_
-        sgn = np.where(D >= 0, 0.25, -0.25)
-        cx = sgn * (wy_ * u2 - uy * w2)                                  # area * centre
-        cy = sgn * (ux * w2 - wx_ * u2)
-        det = f00 * f11 - f01 * f01
-        px = (f11 * cx - f01 * cy) / det                                 # back to the plane
-        py = (f00 * cy - f01 * cx) / det
-        acc[:, 0] += np.bincount(v, px, minlength=n)
-        acc[:, 1] += np.bincount(v, py, minlength=n)
-        wsum += np.bincount(v, 0.25 * np.abs(D), minlength=n)
+        # area * (centre - site), the centre taken from corner 0
+        acc[:, 0] += np.bincount(v, px + (X0 - P[v, 0]) * area, minlength=n)
+        acc[:, 1] += np.bincount(v, py + (Y0 - P[v, 1]) * area, minlength=n)
+        wsum += np.bincount(v, area, minlength=n)
     with np.errstate(invalid="ignore", divide="ignore"):
         return P + acc / wsum[:, None]
 
