@@ -30,11 +30,13 @@ cascaded (the bench's tanh front at 1500 triangles: curve edges down to 0.11 met
 0.49 with the pin).  Nothing here is trusted: the refinement that follows re-establishes
 the Voronoi properties and the angle guarantee; the better the seeds, the less it inserts.
 
-Measured on the bench's interpolation study (three functions at 3000, 6000 and 12000
-expected triangles, against the better of BAMG and MMG2D on each): L2 error per node from
-1.09-1.24x (at 6000, two Laplacian rounds instead) to 0.97-1.03x with 8 cycles, and to
-0.94-1.00x (geometric mean 0.978) with 7 cycles and 3 settling cycles; H1 per node from
-1.01-1.04x to 0.98-1.02x; refinement insertions down by 90-99% on the fronts and layers.
+Measured on the bench's accuracy study (``python3 -m bench accuracy``: three functions at
+3000, 6000 and 12000 expected triangles, against the better of BAMG and MMG2D on each): L2
+error per node from 1.09-1.24x (at 6000, two Laplacian rounds instead) to 0.97-1.03x with 8
+cycles, to 0.94-1.00x with 7 cycles and 3 settling cycles, and with triangle metrics in the
+ODT points (geometric means over the counts, BAMG's figures medians of 3 runs) L2 0.96-0.99x
+and H1 0.99x per function, where star metrics gave H1 0.985-1.003x; refinement insertions
+down by 90-99% on the fronts and layers.
 """
 from __future__ import annotations
 
@@ -44,7 +46,6 @@ from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
 
-from ..metric.tensors import split as split_abc
 from .flips import flip_rounds, sqrt_spd
 from .search import SiteIndex
 from .seeding import region_of
@@ -113,9 +114,14 @@ def odt_points(P: np.ndarray, M: np.ndarray, T: np.ndarray) -> np.ndarray:
     triangle needs to be excluded.
     """
     n = len(P)
-    # the triangle's metric and its root F: the triangle is mapped by F, corner 0 at the origin
-    f00, f01, f11 = (np.ascontiguousarray(c) for c in
-                     split_abc(sqrt_spd((M[T[:, 0]] + M[T[:, 1]] + M[T[:, 2]]) / 3.0)))
+    # the triangle's metric (a, b, c) and its symmetric root F (as in ``sqrt_spd``, by
+    # components: no (m, 2, 2) temporaries); the triangle is mapped by F, corner 0 at the origin
+    a, b, c = ((M[T[:, 0], i, j] + M[T[:, 1], i, j] + M[T[:, 2], i, j]) / 3.0
+               for i, j in ((0, 0), (0, 1), (1, 1)))
+    root_det = np.sqrt(np.maximum(a * c - b * b, 0.0))
+    scale = np.sqrt(a + c + 2.0 * root_det)
+    f00, f01, f11 = (a + root_det) / scale, b / scale, (c + root_det) / scale
+    del a, b, c
     X0, Y0 = P[T[:, 0], 0], P[T[:, 0], 1]
     dx, dy = P[T[:, 1], 0] - X0, P[T[:, 1], 1] - Y0
     ux, uy = f00 * dx + f01 * dy, f01 * dx + f11 * dy
