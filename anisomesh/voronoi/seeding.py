@@ -175,15 +175,17 @@ def _thin(X: np.ndarray, M: np.ndarray, radius: float) -> np.ndarray:
 
 
 def _clear_of(X: np.ndarray, M: np.ndarray, fixed: np.ndarray, fixed_metrics: np.ndarray,
-              radius: float) -> np.ndarray:
-    """Mask of the points of X at least ``radius`` from every fixed site, in either metric."""
+              radius: float, index: Optional[SiteIndex] = None) -> np.ndarray:
+    """Mask of the points of X (tensors M; ``index``: their SiteIndex, if already built) at
+    least ``radius`` from every fixed site, in either metric."""
     keep = np.ones(len(X), dtype=bool)
     if not len(fixed) or not len(X):
         return keep
     r2 = radius * radius
     qi, _ = SiteIndex(fixed, fixed_metrics).pairs_within(X, np.full(len(X), r2))
     keep[qi] = False
-    _, w = SiteIndex(X, M).pairs_within(fixed, np.full(len(fixed), r2))
+    index = index if index is not None else SiteIndex(X, M)
+    _, w = index.pairs_within(fixed, np.full(len(fixed), r2))
     keep[w] = False
     return keep
 
@@ -212,9 +214,10 @@ def interior_sites(domain, metric, fixed: np.ndarray, fixed_metrics: np.ndarray,
     if not len(X):
         return X
     MX = np.asarray(metric(X), dtype=float)
-    keep = _clear_of(X, MX, fixed, fixed_metrics, clearance)
+    index = SiteIndex(X, MX)
+    keep = _clear_of(X, MX, fixed, fixed_metrics, clearance, index=index)
     if guard is not None and len(guard[0]):
-        _, hit = SiteIndex(X, MX).pairs_within(*guard)
+        _, hit = index.pairs_within(*guard)
         keep[hit] = False
     X, MX = X[keep], MX[keep]
     keep = _thin(X, MX, spacing_min)
