@@ -2,8 +2,8 @@
 
 One expected count per function (the suite's ``interp_*`` cases) says little at the 1% level:
 moving the count a little moves every mesher's error per node by about as much, differently
-for each, and BAMG's meshes differ from run to run (its H1 per node takes two or three values
-about 1% apart on these cases).  The study therefore meshes every function of
+for each, and BAMG's meshes differ from run to run (its H1 per node by up to 3% on these
+cases).  The study therefore meshes every function of
 ``bench.interp.FUNCTIONS`` at each of ``counts`` with anisomesh and the anisotropic peers
 (``reps`` runs each, through the suite's workers: ``bench.run.run_suite``), takes each
 mesher's median over its runs, and reports for every (function, count) the ratio of
@@ -31,6 +31,7 @@ FIGURES = (("L2xN", "L2·N"), ("H1xsqrtN", "H1·√N"))
 
 
 def geometric_mean(values: Sequence[float]) -> float:
+    """exp(mean(log(values))): the mean of ratios that treats 0.9 and 1/0.9 alike."""
     return float(np.exp(np.mean(np.log(np.asarray(values, dtype=float)))))
 
 
@@ -53,6 +54,7 @@ def ratios(records: List[Dict]) -> List[Dict]:
 
 
 def markdown(rows: List[Dict], meta: Dict) -> str:
+    """The study as markdown: per-count tables of L2·N and H1·√N, then the geometric means."""
     from .report import with_range
 
     peers = [m for m in ANISOTROPIC if m != "anisomesh" and any(m in r["figures"] for r in rows)]

@@ -181,7 +181,7 @@ def interpolation_error(fn: Analytic, points: np.ndarray, tri: np.ndarray, chunk
 
 def median_errors(reps: List[Dict[str, float]]) -> Dict[str, float]:
     """The repetitions' figures, each the median over the repetitions (BAMG's meshes differ
-    from run to run: on these cases its H1 per node takes two or three values about 1% apart),
+    from run to run: on these cases its H1 per node by up to 3%),
     with ``H1xsqrtN_range`` and ``L2xN_range`` = (min, max) over them."""
     out: Dict[str, float] = {k: float(np.median([r[k] for r in reps])) for k in reps[0]}
     out["nodes"] = int(round(out["nodes"]))

@@ -163,9 +163,9 @@ class Refiner:
         # no seed may encroach a curve edge: clearance from the curve sites alone let a
         # lattice point into the sliver between a circle and the polygon that samples it
         # (1e-6 inside a hole, halfway between two curve sites), where no split could clear it
-        self._seed_guard = self._guard_samples(pending_edges, P, M)
+        guard = self._guard_samples(pending_edges, P, M)
         if self.opt.seed_interior:
-            X = interior_sites(d, self.metric, P, M, guard=self._seed_guard)
+            X = interior_sites(d, self.metric, P, M, guard=guard)
             if len(X):
                 P = np.vstack([P, X])
                 M = np.vstack([M, self._metric(X)])
@@ -185,23 +185,23 @@ class Refiner:
         self.site_param += [float("nan")] * len(frame)
         self.tri = self._initial_triangulation(P, M)
         if self.opt.seed_interior and (self.opt.seed_cycles > 0 or self.opt.seed_settle > 0):
-            self._optimise_seeds(n, len(frame), pending_edges)
+            self._optimise_seeds(n, len(frame), guard)
         for e in pending_edges:
             self.edges[self.key(e.a, e.b)] = e
 
-    def _optimise_seeds(self, n_fixed: int, n_frame: int, edges: Sequence[CurveEdge]) -> None:
+    def _optimise_seeds(self, n_fixed: int, n_frame: int, guard: Tuple[np.ndarray, np.ndarray]) -> None:
         """Metric-unit optimisation of the interior seeds (:mod:`.optimise`) on the initial
         triangulation; the ``n_fixed`` curve and PRCG sites keep their ids, and no seed may
-        encroach the curve ``edges`` (in the sense of :meth:`_encroached_by`)."""
+        encroach a curve edge (come closer to a point of ``guard``, from
+        :meth:`_guard_samples`, than its radius)."""
         tri = self.tri
-        guarded = self._seed_guard
         P, M = tri.P[: tri.n].copy(), tri.M[: tri.n].copy()
         kind = np.full(len(P), SEED, dtype=np.int8)
         kind[:n_fixed] = FIXED
         kind[len(P) - n_frame:] = FRAME
         region = np.full(len(P), -1, dtype=np.int64)
         region[kind == SEED] = region_of(self.domain, P[kind == SEED])
-        opt = SeedOptimiser(self.domain, self._metric, self.opt.flip_rounds, guarded)
+        opt = SeedOptimiser(self.domain, self._metric, self.opt.flip_rounds, guard)
         s = opt.run(Sites(P, M, kind, region, tri.T[tri.live_ids()]), self.opt.seed_cycles,
                     self.opt.seed_settle)
         seeds = int(np.count_nonzero(s.kind == SEED))
