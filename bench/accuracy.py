@@ -42,7 +42,7 @@ def ratios(records: List[Dict]) -> List[Dict]:
     for case in cases:
         got = {r["mesher"]: r["interp"] for r in records if r["case"] == case and r.get("ok") and r.get("interp")}
         if "anisomesh" not in got or len(got) < 2:
-            continue
+            continue             # listed by :func:`skipped`
         function, _, count = case[len("interp_"):].partition("@")
         row = {"case": case, "function": function, "count": int(count), "figures": got}
         for key, _ in FIGURES:
@@ -53,13 +53,19 @@ def ratios(records: List[Dict]) -> List[Dict]:
     return rows
 
 
+def skipped(records: List[Dict], rows: List[Dict]) -> List[str]:
+    """Cases of ``records`` without a ratio (anisomesh or every peer failed there)."""
+    done = {r["case"] for r in rows}
+    return [c for c in dict.fromkeys(r["case"] for r in records) if c not in done]
+
+
 def markdown(rows: List[Dict], meta: Dict) -> str:
     """The study as markdown: per-count tables of L2·N and H1·√N, then the geometric means."""
     from .report import with_range
 
     peers = [m for m in ANISOTROPIC if m != "anisomesh" and any(m in r["figures"] for r in rows)]
-    out = [f"Run: `{meta['command']}` on {meta['machine']}, {meta['when']}; each figure is the median "
-           f"of {meta['reps']} run(s) (range where the runs' meshes differ); ratio = anisomesh / the "
+    out = [f"Run: `{meta['command']}` on {meta['machine']}, {meta['when']}; each figure is its own median "
+           f"over {meta['reps']} run(s) (range where the runs' meshes differ); ratio = anisomesh / the "
            "better peer (below 1: anisomesh needs fewer nodes for the same error).", ""]
     for key, label in FIGURES:
         out += [f"**{label}**", "",
@@ -69,6 +75,8 @@ def markdown(rows: List[Dict], meta: Dict) -> str:
             cells = [with_range(r["figures"][m], key, "#.4g") if m in r["figures"] else "-" for m in ["anisomesh"] + peers]
             out.append(f"| {r['function']} | {r['count']} | " + " | ".join(cells) + f" | {r[key + '_ratio']:.3f} |")
         out.append("")
+    if meta.get("skipped"):
+        out += [f"Not compared (anisomesh or both peers failed): {', '.join(meta['skipped'])}.", ""]
     out += ["**Geometric means of the ratios**", "", "| function | L2·N | H1·√N |", "|---|---|---|"]
     for function in list(dict.fromkeys(r["function"] for r in rows)) + ["all"]:
         mine = [r for r in rows if function in ("all", r["function"])]
@@ -90,7 +98,8 @@ def run_study(out: str, counts: Sequence[int] = COUNTS, functions: Optional[Sequ
     rows = ratios(records)
     meta = {"command": f"python3 -m bench accuracy --out {out} --counts {','.join(str(int(c)) for c in counts)} "
                        f"--functions {','.join(functions)} --reps {reps}",
-            "machine": machine(), "when": time.strftime("%Y-%m-%d %H:%M"), "reps": reps}
+            "machine": machine(), "when": time.strftime("%Y-%m-%d %H:%M"), "reps": reps,
+            "skipped": skipped(records, rows)}
     with open(os.path.join(out, "accuracy.json"), "w", encoding="utf-8") as fh:
         json.dump({"meta": meta, "rows": rows}, fh, indent=1, default=float)
     text = markdown(rows, meta)

@@ -22,10 +22,13 @@ def _f(v, fmt: str) -> str:
 
 def with_range(e: Dict, key: str, fmt: str) -> str:
     """``e[key]`` formatted, followed by its ``(min–max)`` over the runs when they differ."""
+    def show(v: float) -> str:
+        return format(v, fmt).rstrip(".")     # '#' keeps trailing zeros, and a bare point at 1000+
+
     lo, hi = e.get(key + "_range", (e[key], e[key]))
-    text = format(e[key], fmt)
-    if format(lo, fmt) != format(hi, fmt):
-        text += f" ({format(lo, fmt)}–{format(hi, fmt)})"
+    text = show(e[key])
+    if show(lo) != show(hi):
+        text += f" ({show(lo)}–{show(hi)})"
     return text
 
 
@@ -61,8 +64,9 @@ def markdown(records: List[Dict], meta: Dict) -> str:
     interp = [r for r in records if r.get("interp") and r.get("ok")]
     if interp:
         out += ["**Accuracy per node** (P1 interpolation of analytic functions, metric from the exact "
-                "Hessian at a fixed expected count; smaller is better; median over the runs, with "
-                "the range where the runs' meshes differ)", "",
+                "Hessian at a fixed expected count; smaller is better; each error figure and the nodes "
+                "are their own medians over the runs, with the range where the runs' meshes differ; "
+                "the min angle is the last run's)", "",
                 "| case | mesher | nodes | L2 | H1 | L2·N | H1·√N | min angle |", "|---|---|---|---|---|---|---|---|"]
         for r in interp:
             e = r["interp"]

@@ -18,7 +18,7 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
-from .cases import INTERP, REFERENCE, Case, build, case_list
+from .cases import REFERENCE, Case, build, case_list
 from .peers import ANISOTROPIC, MESHERS
 from .problem import Problem
 
@@ -161,15 +161,21 @@ def run_suite(out: str, quick: bool = False, scale: bool = False, cases: Optiona
 
     argv = ["python3 -m bench run", "--out", out] + (["--quick"] if quick else []) + (["--scale"] if scale else [])
     argv += ([f"--cases {','.join(cases)}"] if cases else []) + ([f"--meshers {','.join(meshers)}"] if meshers else [])
+    argv += [f"--reps {reps}"] if reps != (1 if quick else 3) else []
+    run_cases = list(dict.fromkeys(r["case"] for r in records))
     meta = {"command": " ".join(argv), "machine": machine(), "reps": reps,
-            "when": time.strftime("%Y-%m-%d %H:%M"), "interp_cases": INTERP}
+            "when": time.strftime("%Y-%m-%d %H:%M"),
+            "interp_cases": [c for c in run_cases if c.startswith("interp_")]}
     if merge and os.path.exists(os.path.join(out, "results.json")):
         old_meta, old = load(out)
         done = {(r["case"], r["mesher"]) for r in records}
+        # the suite's order, then cases outside it (the study's interp_<fn>@<count>) as first met
         order = {c: i for i, c in enumerate(case_list(False, True))}
+        for r in old + records:
+            order.setdefault(r["case"], len(order))
         rank = {m: i for i, m in enumerate(MESHERS)}
         records = sorted([r for r in old if (r["case"], r["mesher"]) not in done] + records,
-                         key=lambda r: (order.get(r["case"], len(order)), rank.get(r["mesher"], len(rank))))
+                         key=lambda r: (order[r["case"]], rank.get(r["mesher"], len(rank))))
         meta["command"] = old_meta.get("command", "") + " ; then " + meta["command"] + " --merge"
     write(records, meta, out)
     return records

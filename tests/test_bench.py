@@ -111,3 +111,5 @@ def test_accuracy_study_runs_on_a_small_count(tmp_path):
     assert 0.5 < r["H1xsqrtN_ratio"] < 2.0 and 0.5 < r["L2xN_ratio"] < 2.0
     md = (tmp_path / "accuracy.md").read_text(encoding="utf-8")
     assert "| exp_layer | 800 |" in md and "Geometric means" in md
+    data = json.loads((tmp_path / "results.json").read_text(encoding="utf-8"))
+    assert all(len(rec["interp_reps"]) == 2 for rec in data["records"])   # every run measured

@@ -211,3 +211,6 @@ def test_odt_points_measure_each_triangle_in_its_own_metric():
             want_w[v] += area
     want = want_acc / want_w[:, None]
     assert np.allclose(O.odt_points(P, M, T), want, rtol=0, atol=1e-9)
+    # a site in no triangle has no ODT point
+    z = O.odt_points(np.vstack([P, [[2.0, 2.0]]]), np.vstack([M, M[:1]]), T)
+    assert np.isnan(z[-1]).all() and np.isfinite(z[:-1]).all()

@@ -46,6 +46,7 @@ from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
 
+from ..metric.tensors import sqrt_abc
 from .flips import flip_rounds, sqrt_spd
 from .search import SiteIndex
 from .seeding import region_of
@@ -114,14 +115,10 @@ def odt_points(P: np.ndarray, M: np.ndarray, T: np.ndarray) -> np.ndarray:
     triangle needs to be excluded.
     """
     n = len(P)
-    # the triangle's metric (a, b, c) and its symmetric root F (as in ``sqrt_spd``, by
-    # components: no (m, 2, 2) temporaries); the triangle is mapped by F, corner 0 at the origin
-    a, b, c = ((M[T[:, 0], i, j] + M[T[:, 1], i, j] + M[T[:, 2], i, j]) / 3.0
-               for i, j in ((0, 0), (0, 1), (1, 1)))
-    root_det = np.sqrt(np.maximum(a * c - b * b, 0.0))
-    scale = np.sqrt(a + c + 2.0 * root_det)
-    f00, f01, f11 = (a + root_det) / scale, b / scale, (c + root_det) / scale
-    del a, b, c
+    # the triangle's metric and its symmetric root F, by components (no (m, 2, 2)
+    # temporaries); the triangle is mapped by F, corner 0 at the origin
+    f00, f01, f11 = sqrt_abc(*((M[T[:, 0], i, j] + M[T[:, 1], i, j] + M[T[:, 2], i, j]) / 3.0
+                               for i, j in ((0, 0), (0, 1), (1, 1))))
     X0, Y0 = P[T[:, 0], 0], P[T[:, 0], 1]
     dx, dy = P[T[:, 1], 0] - X0, P[T[:, 1], 1] - Y0
     ux, uy = f00 * dx + f01 * dy, f01 * dx + f11 * dy

@@ -163,7 +163,7 @@ class Refiner:
         # no seed may encroach a curve edge: clearance from the curve sites alone let a
         # lattice point into the sliver between a circle and the polygon that samples it
         # (1e-6 inside a hole, halfway between two curve sites), where no split could clear it
-        guard = self._guard_samples(pending_edges, P, M)
+        guard = self._guard_samples(pending_edges, P, M) if self.opt.seed_interior else None
         if self.opt.seed_interior:
             X = interior_sites(d, self.metric, P, M, guard=guard)
             if len(X):
