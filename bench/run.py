@@ -100,11 +100,10 @@ def measure(case: Case, prob: Problem, mesher: str, result: Dict, arrays, pictur
                length_p95=f.get("edge_length_p95"), length_share_unit=f.get("edge_length_share"),
                tau_max=f.get("tau_max"), exempt=f.get("exempt"))
     if case.name.startswith("interp_"):
-        from .interp import interpolation_error, median_errors
+        from .interp import median_errors
 
-        reps = result.get("interp_reps") or [interpolation_error(case.raw_metric.fn, mesh.points, mesh.triangles)]
-        rec["interp"] = median_errors(reps)
-        rec["interp_reps"] = reps
+        rec["interp"] = median_errors(result["interp_reps"])    # every run's, from the worker
+        rec["interp_reps"] = result["interp_reps"]
     if picture:
         from .plots import mesh_picture
 
