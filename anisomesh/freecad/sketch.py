@@ -80,8 +80,27 @@ def _global_placement(sketch) -> "FreeCAD.Placement":
     return sketch.Placement  # pragma: no cover - older API
 
 
+def defining_external_geometry(sketch) -> List[Tuple[int, object]]:
+    """``(geometry index, Part geometry)`` of the sketch's external geometry marked *defining*.
+
+    FreeCAD 1.1 lets external geometry be part of the profile (it then appears in
+    ``sketch.Shape``); walking ``sketch.Geometry`` alone would miss it.  External geometry is
+    numbered as Sketcher does, -3, -4, ... (``ExternalGeo[2:]``; -1 and -2 are the axes), and is
+    in sketch coordinates like ``Geometry``.  FreeCAD 0.20 has no ``ExternalGeo`` property and
+    1.0 cannot mark geometry defining from its GUI; both give an empty list or only what is
+    flagged.
+    """
+    external = list(getattr(sketch, "ExternalGeo", None) or [])[2:]
+    if not external:
+        return []
+    import Sketcher
+    return [(-3 - k, g) for k, g in enumerate(external)
+            if Sketcher.ExternalGeometryFacade(g).testFlag("Defining")]
+
+
 def read_sketch(sketch) -> SketchGeometry:
-    """Read every non-construction geometry of ``sketch``.
+    """Read every non-construction geometry of ``sketch``, and its defining external geometry
+    (FreeCAD 1.1, :func:`defining_external_geometry`).
 
     Raises :class:`SketchError` for a geometry type that cannot be meshed, naming its index.
     """
@@ -103,6 +122,8 @@ def read_sketch(sketch) -> SketchGeometry:
         else:
             raise SketchError(f"sketch {sketch.Label!r}: geometry {i} is a {name}, which cannot be "
                               f"meshed (supported: {', '.join(CURVE_TYPES)}, Point)", geometry=(i,))
+    curves += [PartCurve(g, i) for i, g in defining_external_geometry(sketch)
+               if type(g).__name__ in CURVE_TYPES]
     if not curves:
         raise SketchError(f"sketch {sketch.Label!r} has no non-construction curves to mesh")
     pts = np.array(points, dtype=float).reshape(-1, 2)

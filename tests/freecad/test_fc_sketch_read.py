@@ -88,3 +88,38 @@ def test_second_derivative_evaluates_part(doc):
         h = 1e-5 * (c.t1 - c.t0)
         fd = (c.derivative(t + h) - c.derivative(t - h)) / (2 * h)
         np.testing.assert_allclose(c.second_derivative(t), fd, rtol=1e-4, atol=1e-5 * (np.abs(fd).max() + 1))
+
+
+def test_external_geometry_counts_only_when_defining(doc):
+    """External geometry is a reference, not profile, unless FreeCAD 1.1 marks it *defining*:
+    then it closes the profile and is meshed (numbered -3, -4, ... as Sketcher does)."""
+    import Part
+    from anisomesh.freecad import mesh_sketch
+    from anisomesh.freecad.sketch import defining_external_geometry
+
+    V = FreeCAD.Vector
+    box = doc.addObject("Part::Box", "Box")
+    box.Length, box.Width, box.Height = 40.0, 20.0, 5.0
+    doc.recompute()
+    left = [f"Edge{i + 1}" for i, e in enumerate(box.Shape.Edges)
+            if max(abs(v.X) + abs(v.Z) for v in e.Vertexes) < 1e-9][0]   # (0,0,0)-(0,20,0)
+    sk = doc.addObject("Sketcher::SketchObject", "Sketch")
+    corners = [V(0, 0, 0), V(40, 0, 0), V(40, 20, 0), V(0, 20, 0)]
+    for a, b in zip(corners, corners[1:]):
+        sk.addGeometry(Part.LineSegment(a, b), False)
+    sk.addExternal("Box", left)
+    doc.recompute()
+    assert defining_external_geometry(sk) == []          # a plain reference is no profile
+    assert len(read_sketch(sk).curves) == 3
+    try:
+        sk.addExternal("Box", left, True)                  # FreeCAD 1.1: defining=True
+    except TypeError:
+        pytest.skip(f"FreeCAD {'.'.join(FreeCAD.Version()[:2])} cannot mark external geometry "
+                    "defining (a FreeCAD 1.1 feature); only the reference case was checked")
+    doc.recompute()
+    assert [g for g, _ in defining_external_geometry(sk)] == [-4]
+    r = mesh_sketch(sk, h1=4.0, h2=4.0)
+    assert sorted(c.geo_index for c in r.mesh.curves) == [-4, 0, 1, 2]
+    P = r.mesh.points[r.mesh.triangles]
+    u, w = P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]
+    assert abs(0.5 * np.abs(u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]).sum() - 800.0) < 1e-6 * 800.0
