@@ -220,15 +220,20 @@ class Refiner:
         """
         from ..metric.tensors import deformation, exp_tensor, log_tensor
         Mbar = exp_tensor(log_tensor(M).mean(axis=0, keepdims=True))
-        F = deformation(Mbar)[0]
-        Q = P @ F.T
+        Q = P @ deformation(Mbar)[0].T
         scale = max(np.ptp(Q[:, 0]), np.ptp(Q[:, 1]), 1e-300)
         dl = Delaunay((Q - Q.mean(axis=0)) / scale)
         tris = dl.simplices.astype(np.int64)
         a, b, c = P[tris[:, 0]], P[tris[:, 1]], P[tris[:, 2]]
         neg = orient_rows(a, b, c) < 0
         tris[neg] = tris[neg][:, [0, 2, 1]]
-        return DualTriangulation(P, M, tris)
+        tri = DualTriangulation(P, M, tris)
+        # Qhull merges sites closer than its precision allows (relative to the cloud: a 1e-7
+        # boundary layer in a unit square, whose sites are 5e-8 of the mapped cloud apart);
+        # they go in one by one, splitting the triangle or edge they lie in (flips follow)
+        for v, near in dl.coplanar[:, [0, 2]].tolist():
+            tri.add_vertex(v, int(tri.vert_tri[near]))
+        return tri
 
     # ----------------------------------------------------------------- evaluation
     def evaluate_pending(self) -> np.ndarray:

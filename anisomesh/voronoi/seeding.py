@@ -66,8 +66,14 @@ def _leaves(metric, bbox) -> List[np.ndarray]:
         L = _log(M).reshape(5, len(cells), 2, 2)
         var = np.sqrt(((L[1:] - L[0]) ** 2).sum(axis=(2, 3))).max(axis=0)
         w = np.linalg.eigvalsh(M[: len(cells)])
-        h_small, h_large = 1 / np.sqrt(w[:, 1]), 1 / np.sqrt(w[:, 0])
-        split = ((var > LEAF_VARIATION) & (cells[:, 2] > 0.75 * h_small)) | (cells[:, 2] > LEAF_SIZES * h_large)
+        h_large = 1 / np.sqrt(w[:, 0])
+        # a varying leaf is split only while it holds a few unit cells: its size against the
+        # geometric mean of the two sizes (the smallest size alone, for an isotropic metric),
+        # not the smallest size, which would split a thin layer's leaves down to squares of
+        # its thickness, far more leaves than sites
+        det = (M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0]).reshape(5, len(cells))
+        h_mean = det.max(axis=0) ** -0.25
+        split = ((var > LEAF_VARIATION) & (cells[:, 2] > 0.75 * h_mean)) | (cells[:, 2] > LEAF_SIZES * h_large)
         leaves.append(cells[~split])
         s = cells[split]
         hh = 0.5 * s[:, 2:3]
@@ -81,10 +87,16 @@ def _lattices(leaves: np.ndarray, M: np.ndarray, spacing: np.ndarray) -> np.ndar
     """Points of the equilateral lattice of metric ``M[k]`` with edges of ``spacing[k]``
     metric units inside the square leaf k = (cx, cy, half), for all leaves at once (leaf by
     leaf, row by row of each lattice)."""
+    # u = F x maps the metric to the Euclidean one; any rotation of u would do, and this one
+    # puts the fine direction along u_x, so that the lattice rows run along the long side of
+    # the leaf's image: rows then number about the points, not the leaf's extent in its
+    # smallest size (a 1e-6 boundary layer on a unit square made 27 million nearly empty
+    # rows with the symmetric root)
     w, U = np.linalg.eigh(M)
+    w, U = w[:, ::-1], U[:, :, ::-1]                     # largest eigenvalue first
     root = np.sqrt(w)
-    F = np.einsum("kij,kj,klj->kil", U, root, U) / spacing[:, None, None]
-    Finv = np.einsum("kij,kj,klj->kil", U, 1.0 / root, U) * spacing[:, None, None]
+    F = np.swapaxes(U, 1, 2) * (root / spacing[:, None])[:, :, None]
+    Finv = U * (spacing[:, None] / root)[:, None, :]
     corners = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
     box = leaves[:, None, :2] + leaves[:, None, 2:3] * corners          # (k, 4, 2)
     u = np.einsum("kij,kcj->kci", F, box)

@@ -258,6 +258,24 @@ class DualTriangulation:
             self.N[us, slots] = [o[3] for o in outer]
         return ids
 
+    def add_vertex(self, v: int, t: int) -> None:
+        """Make site ``v`` (already in ``P``, in no triangle) a vertex: split the triangle
+        that contains it, found by a walk from triangle ``t``, in three, or the two
+        triangles of the edge it lies on in four.  No Delaunay or curve test: the caller
+        flips afterwards (this mends what Qhull left out of the initial triangulation)."""
+        q = self.P[v]
+        t = self.locate(q, t, cross_curves=True)
+        tt = self.T[t].tolist()
+        area = [_orient(self.P[tt[(i + 1) % 3]], self.P[tt[(i + 2) % 3]], q) for i in range(3)]
+        i = int(np.argmin(area))
+        a, b = tt[(i + 1) % 3], tt[(i + 2) % 3]
+        u = int(self.N[t, i])
+        if area[i] > _area_eps(self.P[a], self.P[b]) or u < 0:
+            self.replace([t], [(tt[1], tt[2], v), (tt[2], tt[0], v), (tt[0], tt[1], v)])
+            return
+        c = int(self.T[u].sum()) - a - b       # q on edge (a, b): split it and both sides
+        self.replace([t, u], [(tt[i], a, v), (b, tt[i], v), (a, c, v), (c, b, v)])
+
     def flip_many(self, t: np.ndarray, i: np.ndarray) -> np.ndarray:
         """Flip, all at once, the edges opposite vertex ``i[k]`` of triangles ``t[k]``.
 

@@ -1,0 +1,61 @@
+"""Issue 12 items 1-3: memory and work that follow the mesh, extreme anisotropy, turning fields.
+
+The cases are in ``tests/issue12_cases.py`` (also a command that measures them).
+"""
+from __future__ import annotations
+
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from issue12_cases import wall_layer  # noqa: E402
+
+from anisomesh import metric as am  # noqa: E402
+from anisomesh.voronoi import seeding  # noqa: E402
+from anisomesh.voronoi.triangulation import DualTriangulation, orient_rows  # noqa: E402
+
+
+def _leaves_and_candidates(domain, metric):
+    leaves = np.vstack(seeding._leaves(metric, domain.bbox))
+    M = metric(leaves[:, :2])
+    return leaves, seeding._lattices(leaves, M, np.ones(len(leaves)))
+
+
+def test_seeding_a_thin_layer_makes_leaves_in_proportion_to_the_sites():
+    """A 1e-6 boundary layer on a unit square: the quadtree used to split its leaves down to
+    the layer's thickness along the whole wall (258k leaves, 27 million lattice rows, 2.9 GB
+    for 9k candidates); leaves now stop at a few unit cells of metric area."""
+    domain, raw = wall_layer(1e-6)
+    metric = am.graded(raw, 1.3, domain.bbox)
+    leaves, X = _leaves_and_candidates(domain, metric)
+    expected = am.expected_count(metric, domain)
+    assert len(leaves) < 4 * expected, (len(leaves), expected)
+    assert 0.2 * expected < len(X) < 4 * expected
+
+
+def test_lattice_rows_run_along_the_fine_direction():
+    """One leaf of a 500:1 metric whose fine direction is y: about 1/(0.866 h1 h2) points,
+    made from rows along y (so a few rows, not one per smallest size across the leaf)."""
+    h1, h2 = 0.05, 1e-4
+    M = am.sizes_to_tensor(h1, h2, 0.0)[None]
+    leaf = np.array([[0.5, 0.5, 0.5]])
+    X = seeding._lattices(leaf, M, np.ones(1))
+    expected = 1.0 / (np.sqrt(3.0) / 2.0 * h1 * h2)
+    assert abs(len(X) - expected) < 0.1 * expected
+    assert len(np.unique(np.round(X[:, 0], 12))) < 0.01 * len(X)   # few columns of x
+
+
+def test_add_vertex_splits_a_triangle_or_the_edge_it_lies_on():
+    """Sites Qhull leaves out of the initial triangulation go in by splitting."""
+    P = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [0.2, 0.2], [0.5, 0.5]])
+    M = np.repeat(np.eye(2)[None], len(P), axis=0)
+    tri = DualTriangulation(P, M, np.array([[0, 1, 2], [1, 3, 2]]))
+    tri.add_vertex(4, 0)          # inside triangle 0
+    tri.add_vertex(5, int(tri.vert_tri[3]))   # on the diagonal (1, 2)
+    T = tri.T[tri.live_ids()]
+    area = orient_rows(P[T[:, 0]], P[T[:, 1]], P[T[:, 2]])
+    assert len(T) == 6 and (area > 0).all() and abs(area.sum() - 2.0) < 1e-12
+    assert set(T.ravel()) == set(range(6))
