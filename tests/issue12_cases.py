@@ -4,7 +4,8 @@ whose finest size is tiny against the bounding box.
 Each case is a function returning ``(domain, metric)``.  Run one case, in its own process
 with a memory cap, and print the measurements::
 
-    python3 tests/issue12_cases.py CASE [CASE ...]      # or "all"
+    python3 tests/issue12_cases.py CASE [CASE ...]      # or "all" (one process per case
+                                                        # keeps the peak RSS per case)
 
 prints, per case: triangles, expected count, their ratio, seconds, peak RSS (MB) and whether
 ``anisomesh.verify`` passed.  ``tests/test_issue12.py`` runs the fast ones in the suite.
@@ -12,6 +13,7 @@ prints, per case: triangles, expected count, their ratio, seconds, peak RSS (MB)
 from __future__ import annotations
 
 import math
+import os
 import resource
 import sys
 import time
@@ -19,8 +21,11 @@ from typing import Callable, Dict, Tuple
 
 import numpy as np
 
-from anisomesh import metric as am
-from anisomesh.geometry import CircularArc, Domain, Segment
+# run as a script, the worktree's package, not an installed one
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from anisomesh import metric as am  # noqa: E402
+from anisomesh.geometry import CircularArc, Domain, Segment  # noqa: E402
 
 
 def polygon(points) -> list:
@@ -53,6 +58,14 @@ def rotating(ratio: float = 20.0, h_long: float = 0.1):
     return Domain(polygon([(0, 0), (1, 0), (1, 1), (0, 1)])), am.from_sizes(sizes, label="rotating")
 
 
+def vortex(ratio: float = 20.0, h_long: float = 0.1):
+    """Unit square under a field aligned with circles about its centre: the direction turns
+    once around (0.5, 0.5), where it is undefined."""
+    def sizes(x, y):
+        return h_long, h_long / ratio, np.arctan2(y - 0.5, x - 0.5) + 0.5 * np.pi
+    return Domain(polygon([(0, 0), (1, 0), (1, 1), (0, 1)])), am.from_sizes(sizes, label="vortex")
+
+
 def sliver_front(thickness: float = 1e-3):
     """A ``1 x thickness`` strip under a tanh front across it at x = 0.5: the size along x
     goes from 0.0003 at the front to 0.0083 away from it; across, the strip's thickness / 4."""
@@ -72,10 +85,13 @@ CASES: Dict[str, Callable[[], Tuple]] = {
     "holes_334": lambda: holes_and_curves(334.0),
     "holes_795": lambda: holes_and_curves(795.0),
     "holes_1000": lambda: holes_and_curves(1000.0),
+    "holes_795_fine": lambda: holes_and_curves(795.0, h_long=1.0),
+    "holes_334_fine": lambda: holes_and_curves(334.0, h_long=1.0),
     "ngon_682": lambda: ngon(682.0),
     "ngon_1000": lambda: ngon(1000.0),
-    "rotating_20": lambda: rotating(20.0),
-    "rotating_50": lambda: rotating(50.0),
+    "rotating_20": lambda: rotating(20.0, h_long=0.3),
+    "rotating_50": lambda: rotating(50.0, h_long=0.5),
+    "vortex_20": lambda: vortex(20.0, h_long=0.15),
     "sliver_front": sliver_front,
     "wall_1e-6": lambda: wall_layer(1e-6),
     "wall_1e-7": lambda: wall_layer(1e-7),
