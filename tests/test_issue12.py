@@ -36,6 +36,21 @@ def test_seeding_a_thin_layer_makes_leaves_in_proportion_to_the_sites():
     assert 0.2 * expected < len(X) < 4 * expected
 
 
+def test_expected_count_memory_does_not_grow_with_its_lattice():
+    """The quadrature of a graded 1e-6 layer goes to its 2048-cell lattice (4 million
+    points); it is evaluated in chunks, so its allocations stay far below that."""
+    import tracemalloc
+    domain, raw = wall_layer(1e-6)
+    metric = am.graded(raw, 1.3, domain.bbox)
+    tracemalloc.start()
+    try:
+        am.expected_count(metric, domain)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 100e6, peak
+
+
 def test_lattice_rows_run_along_the_fine_direction():
     """One leaf of a 500:1 metric whose fine direction is y: about 1/(0.866 h1 h2) points,
     made from rows along y (so a few rows, not one per smallest size across the leaf)."""

@@ -92,8 +92,10 @@ def _cells_integral(metric: MetricFn, starts: np.ndarray, ends: np.ndarray, ys: 
     return float((density * length[r, c]).sum())
 
 
-#: rows per chunk are chosen so that chunk arrays hold about this many entries
-CHUNK_ENTRIES = 2_000_000
+#: rows per chunk are chosen so that chunk arrays hold about this many entries (2 million
+#: made the metric's temporaries on a chunk 380 MB on a graded boundary layer, the peak of
+#: a whole meshing run; 200 thousand keeps them near 40 MB and was faster: 1.3 s, not 2.4 s)
+CHUNK_ENTRIES = 200_000
 
 
 def _polygon_integral(metric: MetricFn, poly, nx: int, ny: int) -> float:
