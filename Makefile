@@ -1,45 +1,53 @@
 # anisomesh: the two commands are `make example` (main job) and `make test` (all tests).
-# Both install what they need on a fresh Debian 12 machine (apt as root, pip for python3).
-PYTHON ?= python3
-FC_PYTHON ?= /usr/bin/python3
+# On a stock Debian 12 (FreeCAD 0.20) or Debian 13 (FreeCAD 1.0), as root, they set up
+# everything themselves from nothing but make and git:
+#   - tools/setup-debian.sh installs Debian's FreeCAD, Python, numpy/scipy/shapely, Xvfb and
+#     CalculiX (on Debian 13, which has none, Debian 12's CalculiX unpacked into .deps/);
+#   - a virtual environment .venv made from Debian's Python holds the pip packages of the core
+#     tier and the benchmark (pytest, meshio, hypothesis, gmsh, triangle, mmgpy), apart from
+#     the system, which Debian's Python refuses pip into (PEP 668);
+#   - the FreeCAD tier runs under Debian's own Python (FreeCAD's), with Debian's packages only.
+SYS_PYTHON ?= /usr/bin/python3
+VENV ?= .venv
+PYTHON = $(VENV)/bin/python
 OUT ?= out
-APT_PACKAGES = freecad-python3 calculix-ccx xvfb python3-numpy python3-scipy python3-shapely \
-               python3-matplotlib python3-pytest
-PIP_STAMP = .deps-pip.stamp
-APT_STAMP = .deps-apt.stamp
+DEPS = .deps
+APT_STAMP = $(DEPS)/apt.stamp
+VENV_STAMP = $(DEPS)/venv.stamp
+# Debian 12's CalculiX on Debian 13 (see tools/setup-debian.sh); first on PATH for the tests
+FC_ENV = PATH="$(CURDIR)/$(DEPS)/calculix:$$PATH"
+PYTEST_FLAGS ?= -q -rs
 
 .PHONY: deps deps-core example test test-core test-freecad bench clean
 
-$(APT_STAMP):
-	@if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
-	  missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
-	  if [ -n "$$missing" ]; then apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q $$missing; fi; \
-	else echo "not root or no apt-get: install$(APT_PACKAGES) yourself"; fi
+$(APT_STAMP): tools/setup-debian.sh
+	sh tools/setup-debian.sh
+	@mkdir -p $(DEPS) && touch $@
+
+$(VENV_STAMP): $(APT_STAMP) pyproject.toml bench/requirements.txt
+	$(SYS_PYTHON) -m venv $(VENV)
+	$(PYTHON) -m pip install -q --upgrade pip
+	$(PYTHON) -m pip install -q -e '.[test]' -r bench/requirements.txt
 	@touch $@
 
-$(PIP_STAMP): pyproject.toml bench/requirements.txt
-	$(PYTHON) -m pip install -q -e '.[test]'
-	$(PYTHON) -m pip install -q -r bench/requirements.txt
-	@touch $@
-
-deps-core: $(PIP_STAMP)
-deps: $(APT_STAMP) $(PIP_STAMP)
+deps-core: $(VENV_STAMP)
+deps: $(APT_STAMP) $(VENV_STAMP)
 
 # the built-in example sketch (lines, arcs, a B-spline, a hole) meshed through FreeCAD:
 # writes $(OUT)/freecad/example.FCStd, example.inp, example.unv and example.png
-example: deps
-	$(FC_PYTHON) -m anisomesh.freecad.cli example --out $(OUT)/freecad
+example: $(APT_STAMP)
+	$(SYS_PYTHON) -m anisomesh.freecad.cli example --out $(OUT)/freecad
 
 test-core: deps-core
-	$(PYTHON) -m pytest -q tests --ignore=tests/freecad
+	$(PYTHON) -m pytest $(PYTEST_FLAGS) tests --ignore=tests/freecad
 
-test-freecad: deps
-	$(FC_PYTHON) -m pytest -q tests/freecad
+test-freecad: $(APT_STAMP)
+	$(FC_ENV) $(SYS_PYTHON) -m pytest $(PYTEST_FLAGS) tests/freecad
 
 test: test-core test-freecad
 
-bench: deps
+bench: deps-core
 	$(PYTHON) -m bench run --out bench/results
 
 clean:
-	rm -rf $(OUT) $(PIP_STAMP) $(APT_STAMP) .pytest_cache
+	rm -rf $(OUT) $(DEPS) $(VENV) .pytest_cache
