@@ -54,6 +54,14 @@ echo "== fresh $suite root at $root"
 rm -rf "$root"
 cp -a "$base" "$root"
 cp /etc/resolv.conf "$root/etc/resolv.conf"
+# this machine's own network set-up (a CA bundle that may hold a proxy's certificate, proxies)
+# is handed on, so the chroot reaches the same package registries as the host
+cp /etc/ssl/certs/ca-certificates.crt "$root/etc/ssl/host-ca-bundle.crt"
+ca=/etc/ssl/host-ca-bundle.crt
+net_env=(PIP_CERT=$ca SSL_CERT_FILE=$ca REQUESTS_CA_BUNDLE=$ca CURL_CA_BUNDLE=$ca GIT_SSL_CAINFO=$ca)
+for v in http_proxy https_proxy no_proxy HTTP_PROXY HTTPS_PROXY NO_PROXY PIP_INDEX_URL PIP_DEFAULT_TIMEOUT; do
+    [ -n "${!v:-}" ] && net_env+=("$v=${!v}")
+done
 printf '#!/bin/sh\nexit 101\n' > "$root/usr/sbin/policy-rc.d"   # no services start in the chroot
 chmod +x "$root/usr/sbin/policy-rc.d"
 rm -f "$root/etc/apt/apt.conf.d/docker-clean"
@@ -71,5 +79,5 @@ git -C "$root/root/anisomesh" checkout -q "$(git -C "$repo" rev-parse HEAD)"
 echo "== $suite: make $*"
 chroot "$root" /usr/bin/env -i HOME=/root LANG=C.UTF-8 TERM=dumb CI="${CI:-}" \
     PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin \
-    ANISOMESH_REQUIRE_CCX=1 \
+    ANISOMESH_REQUIRE_CCX=1 "${net_env[@]}" \
     /bin/sh -c "cd /root/anisomesh && make $*"

@@ -25,6 +25,13 @@ try:
     sys.path.insert(0, os.path.dirname(out))
     FreeCADGui.activateWorkbench("AnisomeshWorkbench")
     step("workbench", FreeCADGui.activeWorkbench().name())
+    import anisomesh
+    from anisomesh.freecad import resources
+    step("anisomesh_file", anisomesh.__file__)
+    step("icons_found", all(os.path.isfile(resources.icon(n))
+                            for n in ("anisomesh.svg", "mesh_from_sketch.svg", "mesh_object.svg")))
+    step("form_found", os.path.isfile(resources.ui("taskpanel.ui")))
+    step("workbench_icon", FreeCADGui.getWorkbench("AnisomeshWorkbench").Icon)
     step("command_registered", "Anisomesh_MeshFromSketch" in FreeCADGui.listCommands())
     import Part
     import Sketcher  # noqa: F401
@@ -46,7 +53,7 @@ try:
     step("active_with_sketch", cmd.isActive())
     FreeCADGui.runCommand("Anisomesh_MeshFromSketch")
     FreeCADGui.updateGui()
-    meshes = [o for o in doc.Objects if o.TypeId == "Fem::FemMeshObjectPython"]
+    meshes = [o for o in doc.Objects if type(getattr(o, "Proxy", None)).__name__ == "AnisoMesh"]
     step("mesh_object_created", len(meshes) == 1)
     obj = meshes[0]
     step("display_modes", [obj.ViewObject.DisplayMode] + list(obj.ViewObject.listDisplayModes()))
