@@ -14,7 +14,8 @@ OUT ?= out
 DEPS = .deps
 APT_STAMP = $(DEPS)/apt.stamp
 VENV_STAMP = $(DEPS)/venv.stamp
-# Debian 12's CalculiX on Debian 13 (see tools/setup-debian.sh); first on PATH for the tests
+# Debian 12's CalculiX on Debian 13 (see tools/setup-debian.sh); first on PATH for the tests.
+# The FreeCAD tier ignores DeprecationWarnings: FreeCAD's PySide2 on Python 3.13 emits hundreds.
 FC_ENV = PATH="$(CURDIR)/$(DEPS)/calculix:$$PATH"
 PYTEST_FLAGS ?= -q -rs
 
@@ -42,7 +43,7 @@ test-core: deps-core
 	$(PYTHON) -m pytest $(PYTEST_FLAGS) tests --ignore=tests/freecad
 
 test-freecad: $(APT_STAMP)
-	$(FC_ENV) $(SYS_PYTHON) -m pytest $(PYTEST_FLAGS) tests/freecad
+	$(FC_ENV) $(SYS_PYTHON) -m pytest $(PYTEST_FLAGS) -W ignore::DeprecationWarning tests/freecad
 
 test: test-core test-freecad
 

@@ -14,8 +14,10 @@
 set -eu
 
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
-PACKAGES="python3 python3-venv freecad-python3 xvfb python3-numpy python3-scipy python3-shapely
-python3-matplotlib python3-pytest"
+PACKAGES="python3 python3-venv freecad-python3 xvfb xauth python3-numpy python3-scipy python3-shapely
+python3-matplotlib python3-pytest
+libglu1-mesa libxcursor1 libxfixes3 libxinerama1"
+# (the last line: libraries the benchmark's gmsh wheel links that FreeCAD's packages do not bring)
 #: what Debian 12's ccx 2.20 links against that Debian 13 still ships
 CCX_RUNTIME="libgfortran5 libblas3 liblapack3 libgomp1"
 #: Debian 12 packages unpacked into .deps/calculix on a system without calculix-ccx

@@ -11,6 +11,7 @@ here is marked ``freecad``; they are all skipped, saying why, only when FreeCAD 
 from __future__ import annotations
 
 import os
+import shutil
 import sys
 import tempfile
 
@@ -68,3 +69,22 @@ def out_dir():
 def user_home():
     """FREECAD_USER_HOME with Mod/anisomesh linked to the checkout."""
     return _USER_HOME
+
+
+@pytest.fixture(scope="session")
+def ccx_binary():
+    """The CalculiX executable: ``ccx`` on PATH (Debian 12's calculix-ccx; on Debian 13, where
+    Debian has none, ``make`` puts Debian 12's, unpacked into .deps/calculix, first on PATH).
+
+    Without one the solver tests do not run, and say so in the test summary (``-rs``); with
+    ``ANISOMESH_REQUIRE_CCX=1`` (CI) they fail instead.
+    """
+    path = shutil.which("ccx") or shutil.which("ccx", path=os.path.join(REPO, ".deps", "calculix"))
+    if path is None:
+        msg = ("CalculiX (ccx) NOT FOUND: the FEM solver test did NOT run. Install Debian's "
+               "calculix-ccx, or run `make test` as root, which on Debian 13 (no calculix-ccx) "
+               "unpacks Debian 12's into .deps/calculix")
+        if os.environ.get("ANISOMESH_REQUIRE_CCX") == "1":
+            pytest.fail(msg)
+        pytest.skip(msg)
+    return path

@@ -16,6 +16,7 @@ import pytest
 
 
 from anisomesh.freecad import make_mesh_object
+from anisomesh.freecad.compat import make_ccx_solver, set_force
 
 from fc_sketches import rectangle_with_hole
 
@@ -35,15 +36,15 @@ PLATE_MESH = dict(h1=25.0, h2=25.0, bl_geometry=[4], bl_normal=2.0, bl_growth=1.
                   order=2)
 
 
-def solve_plate(doc, work: str, mesh_options: dict):
-    """Build, mesh and solve the plate in ``doc``; returns (mesh object, CalculiX peak sigma_xx
-    at the hole in MPa)."""
+def solve_plate(doc, work: str, mesh_options: dict, ccx_binary: str):
+    """Build, mesh and solve the plate in ``doc`` with the CalculiX executable ``ccx_binary``;
+    returns (mesh object, CalculiX peak sigma_xx at the hole in MPa)."""
     import ObjectsFem
     from femtools import ccxtools
 
     sk = rectangle_with_hole(doc, W=W, L=L, d=D)
     analysis = ObjectsFem.makeAnalysis(doc, "Analysis")
-    solver = ObjectsFem.makeSolverCalculixCcxTools(doc, "CalculiXccxTools")
+    solver = make_ccx_solver(doc, "CalculiXccxTools")
     solver.AnalysisType = "static"
     solver.GeometricalNonlinearity = "linear"
     solver.ThermoMechSteadyState = False
@@ -71,7 +72,7 @@ def solve_plate(doc, work: str, mesh_options: dict):
     analysis.addObject(fixed)
     force = ObjectsFem.makeConstraintForce(doc, "Tension")
     force.References = [(mesh.Part, right)]
-    force.Force = F
+    set_force(force, F)
     force.Direction = (mesh.Part, [bottom])        # bottom edge runs along +x
     force.Reversed = False
     analysis.addObject(force)
@@ -85,7 +86,7 @@ def solve_plate(doc, work: str, mesh_options: dict):
     fea = ccxtools.FemToolsCcx(analysis, solver)
     fea.update_objects()
     fea.setup_working_dir(work)
-    fea.setup_ccx()
+    fea.setup_ccx(ccx_binary)
     message = fea.check_prerequisites()
     assert not message, message
     fea.write_inp_file()
@@ -103,10 +104,8 @@ def solve_plate(doc, work: str, mesh_options: dict):
 
 
 @pytest.mark.slow
-def test_plate_with_hole_peak_stress_matches_heywood(doc, out_dir):
-    if shutil.which("ccx") is None:
-        pytest.skip("CalculiX (ccx) is not installed")
-    mesh, peak = solve_plate(doc, os.path.join(out_dir, "ccx_plate"), PLATE_MESH)
+def test_plate_with_hole_peak_stress_matches_heywood(doc, out_dir, ccx_binary):
+    mesh, peak = solve_plate(doc, os.path.join(out_dir, "ccx_plate"), PLATE_MESH, ccx_binary)
     sigma_net = F / ((W - D) * T)
     kt = 2.0 + (1.0 - D / W) ** 3
     expected = kt * sigma_net

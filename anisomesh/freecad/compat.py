@@ -1,0 +1,41 @@
+"""The differences between the FreeCAD versions anisomesh supports (0.20, 1.0, 1.1), in one place.
+
+Each helper detects the feature it needs (a factory's name, a property's type), not a version
+number, so that a point release that back-ports or renames something is still handled.
+"""
+from __future__ import annotations
+
+from typing import Tuple
+
+import FreeCAD
+
+
+def freecad_version() -> Tuple[int, int]:
+    """(major, minor) of the running FreeCAD, e.g. (0, 20) or (1, 0)."""
+    v = FreeCAD.Version()
+    return int(v[0]), int(v[1])
+
+
+def make_ccx_solver(doc, name: str = "CalculiXccxTools"):
+    """A CalculiX solver object driven by ``femtools.ccxtools``.
+
+    FreeCAD 0.20 spells the factory ``ObjectsFem.makeSolverCalculixCcxTools``; 1.x spells it
+    ``makeSolverCalculiXCcxTools``.
+    """
+    import ObjectsFem
+
+    make = (getattr(ObjectsFem, "makeSolverCalculiXCcxTools", None)
+            or getattr(ObjectsFem, "makeSolverCalculixCcxTools"))
+    return make(doc, name)
+
+
+def set_force(constraint, newtons: float) -> None:
+    """Set a ``Fem::ConstraintForce``'s total force to ``newtons`` N.
+
+    In FreeCAD 0.20 ``Force`` is a float in N (a string is refused); in 1.x it is a force
+    quantity, where a bare number is read in mN, so the unit is given explicitly.
+    """
+    if constraint.getTypeIdOfProperty("Force") == "App::PropertyFloat":
+        constraint.Force = float(newtons)
+    else:
+        constraint.Force = FreeCAD.Units.Quantity(f"{float(newtons)!r} N")
