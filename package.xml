@@ -3,24 +3,29 @@
   <name>Anisomesh</name>
   <description>Guaranteed-quality anisotropic triangle meshes of sketches (anisotropic Voronoi refinement with exact curves) as FEM mesh objects: boundary layers, second-order nodes on the curves.</description>
   <version>0.1.0</version>
-  <date>2026-12-13</date>
-  <maintainer email="anisomesh@example.org">anisomesh developers</maintainer>
+  <date>2026-12-17</date>
+  <maintainer email="anisomesh@users.noreply.github.com">anisomesh developers</maintainer>
   <license file="LICENSE">LGPL-2.1-or-later</license>
   <url type="repository" branch="main">https://github.com/anisomesh/anisomesh</url>
-  <icon>resources/icons/anisomesh.svg</icon>
+  <url type="readme">https://github.com/anisomesh/anisomesh/blob/main/README.md</url>
+  <icon>anisomesh/freecad/resources/icons/anisomesh.svg</icon>
   <freecadmin>0.20.0</freecadmin>
-  <depend>numpy</depend>
-  <depend>scipy</depend>
-  <depend>shapely</depend>
+  <depend>FEM</depend>
+  <depend>Sketcher</depend>
+  <depend type="python">numpy</depend>
+  <depend type="python">scipy</depend>
+  <depend type="python">shapely</depend>
+  <depend type="python" optional="true">matplotlib</depend>
   <content>
     <workbench>
       <name>Anisomesh</name>
       <classname>AnisomeshWorkbench</classname>
       <subdirectory>./</subdirectory>
-      <icon>resources/icons/anisomesh.svg</icon>
+      <icon>anisomesh/freecad/resources/icons/anisomesh.svg</icon>
       <freecadmin>0.20.0</freecadmin>
       <tag>FEM</tag>
       <tag>mesh</tag>
+      <tag>anisotropic</tag>
     </workbench>
   </content>
 </package>

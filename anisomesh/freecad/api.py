@@ -8,12 +8,13 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
-from typing import Callable, List, Optional
+from typing import Callable, Dict, List, Optional
 
 import numpy as np
 
 
 from ..mesh import Mesh
+from .face import face_edge_names, face_of
 from .femwriter import build_femmesh
 from .quality import min_metric_angle
 from .settings import MeshSettings
@@ -30,7 +31,9 @@ class SketchMesh:
     ``mesh`` is the 2-D first-order mesh in sketch coordinates (``mesh.curves`` evaluate the
     Part geometry); ``femmesh`` the ``Fem.FemMesh`` in global coordinates (order as asked);
     ``curve_geo[k]`` the sketch geometry index of ``mesh.curves[k]``; ``seconds`` the wall time
-    of meshing; ``min_metric_angle`` in degrees (see :mod:`anisomesh.freecad.quality`).
+    of meshing; ``min_metric_angle`` in degrees (see :mod:`anisomesh.freecad.quality`);
+    ``edge_names[g]`` the name of the FEM groups of sketch geometry ``g`` (``Edge<i>`` after
+    the face edge it lies on, ``SketchEdge<g+1>`` inside the face).
     """
 
     mesh: Mesh
@@ -41,6 +44,7 @@ class SketchMesh:
     metric: Callable
     seconds: float
     min_metric_angle: float
+    edge_names: Dict[int, str]
 
     def write(self, path: str) -> None:
         """Write the FEM mesh through ``FemMesh.write``; the format follows the suffix
@@ -69,6 +73,18 @@ def _point_nodes(mesh: Mesh, sg: SketchGeometry) -> List[int]:
     """Mesh point index of each non-construction sketch point (they are mesh sites)."""
     P = np.asarray(mesh.points)
     return [int(np.argmin(np.hypot(*(P - p).T))) for p in sg.points]
+
+
+def _edge_names(sketch, mesh: Mesh, curve_geo: List[int], sg: SketchGeometry) -> Dict[int, str]:
+    """FEM group name per sketch geometry: ``Edge<i>`` after the edge of the sketch's face
+    (:func:`anisomesh.freecad.face.face_of`, the shape of the mesh object's ``Shape`` link) that
+    it lies on, so that groups and FEM constraint references agree (FreeCAD 1.x's own meshers
+    name their groups so); ``SketchEdge<g+1>`` for curves inside the face."""
+    face = face_of(sketch)
+    mid = {g: sg.to_global(c.point(np.array([0.5 * (c.t0 + c.t1)])))[0]
+           for c, g in zip(mesh.curves, curve_geo)}
+    size = float(np.ptp(np.asarray(mesh.points), axis=0).max())
+    return face_edge_names(face, mid, 1e-6 * size + 1e-7)
 
 
 def mesh_sketch(sketch, settings: Optional[MeshSettings] = None,
@@ -104,8 +120,10 @@ def mesh_sketch(sketch, settings: Optional[MeshSettings] = None,
                     gradation=settings.gradation_arg, max_sites=int(settings.max_sites),
                     progress=progress)
     curve_geo = _curve_geo(mesh)
+    edge_names = _edge_names(sketch, mesh, curve_geo, sg)
     femmesh = build_femmesh(mesh, curve_geo, sg.to_global, order=settings.order,
-                            point_geo=sg.point_geo, point_nodes=_point_nodes(mesh, sg))
+                            point_geo=sg.point_geo, point_nodes=_point_nodes(mesh, sg),
+                            edge_names=edge_names)
     seconds = time.perf_counter() - start
     return SketchMesh(mesh, femmesh, sg, settings, curve_geo, metric, seconds,
-                      min_metric_angle(mesh, metric))
+                      min_metric_angle(mesh, metric), edge_names)

@@ -68,7 +68,7 @@ def _mesh(obj, outputs: List[str]):
     """Mesh ``obj`` (already holding its settings), write ``outputs``; returns the SketchMesh."""
     from .api import write_femmesh
     from .feature import run
-    obj.Part.recompute()
+    obj.Shape.recompute()
     result = run(obj)
     obj.purgeTouched()
     for path in outputs:

@@ -9,6 +9,8 @@ the sketch error with geometry indices.  Stored in documents as
 """
 from __future__ import annotations
 
+from typing import Dict, Sequence
+
 import FreeCAD
 import Part
 
@@ -19,6 +21,20 @@ def face_of(sketch) -> "Part.Shape":
     if not wires:
         raise ValueError(f"sketch {sketch.Label!r} has no closed wire")
     return Part.makeFace(wires, "Part::FaceMakerBullseye")
+
+
+def face_edge_names(face: "Part.Shape", points: Dict[int, Sequence[float]], tol: float) -> Dict[int, str]:
+    """FEM group name of each sketch geometry ``g``, given a point ``points[g]`` on it (global
+    coordinates): ``Edge<i>`` for the face's edge ``i`` (1-based, the name FEM constraints use
+    for it) passing within ``tol`` of the point, else ``SketchEdge<g+1>`` (a curve inside the
+    face, such as an internal line, that is no edge of it).
+    """
+    names = {}
+    for g, p in points.items():
+        vertex = Part.Vertex(FreeCAD.Vector(*[float(c) for c in p]))
+        on = [i for i, e in enumerate(face.Edges) if e.distToShape(vertex)[0] <= tol]
+        names[g] = f"Edge{on[0] + 1}" if on else f"SketchEdge{g + 1}"
+    return names
 
 
 #: FreeCAD's own exception type (``Base.FreeCADError`` in 0.20; guarded: the name is not

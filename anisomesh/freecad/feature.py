@@ -1,8 +1,10 @@
 """The anisomesh document object: a ``Fem::FemMeshObjectPython`` meshing a sketch.
 
 FEM analyses use it like their own Gmsh and Netgen meshes: ``FemMesh`` holds the mesh,
-``Part`` links the face built from the sketch (:mod:`anisomesh.freecad.face`: the bullseye
-face maker, so holes are holes), so FEM constraints on that face's edges find the mesh nodes.  Recompute
+``Shape`` links the face built from the sketch (:mod:`anisomesh.freecad.face`: the bullseye
+face maker, so holes are holes), so FEM constraints on that face's edges find the mesh nodes.
+``Shape`` is the link FreeCAD 1.x FEM reads (0.20 reads it too, before its older ``Part``);
+documents saved with the former ``Part`` link are migrated when they are opened.  Recompute
 meshes the sketch with :func:`anisomesh.freecad.mesh_sketch`; a failed recompute keeps the
 previous mesh, writes the reason into ``Status`` and the report view, and marks the object
 invalid.  This module's path (``anisomesh.freecad.feature``) and the class name ``AnisoMesh``
@@ -24,7 +26,7 @@ ELEMENT_ORDERS = ("1st", "2nd")
 #: (property type, name, group, tooltip, MeshSettings field or None) for every property.
 PROPERTIES = (
     ("App::PropertyLink", "Sketch", "Mesh", "Sketcher::SketchObject to mesh", None),
-    ("App::PropertyLink", "Part", "Mesh", "Face built from the sketch (FEM constraints refer to its edges)", None),
+    ("App::PropertyLinkGlobal", "Shape", "Mesh", "Face built from the sketch (FEM constraints refer to its edges)", None),
     ("App::PropertyEnumeration", "SizeMode", "Metric", "Constant sizes, or sizes as expressions in x, y", "size_mode"),
     ("App::PropertyLength", "H1", "Metric", "Element size along the direction Angle", "h1"),
     ("App::PropertyLength", "H2", "Metric", "Element size across the direction Angle", "h2"),
@@ -105,11 +107,15 @@ class AnisoMesh:
 
     def onDocumentRestored(self, obj) -> None:
         obj.Proxy = self
+        legacy_face = getattr(obj, "Part", None) if "Part" in obj.PropertiesList else None
         self._add_properties(obj)
+        if legacy_face is not None:       # saved before the face link was named Shape
+            obj.Shape = legacy_face
+            obj.removeProperty("Part")
 
     def onChanged(self, obj, prop: str) -> None:
         if prop == "Sketch" and obj.Sketch is not None:
-            face = getattr(obj, "Part", None)
+            face = getattr(obj, "Shape", None)
             if face is not None and hasattr(face, "Sketch") and face.Sketch != obj.Sketch:
                 face.Sketch = obj.Sketch
 
@@ -176,7 +182,7 @@ def make_mesh_object(sketch, name: str = "AnisoMesh", analysis="active",
     doc = sketch.Document
     obj = doc.addObject("Fem::FemMeshObjectPython", name)
     AnisoMesh(obj)
-    obj.Part = make_face(sketch)
+    obj.Shape = make_face(sketch)
     obj.Sketch = sketch
     base = settings or MeshSettings()
     apply_settings(obj, replace(base, **options) if options else base)
@@ -185,7 +191,7 @@ def make_mesh_object(sketch, name: str = "AnisoMesh", analysis="active",
         ViewProviderAnisoMesh(obj.ViewObject)
         if "Faces & Wireframe" in obj.ViewObject.listDisplayModes():
             obj.ViewObject.DisplayMode = "Faces & Wireframe"
-        obj.Part.ViewObject.Visibility = False
+        obj.Shape.ViewObject.Visibility = False
     if analysis == "active":
         analysis = _active_analysis(doc)
     if analysis is not None:

@@ -5,9 +5,10 @@ for the mid-side nodes of a second-order mesh; they are written in *global* coor
 the sketch placement.  Faces are tria3 (``order=1``) or tria6 (``order=2``: corners, then
 mid-side nodes in edge order, curve mid-side nodes on the exact curve); they take element ids
 1..M.  Curve edges become seg2/seg3 edge elements (ids after the faces), and every sketch
-geometry gets an edge group ``Edge<g+1>`` and a node group ``Edge<g+1>_Nodes`` (Sketcher's
-own ``Edge<n>`` naming, ``n = geometry index + 1``); every non-construction sketch point gets a
-node group ``Point<n>_Nodes`` (same numbering).
+geometry gets an edge group and a node group ``<name>_Nodes``; ``<name>`` is given by the
+caller (:func:`anisomesh.freecad.api.mesh_sketch` names them after the edges of the face FEM
+constraints refer to, as FreeCAD 1.x's own meshers do), ``Edge<g+1>`` by default.  Every
+non-construction sketch point gets a node group ``Point<g+1>_Nodes`` (g: geometry index).
 """
 from __future__ import annotations
 
@@ -36,12 +37,14 @@ def edge_groups(mesh: Mesh, curve_geo: Sequence[int]) -> Dict[int, np.ndarray]:
 
 
 def build_femmesh(mesh: Mesh, curve_geo: Sequence[int], to_global, order: int = 2,
-                  point_geo: Sequence[int] = (), point_nodes: Optional[Sequence[int]] = None) -> "Fem.FemMesh":
+                  point_geo: Sequence[int] = (), point_nodes: Optional[Sequence[int]] = None,
+                  edge_names: Optional[Dict[int, str]] = None) -> "Fem.FemMesh":
     """A ``Fem.FemMesh`` of ``mesh``.
 
     ``curve_geo[k]`` is the sketch geometry index of ``mesh.curves[k]``; ``to_global`` maps
     (n, 2) sketch points to (n, 3) global points; ``order`` is 1 (tria3/seg2) or 2
     (tria6/seg3).  ``point_nodes[j]`` is the mesh point index of sketch point ``point_geo[j]``.
+    ``edge_names[g]`` names the groups of sketch geometry ``g`` (default ``Edge<g+1>``).
     """
     if order not in (1, 2):
         raise ValueError(f"element order must be 1 or 2, not {order!r}")
@@ -71,10 +74,11 @@ def build_femmesh(mesh: Mesh, curve_geo: Sequence[int], to_global, order: int = 
         edge_ids[k] = eid
         edge_nodes.append(nodes)
     for g, sel in edge_groups(mesh, curve_geo).items():
-        gid = fm.addGroup(f"Edge{g + 1}", "Edge")
+        name = (edge_names or {}).get(g, f"Edge{g + 1}")
+        gid = fm.addGroup(name, "Edge")
         fm.addGroupElements(gid, [int(e) for e in edge_ids[sel]])
         nodes = sorted({v + 1 for k in sel for v in edge_nodes[k]})
-        gid = fm.addGroup(f"Edge{g + 1}_Nodes", "Node")
+        gid = fm.addGroup(f"{name}_Nodes", "Node")
         fm.addGroupElements(gid, nodes)
     if point_nodes is not None:
         for g, p in zip(point_geo, point_nodes):

@@ -62,18 +62,18 @@ def solve_plate(doc, work: str, mesh_options: dict, ccx_binary: str):
     assert mesh in analysis.Group
     doc.recompute()
     assert mesh.isValid(), mesh.Status
-    face = mesh.Part.Shape
+    face = mesh.Shape.Shape
     left = edge_name(face, lambda e: max(abs(v.X) for v in e.Vertexes) < 1e-9 and len(e.Vertexes) == 2)
     right = edge_name(face, lambda e: min(abs(v.X - L) for v in e.Vertexes) < 1e-9
                       and max(abs(v.X - L) for v in e.Vertexes) < 1e-9)
     bottom = edge_name(face, lambda e: len(e.Vertexes) == 2 and max(abs(v.Y) for v in e.Vertexes) < 1e-9)
     fixed = ObjectsFem.makeConstraintFixed(doc, "Fixed")
-    fixed.References = [(mesh.Part, left)]
+    fixed.References = [(mesh.Shape, left)]
     analysis.addObject(fixed)
     force = ObjectsFem.makeConstraintForce(doc, "Tension")
-    force.References = [(mesh.Part, right)]
+    force.References = [(mesh.Shape, right)]
     set_force(force, F)
-    force.Direction = (mesh.Part, [bottom])        # bottom edge runs along +x
+    force.Direction = (mesh.Shape, [bottom])        # bottom edge runs along +x
     force.Reversed = False
     analysis.addObject(force)
     doc.recompute()

@@ -44,13 +44,20 @@ def test_every_geometry_type_meshed_nodes_on_curves(doc, order):
     sg = r.sketch_geometry
     worst = 0.0
     for c in sg.curves:
-        edges = group(fm, f"Edge{c.geo_index + 1}")
-        nodes = group(fm, f"Edge{c.geo_index + 1}_Nodes")
+        edges = group(fm, r.edge_names[c.geo_index])
+        nodes = group(fm, f"{r.edge_names[c.geo_index]}_Nodes")
         assert len(edges) >= 2 and len(nodes) == len(edges) * order + (0 if c.geometry.isClosed() else 1)
         local = np.array([[q.x, q.y, q.z] for q in (inv.multVec(fm.Nodes[n]) for n in nodes)])
         assert np.abs(local[:, 2]).max() <= 1e-9 * size
         worst = max(worst, float(c.distance(local[:, :2]).max()))
     assert worst <= 1e-9 * size, worst
+    # groups are named after the face's own edges (FreeCAD 1.x FEM's convention) and hold
+    # exactly the nodes FEM's geometric search finds on those edges (what constraints use)
+    from anisomesh.freecad.face import face_of
+    face = face_of(sk)
+    assert sorted(r.edge_names.values()) == sorted(f"Edge{i + 1}" for i in range(len(face.Edges)))
+    for i, e in enumerate(face.Edges):
+        assert sorted(group(fm, f"Edge{i + 1}_Nodes")) == sorted(fm.getNodesByEdge(e))
     # the embedded sketch point is a node
     p = fm.Nodes[group(fm, f"Point{geo['Point'] + 1}_Nodes")[0]]
     assert (inv.multVec(p) - V(45, 30, 0)).Length < 1e-9
@@ -58,7 +65,6 @@ def test_every_geometry_type_meshed_nodes_on_curves(doc, order):
     P = r.mesh.points[r.mesh.triangles]
     u, w = P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]
     area = 0.5 * np.abs(u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]).sum()
-    from anisomesh.freecad.face import face_of
     assert abs(area - face_of(sk).Area) < 0.01 * face_of(sk).Area
 
 

@@ -22,7 +22,7 @@ def test_object_meshes_and_survives_save_reopen(doc, tmp_path):
     obj = make_mesh_object(sk, h1=3.0, h2=1.0, angle=30.0, min_angle=20.0)
     assert obj.TypeId == "Fem::FemMeshObjectPython" and obj.Proxy.Type == "Fem::FemMeshAnisomesh"
     assert obj in analysis.Group                       # joined the document's only analysis
-    assert obj.Part.Proxy.Type == "Anisomesh::SketchFace" and obj.Part not in analysis.Group
+    assert obj.Shape.Proxy.Type == "Anisomesh::SketchFace" and obj.Shape not in analysis.Group
     doc.recompute()
     assert obj.isValid(), obj.Status
     fm = obj.FemMesh
@@ -34,9 +34,11 @@ def test_object_meshes_and_survives_save_reopen(doc, tmp_path):
     # results are read-only in the property editor
     assert "ReadOnly" in obj.getEditorMode("NodeCount")
     # FEM finds the mesh nodes on the face's edges (what constraints use)
-    hole = [e for e in obj.Part.Shape.Edges if e.Curve.TypeId == "Part::GeomCircle" and e.isClosed()][0]
-    hole_nodes = fm.getNodesByEdge(hole)
-    gid = [g for g in fm.Groups if fm.getGroupName(g) == "Edge9_Nodes"][0]
+    # groups are named after the face's edges, as FEM constraints reference them
+    edges = obj.Shape.Shape.Edges
+    k = [i for i, e in enumerate(edges) if e.Curve.TypeId == "Part::GeomCircle" and e.isClosed()][0]
+    hole_nodes = fm.getNodesByEdge(edges[k])
+    gid = [g for g in fm.Groups if fm.getGroupName(g) == f"Edge{k + 1}_Nodes"][0]
     assert sorted(hole_nodes) == sorted(fm.getGroupElements(gid))
     path = str(tmp_path / "saved.FCStd")
     before = (fm.NodeCount, fm.FaceCount, fm.EdgeCount, obj.H1.Value, obj.Angle.Value, obj.Status)
@@ -53,7 +55,7 @@ def test_object_meshes_and_survives_save_reopen(doc, tmp_path):
         assert settings_from(o2) == MeshSettings(h1=3.0, h2=1.0, angle=30.0)
         for k, p in nodes.items():
             assert (f2.getNodeById(k) - p).Length < 1e-9
-        assert o2.Sketch.Name == sk_name and o2.Part.Shape.isValid()
+        assert o2.Sketch.Name == sk_name and o2.Shape.Shape.isValid()
         assert o2 in d2.getObject("Analysis").Group
         # the restored object meshes again with a changed setting
         o2.ElementOrder = "1st"
@@ -72,7 +74,7 @@ def test_failed_recompute_keeps_previous_mesh(doc):
     # a crossing line makes the sketch invalid
     bad = sk.addGeometry(Part.LineSegment(V(-5, 10, 0), V(10, 10, 0)), False)
     doc.recompute()
-    assert not obj.isValid() and obj.Part.isValid()      # the face keeps its shape, the mesh says why
+    assert not obj.isValid() and obj.Shape.isValid()      # the face keeps its shape, the mesh says why
     assert obj.FemMesh.NodeCount == good and obj.NodeCount == good
     assert obj.Status.startswith("Failed") and f"sketch geometry {bad}" in obj.Status
     # a bad expression: the message names it, the mesh still stays
@@ -86,3 +88,30 @@ def test_failed_recompute_keeps_previous_mesh(doc):
     obj.H2Expression = "2"
     doc.recompute()
     assert obj.isValid() and obj.Status.startswith("OK") and obj.FemMesh.NodeCount != good
+
+
+def test_document_saved_with_the_former_part_link_is_migrated_to_shape(doc, tmp_path):
+    """Documents saved before the face link was named ``Shape`` (FreeCAD 1.x FEM reads only
+    ``Shape``) open with ``Shape`` linking the same face and no ``Part`` left."""
+    sk = lines_arcs_sketch(doc)
+    obj = make_mesh_object(sk, h1=4.0, h2=4.0, analysis=None)
+    doc.recompute()
+    face_name = obj.Shape.Name
+    obj.addProperty("App::PropertyLink", "Part", "Mesh", "former face link")
+    obj.Part = obj.Shape
+    obj.removeProperty("Shape")
+    path = str(tmp_path / "legacy.FCStd")
+    doc.saveAs(path)
+    name = obj.Name
+    FreeCAD.closeDocument(doc.Name)
+    d2 = FreeCAD.openDocument(path)
+    try:
+        o2 = d2.getObject(name)
+        assert "Part" not in o2.PropertiesList
+        assert o2.getTypeIdOfProperty("Shape") == "App::PropertyLinkGlobal"
+        assert o2.Shape is not None and o2.Shape.Name == face_name
+        o2.H1 = 3.0
+        d2.recompute()
+        assert o2.isValid(), o2.Status
+    finally:
+        FreeCAD.closeDocument(d2.Name)

@@ -126,8 +126,8 @@ class TaskPanel:
         try:
             sg = read_sketch(self.obj.Sketch)
             metric = self.settings().metric(sg)
-            self.obj.Part.recompute()
-            n = self.overlay.show(metric, sg, self.obj.Part.Shape)
+            self.obj.Shape.recompute()
+            n = self.overlay.show(metric, sg, self.obj.Shape.Shape)
         except (AnisomeshError, ValueError) as exc:
             self.show_error(f"cannot draw the metric: {exc}")
             return
@@ -159,10 +159,10 @@ class TaskPanel:
         f.progress.setValue(0)
         ok = False
         try:
-            self.obj.Part.recompute()
+            self.obj.Shape.recompute()
             run(self.obj, progress=self.progress)
             self.obj.purgeTouched()
-            self.obj.Part.purgeTouched()
+            self.obj.Shape.purgeTouched()
             self.obj.ViewObject.Visibility = True
             ok = True
         except (AnisomeshError, ValueError) as exc:
