@@ -28,7 +28,7 @@ from .optimise import FIXED, FRAME, SEED, SeedOptimiser, Sites
 from .predicates import dist2, in_wedge, metric_angles, voronoi_vertices_newton, wedge_bisector_points
 from .search import SiteIndex
 from .seeding import interior_sites, region_of
-from .triangulation import Blocked, Deferred, DualTriangulation, Refused, orient_rows
+from .triangulation import Blocked, Deferred, DualTriangulation, Refused, canonical_rows, orient_rows
 
 #: within a round of insertions, progress is reported (and cancellation honoured) after
 #: every this many violators
@@ -228,7 +228,12 @@ class Refiner:
         a, b, c = P[tris[:, 0]], P[tris[:, 1]], P[tris[:, 2]]
         neg = orient_rows(a, b, c) < 0
         tris[neg] = tris[neg][:, [0, 2, 1]]
-        return DualTriangulation(P, M, tris)
+        # qhull's simplex order is no part of the triangulation: it moves when a coordinate
+        # moves by one ulp (the Part-backed and the numpy curves put 4 of the lines-and-arcs
+        # sketch's curve sites 1.8e-15 apart) and between qhull builds, and the seed
+        # optimisation that follows depends on the triangle order (split rows, collapse
+        # choices, summation order of the ODT points)
+        return DualTriangulation(P, M, canonical_rows(tris))
 
     # ----------------------------------------------------------------- evaluation
     def evaluate_pending(self) -> np.ndarray:

@@ -482,11 +482,29 @@ def _orient(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
 def half_edge_twins(a: np.ndarray, b: np.ndarray, n: int) -> Tuple[np.ndarray, np.ndarray]:
     """Pairs ``(k1, k2)`` of half-edges ``a[k] -> b[k]`` on the same undirected edge (vertex
     ids below ``n``; each edge is held by at most two half-edges in a triangulation): one
-    sort of the undirected keys, twins are neighbours in it."""
+    sort of the undirected keys, twins are neighbours in it.
+
+    Every interior edge's key occurs twice, so the sort must be stable: ``k1`` is then the
+    earlier half-edge of the two, a function of the input alone.  With the default
+    (introsort) the tie order came from numpy's sort implementation, which changed between
+    numpy 1.24 and 2.x, and :func:`.optimise._edges` takes an edge's direction, hence which
+    seed a collapse removes and the order of the rows a split appends, from ``k1``."""
     key = np.minimum(a, b) * n + np.maximum(a, b)
-    order = np.argsort(key)
+    order = np.argsort(key, kind="stable")
     i = np.flatnonzero(key[order[1:]] == key[order[:-1]])
     return order[i], order[i + 1]
+
+
+def canonical_rows(T: np.ndarray) -> np.ndarray:
+    """The triangles ``T`` in a canonical order: each row rotated (orientation kept) to start
+    at its smallest vertex id, rows sorted lexicographically.  The result depends on the set
+    of triangles only, not on the order a triangulator produced them in."""
+    T = np.asarray(T, dtype=np.int64).reshape(-1, 3)
+    if not len(T):
+        return T.copy()
+    k = np.argmin(T, axis=1)
+    T = np.take_along_axis(T, (k[:, None] + np.arange(3)) % 3, axis=1)
+    return T[np.lexsort((T[:, 2], T[:, 1], T[:, 0]))]
 
 
 def orient_rows(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
