@@ -28,7 +28,7 @@ from .optimise import FIXED, FRAME, SEED, SeedOptimiser, Sites
 from .predicates import dist2, in_wedge, metric_angles, voronoi_vertices_newton, wedge_bisector_points
 from .search import SiteIndex
 from .seeding import interior_sites, region_of
-from .triangulation import Blocked, Deferred, DualTriangulation, Refused, orient_rows
+from .triangulation import Blocked, Deferred, DualTriangulation, Refused, canonical_rows, orient_rows
 
 #: within a round of insertions, progress is reported (and cancellation honoured) after
 #: every this many violators
@@ -227,11 +227,18 @@ class Refiner:
         a, b, c = P[tris[:, 0]], P[tris[:, 1]], P[tris[:, 2]]
         neg = orient_rows(a, b, c) < 0
         tris[neg] = tris[neg][:, [0, 2, 1]]
-        tri = DualTriangulation(P, M, tris)
+        # qhull's simplex order is no part of the triangulation: it moves when a coordinate
+        # moves by one ulp (the Part-backed and the numpy curves put 4 of the lines-and-arcs
+        # sketch's curve sites 1.8e-15 apart) and between qhull builds, and the seed
+        # optimisation that follows depends on the triangle order (split rows, collapse
+        # choices, summation order of the ODT points)
+        tri = DualTriangulation(P, M, canonical_rows(tris))
         # Qhull merges sites closer than its precision allows (relative to the cloud: a 1e-7
         # boundary layer in a unit square, whose sites are 5e-8 of the mapped cloud apart);
-        # they go in one by one, splitting the triangle or edge they lie in (flips follow)
-        for v, near in dl.coplanar[:, [0, 2]].tolist():
+        # they go in one by one, in site order, splitting the triangle or edge they lie in
+        # (flips follow)
+        dropped = dl.coplanar[:, [0, 2]]
+        for v, near in dropped[np.argsort(dropped[:, 0], kind="stable")].tolist():
             tri.add_vertex(v, int(tri.vert_tri[near]))
         return tri
 
