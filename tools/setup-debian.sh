@@ -2,7 +2,7 @@
 # Installs the Debian packages anisomesh's two commands need, on Debian 12 (FreeCAD 0.20) and
 # Debian 13 (FreeCAD 1.0), run as root from a stock system; `make example` and `make test` call it.
 #
-#   tools/setup-debian.sh [--check]
+#   tools/setup-debian.sh
 #
 # Debian's own Python and FreeCAD run the FreeCAD tier; the core tier runs in a virtual
 # environment made from that Python (the Makefile makes it), so no pip ever touches the system.
@@ -10,7 +10,6 @@
 # needs that Debian 13 lacks) are fetched from Debian 12's archive with apt-get download and
 # unpacked with dpkg -x into .deps/calculix/ of the checkout, never into the system; the CalculiX
 # test runs .deps/calculix/ccx, a wrapper that sets the library path.
-# --check only says what is missing (exit 1 if anything is).
 set -eu
 
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
@@ -24,30 +23,35 @@ CCX_RUNTIME="libgfortran5 libblas3 liblapack3 libgomp1"
 CCX_DEBS="calculix-ccx libspooles2.2 libarpack2"
 CCX_DIR="$ROOT/.deps/calculix"
 
+installed() {
+    dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q "ok installed"
+}
+
 missing_packages() {
-    for p in $PACKAGES "$@"; do
-        dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "ok installed" || printf '%s ' "$p"
-    done
+    for p in $PACKAGES; do installed "$p" || printf '%s ' "$p"; done
+}
+
+#: FreeCAD 1.1's FEM imports VTK's Python modules to read CalculiX results, and Debian's
+#: freecad-python3 1.1 does not depend on them; prints python3-vtk9 when it is so needed
+vtk_if_needed() {
+    v=$(dpkg-query -W -f='${Version}' freecad-python3 2>/dev/null || true)
+    [ -n "$v" ] || v=$(apt-cache policy freecad-python3 2>/dev/null | sed -n 's/.*Candidate: *//p')
+    if [ -n "$v" ] && [ "$v" != "(none)" ] && dpkg --compare-versions "$v" ge 1.1~; then
+        installed python3-vtk9 || echo python3-vtk9
+    fi
 }
 
 have_ccx() {
     command -v ccx >/dev/null 2>&1 || [ -x "$CCX_DIR/ccx" ]
 }
 
-if [ "${1:-}" = "--check" ]; then
-    m=$(missing_packages)
-    have_ccx || m="$m calculix-ccx"
-    [ -z "$m" ] && { echo "all Debian packages present"; exit 0; }
-    echo "missing: $m"; exit 1
-fi
-
 if ! command -v apt-get >/dev/null 2>&1 || ! command -v dpkg-query >/dev/null 2>&1; then
     echo "setup-debian: not a Debian system; install FreeCAD (with its Python), Xvfb, CalculiX (ccx)," \
          "python3 with venv, numpy, scipy, shapely, matplotlib and pytest yourself" >&2
     exit 0
 fi
-m=$(missing_packages)
-if [ -z "$m" ] && have_ccx; then
+m="$(missing_packages) $(vtk_if_needed)"
+if [ -z "$(echo $m)" ] && have_ccx; then
     exit 0
 fi
 if [ "$(id -u)" != 0 ]; then
@@ -57,6 +61,7 @@ fi
 
 export DEBIAN_FRONTEND=noninteractive
 apt-get update -q
+m="$(missing_packages) $(vtk_if_needed)"
 if ! have_ccx; then
     if apt-cache policy calculix-ccx 2>/dev/null | grep -q 'Candidate: [0-9]'; then
         m="$m calculix-ccx"

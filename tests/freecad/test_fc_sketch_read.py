@@ -111,15 +111,16 @@ def test_external_geometry_counts_only_when_defining(doc):
     doc.recompute()
     assert defining_external_geometry(sk) == []          # a plain reference is no profile
     assert len(read_sketch(sk).curves) == 3
+    sk.delExternal(0)                                      # the same edge, now as defining:
     try:
         sk.addExternal("Box", left, True)                  # FreeCAD 1.1: defining=True
     except TypeError:
         pytest.skip(f"FreeCAD {'.'.join(FreeCAD.Version()[:2])} cannot mark external geometry "
                     "defining (a FreeCAD 1.1 feature); only the reference case was checked")
     doc.recompute()
-    assert [g for g, _ in defining_external_geometry(sk)] == [-4]
+    assert [g for g, _ in defining_external_geometry(sk)] == [-3]
     r = mesh_sketch(sk, h1=4.0, h2=4.0)
-    assert sorted(c.geo_index for c in r.mesh.curves) == [-4, 0, 1, 2]
+    assert sorted(c.geo_index for c in r.mesh.curves) == [-3, 0, 1, 2]
     P = r.mesh.points[r.mesh.triangles]
     u, w = P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]
     assert abs(0.5 * np.abs(u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]).sum() - 800.0) < 1e-6 * 800.0
