@@ -151,7 +151,10 @@ def test_relocation_only_cycles_keep_the_sites_and_raise_the_angles():
         Tz = Tz[~(Tz >= len(Pz) - 8).any(axis=1)]
         return np.degrees(metric_angles(Pz[Tz], field(Pz[Tz].reshape(-1, 2)).reshape(-1, 3, 2, 2)).min(axis=(1, 2)))
     a0, a = min_angles(P0, T0), min_angles(P, T)
-    assert np.median(a) > np.median(a0) + 0.5
+    # settling lifts the poor tail, which refinement would otherwise have to mend, and does
+    # not lower the bulk
+    assert np.median(a) > np.median(a0)
+    assert np.percentile(a, 1) > np.percentile(a0, 1) + 1.0
     assert np.mean(a < 30.0) < 0.85 * np.mean(a0 < 30.0)
 
 

@@ -346,20 +346,27 @@ class SeedOptimiser:
         """Remove free seeds on the short edges among (x, y) (disjoint stars free of
         ``touched`` rows, valid re-fans); returns how many."""
         free = self._free_seeds(s)
+        n = len(s.P)
+        # mean length of the interior edges at each site: of two free ends, the one in the
+        # more crowded star goes (the edge's direction, which decided before, is an accident
+        # of the triangle order)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            crowd = ((np.bincount(x, length, minlength=n) + np.bincount(y, length, minlength=n))
+                     / (np.bincount(x, minlength=n) + np.bincount(y, minlength=n)))
         cand = free[x] | free[y]
         x, y, length = x[cand], y[cand], length[cand]
         short = length < COLLAPSE_LENGTH
         x, y, length = x[short], y[short], length[short]
         if not len(x):
             return 0
-        v = np.where(free[y], y, x)            # the seed that goes
-        w = np.where(free[y], x, y)            # the end its star is re-fanned from
+        x_goes = ~free[y] | (free[x] & ((crowd[x] < crowd[y]) | ((crowd[x] == crowd[y]) & (x < y))))
+        v = np.where(x_goes, x, y)             # the seed that goes
+        w = np.where(x_goes, y, x)             # the end its star is re-fanned from
         order = np.argsort(length, kind="stable")
         v, w = v[order], w[order]
         _, once = np.unique(v, return_index=True)   # the shortest edge of each seed
         once = np.sort(once)
         v, w = v[once], w[once]
-        n = len(s.P)
         T = s.T
         while len(v):
             rank = np.full(n, len(v), dtype=np.int64)
