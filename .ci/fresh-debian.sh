@@ -3,7 +3,8 @@
 #
 #   .ci/fresh-debian.sh SUITE TARGET...      e.g.  .ci/fresh-debian.sh trixie test example
 #
-# A minimal Debian SUITE (bookworm = 12, FreeCAD 0.20; trixie = 13, FreeCAD 1.0) with nothing but
+# A minimal Debian SUITE (bookworm = 12, FreeCAD 0.20; trixie = 13, FreeCAD 1.0; sid, FreeCAD
+# 1.1 at the time of writing) with nothing but
 # make, git and CA certificates is made once by debootstrap and kept in $ANISOMESH_CI_CACHE
 # (default /var/cache/anisomesh-ci) between runs on the same machine.  Every run copies it to a
 # scratch root, clones the committed HEAD of this checkout into it (as the Addon Manager or a
@@ -66,6 +67,8 @@ printf '#!/bin/sh\nexit 101\n' > "$root/usr/sbin/policy-rc.d"   # no services st
 chmod +x "$root/usr/sbin/policy-rc.d"
 rm -f "$root/etc/apt/apt.conf.d/docker-clean"
 echo 'Binary::apt::APT::Keep-Downloaded-Packages "true";' > "$root/etc/apt/apt.conf.d/01keep-debs"
+# the archive this machine reaches may be a dated snapshot, whose sid Release file has expired
+[ "$suite" = sid ] && echo 'Acquire::Check-Valid-Until "false";' > "$root/etc/apt/apt.conf.d/01snapshot"
 bind /proc /proc
 bind /sys /sys --rbind
 bind /dev /dev --rbind
