@@ -311,3 +311,35 @@ def test_bridge_between_outer_boundary_and_hole():
     np.testing.assert_allclose(d.region_area, [16 - np.pi, np.pi], rtol=1e-12)
     bridge = d.piece_curve == 5
     assert np.all(d.piece_left_region[bridge] == 0) and np.all(d.piece_right_region[bridge] == 0)
+
+
+def circle_spline(radius, arc_degrees, knots_inner):
+    """A full circle as a rational quadratic B-spline, one conic arc per knot span.
+
+    Arcs of unequal angles joined at double knots: the parametric speed jumps at the knots
+    (tangent direction continuous), so the Green integrand is discontinuous there.
+    """
+    a = np.radians(np.concatenate([[0.0], np.cumsum(arc_degrees)]))
+    ctrl, w = [], []
+    for a0, a1 in zip(a[:-1], a[1:]):
+        half, mid = 0.5 * (a1 - a0), 0.5 * (a0 + a1)
+        ctrl += [(radius * np.cos(a0), radius * np.sin(a0)),
+                 (radius / np.cos(half) * np.cos(mid), radius / np.cos(half) * np.sin(mid))]
+        w += [1.0, np.cos(half)]
+    ctrl.append((radius, 0.0))
+    w.append(1.0)
+    knots = [0, 0, 0] + [u for k in knots_inner for u in (k, k)] + [1, 1, 1]
+    return BSpline(ctrl, knots, 2, weights=w)
+
+
+def test_area_and_length_of_rational_bspline_with_interior_knots():
+    """Quadrature panels end at the knots (``breaks()``): exact circle area and length.
+
+    Before, 8-point panels straddling the knots made area and length 6e-5 relative off here.
+    """
+    c = circle_spline(1.0, [149.6, 112.2, 98.2], [0.1243, 0.7186])
+    assert np.allclose(np.hypot(*c.point(np.linspace(0, 1, 1001)).T), 1.0, atol=1e-14)
+    d = Domain([c])
+    assert d.area == pytest.approx(np.pi, rel=1e-12)
+    assert ops.arc_length(c) == pytest.approx(2 * np.pi, rel=1e-12)
+    np.testing.assert_array_equal(c.breaks(), [0.1243, 0.7186])

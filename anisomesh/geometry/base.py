@@ -5,6 +5,11 @@ A curve is a regular parametric map ``t -> (x, y)`` on ``[t0, t1]``.  ``point`` 
 ``(n,)`` gives ``(n, 2)``.  Coordinates are in the plane of the domain (for FreeCAD: the
 sketch plane).  The engine only ever calls these two methods (and ``t0``/``t1``), so any
 object following this protocol can be meshed exactly.
+
+Optional: ``breaks()`` returns the parameters strictly inside ``(t0, t1)`` where the curve is
+less smooth than elsewhere (a B-spline's distinct interior knots).  Quadrature in
+:mod:`anisomesh.geometry.ops` puts panel ends there, so that no Gauss rule spans a jump of a
+derivative; a curve without it is taken as smooth on its whole range.
 """
 from __future__ import annotations
 
@@ -57,6 +62,10 @@ class Curve:
     def derivative(self, t: ArrayLike) -> np.ndarray:
         """First derivative d(point)/dt at parameter(s) ``t``."""
         return self._shape(t, self._derivative)
+
+    def breaks(self) -> np.ndarray:
+        """Parameters inside ``(t0, t1)`` where a derivative may jump; none for a smooth curve."""
+        return np.zeros(0)
 
     @property
     def closed(self) -> bool:

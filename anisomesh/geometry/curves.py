@@ -350,6 +350,11 @@ class BSpline(_Curve2):
                 raise GeometryError(f"B-spline has a corner (tangent jump) at knot t={u:g}, "
                                     f"point {_fmt(pt)}: split it into two curves there")
 
+    def breaks(self) -> np.ndarray:
+        """The distinct interior knots: the curve is only C^(degree - multiplicity) there."""
+        knots = self.knots
+        return np.unique(knots[(knots > self.t0) & (knots < self.t1)])
+
     def _point(self, t: np.ndarray) -> np.ndarray:
         h = self._h(t)
         return h[:, :2] / h[:, 2:3]

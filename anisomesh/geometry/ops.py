@@ -52,16 +52,31 @@ def _gl(fn: Callable[[np.ndarray], np.ndarray], a: np.ndarray, b: np.ndarray):
     return h * (f @ _GL_W), np.abs(h) * (np.abs(f) @ _GL_W)
 
 
-def _panels(fn: Callable[[np.ndarray], np.ndarray], ta: float, tb: float, n: int,
+def _start_panels(curve, ta: float, tb: float, n: int) -> np.ndarray:
+    """Initial panel ends on ``[ta, tb]``: ``n`` equal panels, also cut at the curve's
+    ``breaks()`` (knots) inside the range, so that no Gauss rule spans a derivative jump
+    (an 8-point rule across a knot of a quadratic B-spline is off by ~1e-6 relative, and
+    bisection does not notice when both halves err alike)."""
+    edges = np.linspace(ta, tb, max(1, int(n)) + 1)
+    breaks = getattr(curve, "breaks", None)
+    if breaks is None:
+        return edges
+    inner = np.asarray(breaks(), dtype=float).reshape(-1)
+    inner = inner[(inner > ta) & (inner < tb)]
+    return np.unique(np.concatenate([edges, inner])) if len(inner) else edges
+
+
+def _panels(fn: Callable[[np.ndarray], np.ndarray], edges: np.ndarray,
             rtol: float, max_panels: int = 1 << 14) -> Tuple[np.ndarray, np.ndarray]:
-    """Adaptive composite quadrature of ``fn`` on ``[ta, tb]``, ``ta < tb``.
+    """Adaptive composite quadrature of ``fn`` starting from the panels between ``edges``
+    (increasing, from ``ta`` to ``tb``).
 
     Returns the panel break points (sorted, from ``ta`` to ``tb``) and the integral over each
     panel.  A panel is accepted when its 8-point value and the sum over its halves agree to
     ``rtol`` times the integral of ``|fn|`` over the whole range, pro rata of the panel's
     width; otherwise it is halved (at most ``max_panels`` panels in all).
     """
-    edges = np.linspace(ta, tb, max(1, int(n)) + 1)
+    ta, tb = float(edges[0]), float(edges[-1])
     a, b = edges[:-1], edges[1:]
     whole, mass = _gl(fn, a, b)
     scale = float(mass.sum())
@@ -98,7 +113,7 @@ def arc_length(curve, ta: Optional[float] = None, tb: Optional[float] = None) ->
         return 0.0
     if ta > tb:
         return -arc_length(curve, tb, ta)
-    _, v = _panels(lambda t: _speed(curve, t), ta, tb, 4, 1e-13)
+    _, v = _panels(lambda t: _speed(curve, t), _start_panels(curve, ta, tb, 4), 1e-13)
     return float(np.sum(v))
 
 
@@ -114,7 +129,7 @@ def metric_length(curve, metric: Metric, ta: Optional[float] = None, tb: Optiona
         return 0.0
     if ta > tb:
         return -metric_length(curve, metric, tb, ta, n, rtol)
-    _, v = _panels(lambda t: _metric_speed(curve, metric, t), ta, tb, n, rtol)
+    _, v = _panels(lambda t: _metric_speed(curve, metric, t), _start_panels(curve, ta, tb, n), rtol)
     return float(np.sum(v))
 
 
@@ -138,7 +153,7 @@ def split_by_metric_length(curve, metric: Metric, ta: Optional[float] = None,
     def speed(t: np.ndarray) -> np.ndarray:
         return _metric_speed(curve, metric, t)
 
-    br, v = _panels(speed, ta, tb, 8, rtol)
+    br, v = _panels(speed, _start_panels(curve, ta, tb, 8), rtol)
     cum = np.concatenate([[0.0], np.cumsum(v)])
     total = float(cum[-1])
     pieces = max(1, int(round(total / target)))
@@ -286,7 +301,7 @@ def green_area(curve, ta: Optional[float] = None, tb: Optional[float] = None,
         d = np.asarray(curve.derivative(t), dtype=float).reshape(-1, 2)
         return 0.5 * (p[:, 0] * d[:, 1] - p[:, 1] * d[:, 0])
 
-    _, v = _panels(fn, ta, tb, 4, 1e-13)
+    _, v = _panels(fn, _start_panels(curve, ta, tb, 4), 1e-13)
     return float(np.sum(v))
 
 
