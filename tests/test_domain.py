@@ -168,6 +168,24 @@ def test_endpoints_join_within_tolerance_and_rational_circle():
     assert d.area == pytest.approx(np.pi, rel=1e-12)
 
 
+def test_joined_ends_are_moved_onto_their_vertex():
+    """A gap below the join tolerance is closed in the curves the domain holds, not only in
+    its vertex list: the held curve passes through the vertex and the area is the closed one."""
+    gap = 2e-8
+    arc = CircularArc((0.5, 1.0), 0.5, 0.0, np.pi)
+    curves = [Segment((0, 0), (1, 0)), Segment((1, 0), (1, 1)), arc, Segment((0, 1), (0, gap))]
+    d = Domain(curves)
+    assert gap < d.tol and np.count_nonzero(d.vertex_kind == 0) == 4
+    assert d.curves[:2] == curves[:2]                               # exact joins: held as given
+    end = d.curves[3].point(d.curves[3].t1)
+    assert np.hypot(*(end - d.vertices[0])) <= 1e-15
+    assert np.hypot(*(d.curves[3].point(0.5) - (0, 0.5))) <= 1e-15        # moved linearly in t
+    np.testing.assert_allclose(d.curves[3].derivative(0.3), [0, -1])
+    assert d.area == pytest.approx(1 + np.pi / 8, rel=1e-12)
+    assert "end moved by 2e-08" in d.curves[3].describe()
+    check_invariants(d)
+
+
 def test_pieces_sharing_both_ends_and_hull_overlaps_are_split():
     r = np.hypot(0.5, 2)
     arc = CircularArc((0.5, -2), r, np.arctan2(2, 0.5), np.arctan2(2, -0.5))  # shallow arc over [0,1]

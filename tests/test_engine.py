@@ -267,3 +267,13 @@ def test_no_seed_in_the_sliver_between_a_circle_and_its_sampling_polygon():
                           am.boundary_layer(hole, h_normal=0.01, h_tangent=0.1, growth=1.3))
     mesh = anisomesh.generate(d, metric, gradation=None)
     check(mesh, d)
+
+
+def test_loop_joined_within_tolerance_verifies():
+    """A 2e-8 end gap (below the 1e-7 x diagonal join tolerance) on a loop with an arc: the
+    mesh passes verify (nodes on the held curves, area of the closed loop)."""
+    gap = 2e-8
+    d = Domain([Segment((0, 0), (1, 0)), Segment((1, 0), (1, 1)), CircularArc((0.5, 1.0), 0.5, 0.0, np.pi),
+                Segment((0, 1), (0, gap))])
+    mesh = anisomesh.generate(d, am.constant(0.1, 0.1))
+    check(mesh, d)

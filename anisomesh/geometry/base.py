@@ -73,3 +73,42 @@ class Curve:
         a, b = self.point(self.t0), self.point(self.t1)
         scale = max(1e-300, float(np.ptp(self.point(np.linspace(self.t0, self.t1, 9)), axis=0).max()))
         return bool(np.hypot(*(a - b)) <= 1e-12 * scale)
+
+
+class Joined(Curve):
+    """``curve`` with its end points moved to ``start`` and ``end`` (a join within tolerance).
+
+    ``point(t) = curve.point(t) + (1 - s) (start - curve.point(t0)) + s (end - curve.point(t1))``
+    with ``s = (t - t0) / (t1 - t0)``: the offset varies linearly in the parameter, so the
+    curve keeps its parametrisation, passes exactly through the joined vertices and moves
+    nowhere by more than the larger end gap.  :class:`~anisomesh.geometry.Domain` holds such a
+    view of every curve whose end it moved, so that the engine, the mesh and
+    :func:`anisomesh.verify` all see curves that really meet at the joined points.
+    """
+
+    def __init__(self, curve, start: ArrayLike, end: ArrayLike):
+        self.curve = curve
+        self.t0, self.t1 = float(curve.t0), float(curve.t1)
+        ends = np.asarray(curve.point(np.array([self.t0, self.t1])), dtype=float).reshape(2, 2)
+        self.shift = np.asarray([start, end], dtype=float).reshape(2, 2) - ends
+        self._rate = (self.shift[1] - self.shift[0]) / (self.t1 - self.t0)
+        second = getattr(curve, "second_derivative", None)
+        if second is not None:          # the offset is linear in t: second derivative unchanged
+            self.second_derivative = second
+        breaks = getattr(curve, "breaks", None)
+        if breaks is not None:
+            self.breaks = breaks
+
+    def _point(self, t: np.ndarray) -> np.ndarray:
+        s = ((t - self.t0) / (self.t1 - self.t0))[:, None]
+        base = np.asarray(self.curve.point(t), dtype=float).reshape(-1, 2)
+        return base + (1.0 - s) * self.shift[0] + s * self.shift[1]
+
+    def _derivative(self, t: np.ndarray) -> np.ndarray:
+        return np.asarray(self.curve.derivative(t), dtype=float).reshape(-1, 2) + self._rate
+
+    def describe(self) -> str:
+        own = getattr(self.curve, "describe", None)
+        name = own() if callable(own) else type(self.curve).__name__
+        gap = float(np.hypot(*self.shift.T).max())
+        return f"{name}, end moved by {gap:.3g} to join"

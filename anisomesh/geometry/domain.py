@@ -10,6 +10,9 @@ Conventions
   ``derivative``).  Curve end points closer than ``tol`` (default ``1e-7`` times the bounding
   box diagonal: well above the round-off of a CAD sketch solver, far below any feature one
   would mesh) are joined into one vertex, placed at the end point of the lowest curve index.
+  ``curves[i]`` is then a :class:`~.base.Joined` view of the input curve whose ends were moved
+  onto their vertices (by at most ``tol``), so the held curves meet exactly there; curves
+  whose ends already lie on their vertices are held as given.
 - Isolated points closer than ``tol`` to a curve end point or to an earlier isolated point
   are merged into that vertex; ``points`` holds the remaining distinct ones.
 - Vertices: joined curve end points (kind 0, in order of first appearance along the curve
@@ -39,6 +42,7 @@ from shapely.geometry import Point
 from ..errors import GeometryError, NoRegionError
 from . import arrangement, intersect, pieces
 from . import polyline as pl
+from .base import Joined
 from .ops import describe, green_area, project
 
 #: default largest tangent turning of one piece (radians): 45 degrees
@@ -108,6 +112,7 @@ class Domain:
         self.point_on_curve_tolerance = 1e-9 * self.size
 
         ends, corner_xy, corner_src = self._join_ends(polys)
+        self._move_ends(ends, corner_xy)
         polys = [pl.with_ends(p, corner_xy[a], corner_xy[b]) for p, (a, b) in zip(polys, ends)]
         self.points = self._merge_points(raw_points, corner_xy, polys)
         polys = intersect.check(self.curves, polys, ends, corner_xy, self.tol, self.size)
@@ -181,6 +186,15 @@ class Domain:
                 raise GeometryError(f"{_name(self.curves, i)} is shorter ({length:.3g}) than 10 times "
                                     f"the join tolerance {self.tol:.3g}", curve=i)
         return ends, corner_xy, src
+
+    def _move_ends(self, ends: np.ndarray, corner_xy: np.ndarray) -> None:
+        """Replace each curve whose end points are not exactly at their joined vertices by a
+        :class:`~.base.Joined` view through them, so the curves the domain holds meet there."""
+        for i, (a, b) in enumerate(ends):
+            c = self.curves[i]
+            xy = np.asarray(c.point(np.array([float(c.t0), float(c.t1)])), dtype=float).reshape(2, 2)
+            if not (np.array_equal(xy[0], corner_xy[a]) and np.array_equal(xy[1], corner_xy[b])):
+                self.curves[i] = Joined(c, corner_xy[a], corner_xy[b])
 
     def _merge_points(self, pts: np.ndarray, corner_xy: np.ndarray, polys) -> np.ndarray:
         """Drop points on corners or repeated; GeometryError for a point on a curve's interior."""
