@@ -176,7 +176,7 @@ def test_joined_ends_are_moved_onto_their_vertex():
     curves = [Segment((0, 0), (1, 0)), Segment((1, 0), (1, 1)), arc, Segment((0, 1), (0, gap))]
     d = Domain(curves)
     assert gap < d.tol and np.count_nonzero(d.vertex_kind == 0) == 4
-    assert d.curves[:2] == curves[:2]                               # exact joins: held as given
+    assert d.curves[:3] == curves[:3]                      # exact or round-off joins: held as given
     end = d.curves[3].point(d.curves[3].t1)
     assert np.hypot(*(end - d.vertices[0])) <= 1e-15
     assert np.hypot(*(d.curves[3].point(0.5) - (0, 0.5))) <= 1e-15        # moved linearly in t

@@ -12,7 +12,7 @@ Conventions
   would mesh) are joined into one vertex, placed at the end point of the lowest curve index.
   ``curves[i]`` is then a :class:`~.base.Joined` view of the input curve whose ends were moved
   onto their vertices (by at most ``tol``), so the held curves meet exactly there; curves
-  whose ends already lie on their vertices are held as given.
+  whose ends lie on their vertices up to round-off (``ROUND_OFF_GAP``) are held as given.
 - Isolated points closer than ``tol`` to a curve end point or to an earlier isolated point
   are merged into that vertex; ``points`` holds the remaining distinct ones.
 - Vertices: joined curve end points (kind 0, in order of first appearance along the curve
@@ -50,6 +50,9 @@ MAX_TURN = np.pi / 4
 #: default join tolerance relative to the bounding box diagonal
 REL_TOL = 1e-7
 SMALL_ANGLE = np.pi / 3
+#: end gaps up to this times the diagonal are round-off (a full circle's sin(2 pi)), far below
+#: what ``verify`` resolves (1e-9): such curves are held as given, larger joined gaps moved
+ROUND_OFF_GAP = 1e-12
 
 
 def _name(curves: Sequence, i: int) -> str:
@@ -193,7 +196,8 @@ class Domain:
         for i, (a, b) in enumerate(ends):
             c = self.curves[i]
             xy = np.asarray(c.point(np.array([float(c.t0), float(c.t1)])), dtype=float).reshape(2, 2)
-            if not (np.array_equal(xy[0], corner_xy[a]) and np.array_equal(xy[1], corner_xy[b])):
+            gap = np.hypot(*(xy - corner_xy[[a, b]]).T).max()
+            if gap > ROUND_OFF_GAP * self.size:
                 self.curves[i] = Joined(c, corner_xy[a], corner_xy[b])
 
     def _merge_points(self, pts: np.ndarray, corner_xy: np.ndarray, polys) -> np.ndarray:
