@@ -8,12 +8,14 @@ by flood fill; the caller verifies with :func:`anisomesh.verify`.
 """
 from __future__ import annotations
 
+import math
+import numbers
 import time
-from typing import Callable, Optional
+from typing import Any, Callable, Optional, Tuple
 
 import numpy as np
 
-from .errors import AnisomeshError, Cancelled, MetricError, SiteBudgetError
+from .errors import AnisomeshError, Cancelled, MetricError, OptionError, SiteBudgetError
 from .mesh import Mesh
 from .voronoi.refine import RefineOptions, Refiner
 
@@ -25,6 +27,67 @@ def _sample_domain(domain, n: int = 40) -> np.ndarray:
     x0, y0, x1, y1 = domain.bbox
     gx, gy = np.meshgrid(np.linspace(x0, x1, n), np.linspace(y0, y1, n))
     return np.vstack([np.column_stack([gx.ravel(), gy.ravel()]), np.asarray(domain.vertices, dtype=float)])
+
+
+#: largest accepted ``min_angle`` (degrees): every triangle has an angle of at most 60 degrees
+#: in any metric, so no mesh can reach a bound of 60 or more (the run would only end at
+#: ``max_sites``)
+MAX_MIN_ANGLE = 60.0
+
+
+def _real(value: Any, option: str) -> float:
+    """``value`` as a float; :class:`OptionError` for a non-number (bools included) or NaN."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
+        raise OptionError(f"{option} must be a number, got {value!r}", option, value)
+    out = float(value)
+    if math.isnan(out):
+        raise OptionError(f"{option} must be a number, got NaN", option, value)
+    return out
+
+
+def _positive(value: Any, option: str) -> float:
+    """``value`` as a finite float > 0, else :class:`OptionError` naming ``option``."""
+    out = _real(value, option)
+    if not (math.isfinite(out) and out > 0.0):
+        raise OptionError(f"{option} must be finite and > 0, got {out!r}", option, value)
+    return out
+
+
+def _check_options(metric, min_angle: Any, gradation: Any, max_sites: Any, progress: Any,
+                   h_min: Any, h_max: Any, seed: Any, size_bound: Any) -> Tuple[float, Optional[float], int,
+                                                                                Optional[float], Optional[float]]:
+    """Validate :func:`generate`'s options before any work; return the numeric ones as
+    ``(min_angle, gradation, max_sites, h_min, h_max)``.
+
+    Raises :class:`OptionError` naming the argument: a number where one is expected, finite,
+    ``0 <= min_angle < 60``, ``gradation`` None or >= 1, ``max_sites`` an integer >= 1,
+    ``h_min``/``h_max`` None or > 0 with ``h_min <= h_max``, ``size_bound > 0``, ``seed`` a
+    bool, ``progress`` None or callable; :class:`MetricError` when ``metric`` is not callable.
+    """
+    if not callable(metric):
+        raise MetricError(f"the metric must be a callable (N, 2) -> (N, 2, 2), got {type(metric).__name__}")
+    angle = _real(min_angle, "min_angle")
+    if not 0.0 <= angle < MAX_MIN_ANGLE:
+        raise OptionError(f"min_angle must be in [0, {MAX_MIN_ANGLE:g}) degrees, got {angle!r} (every "
+                          f"triangle has an angle of at most 60 degrees)", "min_angle", min_angle)
+    grade = None if gradation is None else _real(gradation, "gradation")
+    if grade is not None and not (math.isfinite(grade) and grade >= 1.0):
+        raise OptionError(f"gradation must be None or a finite growth factor >= 1, got {grade!r}",
+                          "gradation", gradation)
+    if isinstance(max_sites, (bool, np.bool_)) or not isinstance(max_sites, (numbers.Integral, np.integer)) \
+            or max_sites < 1:
+        raise OptionError(f"max_sites must be an integer >= 1, got {max_sites!r}", "max_sites", max_sites)
+    lo = None if h_min is None else _positive(h_min, "h_min")
+    hi = None if h_max is None else _positive(h_max, "h_max")
+    if lo is not None and hi is not None and lo > hi:
+        raise OptionError(f"h_min = {lo!r} is larger than h_max = {hi!r}", "h_min", h_min)
+    _positive(size_bound, "size_bound")
+    if not isinstance(seed, (bool, np.bool_)):
+        raise OptionError(f"seed must be True or False, got {seed!r}", "seed", seed)
+    if progress is not None and not callable(progress):
+        raise OptionError(f"progress must be None or a callable (fraction, message), got {progress!r}",
+                          "progress", progress)
+    return angle, grade, int(max_sites), lo, hi
 
 
 def _clamped(metric, h_min: Optional[float], h_max: Optional[float]):
@@ -42,6 +105,11 @@ def _clamped(metric, h_min: Optional[float], h_max: Optional[float]):
 
     return field
 
+
+#: smallest size a metric may ask for, relative to the domain's size: the precision nodes are
+#: placed on curves with (``verify`` checks 1e-9 x the size); a metric whose size vanishes
+#: somewhere (a size expression zero along a line, say) is refused, naming the point
+MIN_SIZE = 1e-9
 
 #: default gradation bound.  MMG's default; measured on the reference cases, 1.5 let sizes
 #: change too fast for angles measured by every vertex's metric, and refinement then made
@@ -65,27 +133,38 @@ def generate(domain, metric, min_angle: float = 20.0, gradation: Optional[float]
     ----------
     domain : anisomesh.Domain
     metric : callable (N,2) -> (N,2,2) symmetric positive definite tensors
-    min_angle : degrees; no triangle has an angle below it measured by any of its vertices'
-        metrics, except reported small-input-angle exemptions.  Termination is proven up to
-        14.4 degrees; above, ``max_sites`` bounds the run.
-    gradation : bound on size growth per unit metric length (``None`` leaves the metric as
+    min_angle : degrees in [0, 60); no triangle has an angle below it measured by any of its
+        vertices' metrics, except reported small-input-angle exemptions.  Termination is
+        proven up to 14.4 degrees; above, ``max_sites`` bounds the run.
+    gradation : bound (>= 1) on size growth per unit metric length (``None`` leaves the metric as
         is: fields that turn or change size fast may then need far more sites than they ask
         for, or stall); the mesh is made for the graded metric, available as ``mesh.metric``
-    max_sites : site budget; exceeding it raises :class:`SiteBudgetError` (with the partial mesh)
+    max_sites : site budget (an integer >= 1); exceeding it raises :class:`SiteBudgetError`
+        (with the partial mesh)
     progress : ``progress(fraction, message)``; returning False cancels (:class:`Cancelled`)
-    h_min, h_max : clamp the metric's sizes
+    h_min, h_max : clamp the metric's sizes (finite, > 0, ``h_min <= h_max``); sizes the
+        metric asks for below ``h_min`` are raised to it, so a size that dips towards zero
+        is meshed at ``h_min`` (one that is zero or negative where evaluated stays an error)
     seed : False skips seeding (curves at unit metric length, interior packing) and runs the
         seed paper's algorithm from the bare PRCG, for comparison
     size_bound : largest Voronoi radius, in metric units, that a triangle may have
 
-    The result is deterministic: the same input gives the same mesh.
+    The result is deterministic: the same input gives the same mesh.  Every option is checked
+    before any work (:class:`~anisomesh.errors.OptionError` names the argument), and so is the
+    metric: :class:`MetricError` names a point where it is not SPD, or where its size falls
+    below ``MIN_SIZE`` times the domain's size (found by a local search from the samples
+    with the smallest sizes: a size that vanishes along a line no sample hits is found too).
     """
-    from .metric import Constant, check_metric, expected_count, graded
+    from .metric import Constant, check_metric, check_vanishing, expected_count, graded
 
     t0 = time.perf_counter()
     timings = {}
-    check_metric(np.asarray(metric(_sample_domain(domain)), dtype=float), _sample_domain(domain))
+    min_angle, gradation, max_sites, h_min, h_max = _check_options(
+        metric, min_angle, gradation, max_sites, progress, h_min, h_max, seed, size_bound)
+    samples = _sample_domain(domain)
+    check_metric(np.asarray(metric(samples), dtype=float), samples)
     field = _clamped(metric, h_min, h_max)
+    check_vanishing(field, samples, domain.bbox, MIN_SIZE * domain.size, describe=metric)
     if gradation is not None and not isinstance(field, Constant):  # a constant needs no grading
         field = graded(field, gradation, domain.bbox)
     timings["grade_s"] = time.perf_counter() - t0
@@ -96,7 +175,7 @@ def generate(domain, metric, min_angle: float = 20.0, gradation: Optional[float]
         raise SiteBudgetError(f"the metric asks for about {expected:.0f} triangles "
                               f"(~{expected / 2:.0f} sites), more than max_sites={max_sites}",
                               expected=expected)
-    opts = RefineOptions(min_angle=float(min_angle), size_bound=size_bound, max_sites=int(max_sites),
+    opts = RefineOptions(min_angle=min_angle, size_bound=size_bound, max_sites=max_sites,
                          progress=progress, expected=expected,
                          curve_length=1.0 if seed else np.inf, seed_interior=seed)
     ref = Refiner(domain, field, opts)

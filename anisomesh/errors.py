@@ -47,6 +47,18 @@ class MetricError(AnisomeshError, ValueError):
         self.point = None if point is None else tuple(float(c) for c in point)
 
 
+class OptionError(AnisomeshError, ValueError):
+    """An option of :func:`anisomesh.generate` (or of a builder) is out of its range.
+
+    ``option`` is the argument's name and ``value`` what was given.
+    """
+
+    def __init__(self, message: str, option: str, value: Any = None):
+        super().__init__(message)
+        self.option = option
+        self.value = value
+
+
 class ExpressionError(AnisomeshError, ValueError):
     """A size expression could not be parsed or uses something not allowed."""
 

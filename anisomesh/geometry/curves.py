@@ -105,8 +105,10 @@ class Segment(_Curve2):
         self.p1 = _point2(p1, "segment end point")
         self.t0, self.t1 = 0.0, 1.0
         d = self.p1 - self.p0
-        if np.hypot(*d) <= 1e-14 * max(1.0, float(np.abs(self.p0).max())):
-            raise GeometryError(f"zero-length segment at {_fmt(self.p0)}")
+        length = float(np.hypot(*d))
+        if length <= 1e-14 * float(np.abs([self.p0, self.p1]).max()):  # relative: any scale
+            raise GeometryError(f"zero-length segment at {_fmt(self.p0)} (length {length:.3g}, not above "
+                                "1e-14 times its coordinates: below floating-point resolution there)")
         self._d = d
 
     def _point(self, t: np.ndarray) -> np.ndarray:
@@ -200,7 +202,7 @@ class Bezier(_Curve2):
         ctrl = _finite_array(control_points, "Bezier control points", (2,))
         if ctrl.ndim != 2 or len(ctrl) < 2:
             raise GeometryError(f"a Bezier curve needs at least 2 control points, got {ctrl.shape}")
-        scale = max(1.0, float(np.abs(ctrl).max()))
+        scale = float(np.abs(ctrl).max())  # relative to the coordinates: any scale
         if float(np.ptp(ctrl, axis=0).max()) <= 1e-14 * scale:
             raise GeometryError(f"Bezier control points all coincide at {_fmt(ctrl[0])}: "
                                 "the curve is a point")
@@ -316,7 +318,7 @@ class BSpline(_Curve2):
             if counts.max() > p:
                 raise GeometryError(f"bad B-spline knot vector: an interior knot has multiplicity "
                                     f"{counts.max()} > degree {p} (the curve would be broken)")
-        scale = max(1.0, float(np.abs(ctrl).max()))
+        scale = float(np.abs(ctrl).max())  # relative to the coordinates: any scale
         if float(np.ptp(ctrl, axis=0).max()) <= 1e-14 * scale:
             raise GeometryError(f"B-spline control points all coincide at {_fmt(ctrl[0])}: "
                                 "the curve is a point")

@@ -13,6 +13,9 @@ Conventions
   ``curves[i]`` is then a :class:`~.base.Joined` view of the input curve whose ends were moved
   onto their vertices (by at most ``tol``), so the held curves meet exactly there; curves
   whose ends lie on their vertices up to round-off (``ROUND_OFF_GAP``) are held as given.
+- Scale: coordinates within +-``MAX_COORDINATE`` (1e30) and an extent (bounding-box diagonal)
+  of at least ``MIN_EXTENT`` (1e-30); every tolerance is relative to the extent, so shapes
+  mesh alike at any scale in that range.  Outside it: :class:`GeometryError` (rescale).
 - Isolated points closer than ``tol`` to a curve end point or to an earlier isolated point
   are merged into that vertex; ``points`` holds the remaining distinct ones.
 - Vertices: joined curve end points (kind 0, in order of first appearance along the curve
@@ -50,6 +53,12 @@ MAX_TURN = np.pi / 4
 #: default join tolerance relative to the bounding box diagonal
 REL_TOL = 1e-7
 SMALL_ANGLE = np.pi / 3
+#: supported coordinates (absolute value) and smallest extent (bounding-box diagonal): metric
+#: tensors hold 1/h^2 and their products up to 1/h^8 (relative distortion), which stay within
+#: floating point for sizes between 1e-38 and 1e38; tolerances are relative to the extent, so
+#: any scale in between meshes alike (tested from 1e-30 to 1e30)
+MAX_COORDINATE = 1e30
+MIN_EXTENT = 1e-30
 #: end gaps up to this times the diagonal are round-off (a full circle's sin(2 pi)), far below
 #: what ``verify`` resolves (1e-9): such curves are held as given, larger joined gaps moved
 ROUND_OFF_GAP = 1e-12
@@ -109,6 +118,7 @@ class Domain:
         self.size = float(np.hypot(*(hi - lo)))
         if not self.size > 0:
             raise GeometryError("the curves have no extent (every point coincides)")
+        self._check_scale(allxy)
         self.tol = REL_TOL * self.size if tol is None else float(tol)
         if not self.tol > 0:
             raise ValueError(f"tol must be > 0, got {tol}")
@@ -149,6 +159,17 @@ class Domain:
         if len(bad):
             raise GeometryError(f"isolated point {int(bad[0])} is NaN or inf: {pts[bad[0]].tolist()}")
         return pts
+
+    def _check_scale(self, xy: np.ndarray) -> None:
+        """Coordinates within ``MAX_COORDINATE`` and an extent of at least ``MIN_EXTENT``."""
+        far = float(np.abs(xy).max())
+        if far > MAX_COORDINATE:
+            k = int(np.argmax(np.abs(xy).max(axis=1)))
+            raise GeometryError(f"coordinate {_fmt(xy[k])} is beyond the supported +-{MAX_COORDINATE:g}: "
+                                "rescale the geometry (and the metric's sizes)")
+        if self.size < MIN_EXTENT:
+            raise GeometryError(f"the domain's extent {self.size:.3g} is below the supported {MIN_EXTENT:g}: "
+                                "rescale the geometry (and the metric's sizes)")
 
     def _check_curve(self, i: int) -> pl.Polyline:
         """Finite parameters, finite points, regular (|c'| > 0) on samples; the initial polyline."""

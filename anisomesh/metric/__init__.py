@@ -13,7 +13,7 @@ A metric is any callable ``(N, 2) points -> (N, 2, 2)`` symmetric positive defin
 Tensor algebra (vectorised, closed form) is in :mod:`anisomesh.metric.tensors`.
 """
 from .boundary import BoundaryLayer, boundary_layer
-from .check import check_metric
+from .check import check_metric, check_vanishing
 from .count import expected_count
 from .fields import (Constant, FromSizes, Intersection, Metric, as_metric, constant,
                      from_expressions, from_sizes, intersect)
@@ -24,7 +24,7 @@ from .tensors import (deformation, eig_bounds, exp_tensor, intersect_tensors, lo
 __all__ = [
     "Metric", "Constant", "FromSizes", "Intersection", "BoundaryLayer", "Graded",
     "as_metric", "constant", "from_sizes", "from_expressions", "intersect", "boundary_layer",
-    "graded", "expected_count", "check_metric",
+    "graded", "expected_count", "check_metric", "check_vanishing",
     "sizes_to_tensor", "tensor_to_sizes", "deformation", "eig_bounds", "intersect_tensors",
     "log_tensor", "exp_tensor",
 ]
