@@ -375,3 +375,51 @@ def test_region_areas_allow_the_chord_error_of_interior_curves():
     wrong[np.flatnonzero(mesh.regions == disk)[:20]] = 1 - disk
     bad = dataclasses.replace(mesh, regions=wrong)
     assert "triangulation.regions" in {f.check for f in verify(bad, domain, mesh.metric).failures}
+
+
+def _stretched(n, rng, ratio, turning):
+    """Sites on the unit square with tensors of sizes (h, h / ratio), directions turning by
+    ``turning`` radians across the square."""
+    P = rng.uniform(0, 1, (n, 2))
+    th = 0.3 + turning * P[:, 0]
+    h1 = 0.05 * (1 + P[:, 1])
+    R = np.stack([np.stack([np.cos(th), -np.sin(th)], -1), np.stack([np.sin(th), np.cos(th)], -1)], -2)
+    D = np.zeros((n, 2, 2))
+    D[:, 0, 0], D[:, 1, 1] = 1 / h1 ** 2, (ratio / h1) ** 2
+    return P, R @ D @ np.swapaxes(R, 1, 2)
+
+
+@pytest.mark.parametrize("ratio, turning, offset", [(300.0, 0.0, 0.0), (1000.0, 3.0, 0.0), (100.0, 6.3, 1e6)])
+def test_site_index_equals_brute_force_for_stretched_turning_tensors(ratio, turning, offset):
+    """The bucket tensors bound every site's tensor from below: no site is ever missed, also
+    for strongly stretched tensors that turn, and far from the origin (rounding allowance)."""
+    rng = np.random.default_rng(int(ratio))
+    P, M = _stretched(3000, rng, ratio, turning)
+    P = P + offset
+    Q = rng.uniform(-0.1, 1.1, (500, 2)) + offset
+    diff = Q[:, None, :] - P[None]
+    d2 = np.einsum("qsi,sij,qsj->qs", diff, M, diff)
+    index = SiteIndex(P, M)
+    ids, best = index.nearest(Q)
+    np.testing.assert_array_equal(ids, np.argmin(d2, axis=1))
+    r2 = np.sort(d2, axis=1)[:, 8]
+    qi, si, _ = index.candidates(Q, r2)
+    assert set(zip(qi.tolist(), si.tolist())) == {(int(a), int(b)) for a, b in zip(*np.nonzero(d2 < r2[:, None]))}
+
+
+def test_site_index_examines_few_sites_under_a_stretched_metric(monkeypatch):
+    """Under a 300:1 metric a Euclidean radius r / sqrt(lam_min) holds ~pi 300 r^2 sites; the
+    bucket tensor keeps the sites examined per query near the ones really within r (verify
+    took 6 s on a 23k-triangle mesh at 300:1, 0.5 s with this)."""
+    import importlib
+    vmod = importlib.import_module("anisomesh.verify")
+    rng = np.random.default_rng(3)
+    P, M = _stretched(20000, rng, 300.0, 0.0)
+    index = SiteIndex(P, M)
+    examined = []
+    d2_exact = vmod._d2
+    monkeypatch.setattr(vmod, "_d2", lambda q, w, m: examined.append(len(q)) or d2_exact(q, w, m))
+    Q = rng.uniform(0.2, 0.8, (2000, 2))
+    qi, _, _ = index.candidates(Q, np.full(len(Q), 1.0))
+    within = len(qi) / len(Q)
+    assert within > 1 and sum(examined) / len(Q) < 4 * within
