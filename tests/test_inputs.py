@@ -124,3 +124,12 @@ def test_check_metric_is_scale_free():
     np.testing.assert_array_equal(am.check_metric(M, [[0.0, 0.0]]), M)
     with pytest.raises(MetricError, match="not positive definite"):
         am.check_metric(np.array([[[1e202, 2e202], [2e202, 1e202]]]), [[0.0, 0.0]])
+
+
+@pytest.mark.parametrize("options, option", [(dict(tol=np.inf), "tol"), (dict(tol=-1.0), "tol"),
+                                             (dict(max_turn=np.nan), "max_turn"), (dict(max_turn=np.inf), "max_turn")])
+def test_invalid_domain_options(options, option):
+    """An infinite tolerance joined every end point; NaN or infinite turning was accepted."""
+    with pytest.raises(OptionError) as info:
+        Domain(square(), **options)
+    assert info.value.option == option

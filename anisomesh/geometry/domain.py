@@ -42,7 +42,7 @@ from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 from shapely.geometry import Point
 
-from ..errors import GeometryError, NoRegionError
+from ..errors import GeometryError, NoRegionError, OptionError
 from . import arrangement, intersect, pieces
 from . import polyline as pl
 from .base import Joined
@@ -105,8 +105,8 @@ class Domain:
         self.curves: List = list(curves)
         if not self.curves:
             raise NoRegionError("no curves given: nothing bounds a region")
-        if not max_turn > 0:
-            raise ValueError(f"max_turn must be > 0 radians, got {max_turn}")
+        if not (np.isfinite(max_turn) and max_turn > 0):
+            raise OptionError(f"max_turn must be finite and > 0 radians, got {max_turn}", "max_turn", max_turn)
         self.max_turn = float(max_turn)
         raw_points = self._check_points(points)
         polys = [self._check_curve(i) for i in range(len(self.curves))]
@@ -120,8 +120,9 @@ class Domain:
             raise GeometryError("the curves have no extent (every point coincides)")
         self._check_scale(allxy)
         self.tol = REL_TOL * self.size if tol is None else float(tol)
-        if not self.tol > 0:
-            raise ValueError(f"tol must be > 0, got {tol}")
+        if not (np.isfinite(self.tol) and 0 < self.tol < self.size):
+            raise OptionError(f"tol must be finite, > 0 and below the domain's extent {self.size:.3g}, "
+                              f"got {tol}", "tol", tol)
         self.point_on_curve_tolerance = 1e-9 * self.size
 
         ends, corner_xy, corner_src = self._join_ends(polys)
