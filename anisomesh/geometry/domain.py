@@ -10,6 +10,12 @@ Conventions
   ``derivative``).  Curve end points closer than ``tol`` (default ``1e-7`` times the bounding
   box diagonal: well above the round-off of a CAD sketch solver, far below any feature one
   would mesh) are joined into one vertex, placed at the end point of the lowest curve index.
+  ``curves[i]`` is then a :class:`~.base.Joined` view of the input curve whose ends were moved
+  onto their vertices (by at most ``tol``), so the held curves meet exactly there; curves
+  whose ends lie on their vertices up to round-off (``ROUND_OFF_GAP``) are held as given.
+- Scale: coordinates within +-``MAX_COORDINATE`` (1e30) and an extent (bounding-box diagonal)
+  of at least ``MIN_EXTENT`` (1e-30); every tolerance is relative to the extent, so shapes
+  mesh alike at any scale in that range.  Outside it: :class:`GeometryError` (rescale).
 - Isolated points closer than ``tol`` to a curve end point or to an earlier isolated point
   are merged into that vertex; ``points`` holds the remaining distinct ones.
 - Vertices: joined curve end points (kind 0, in order of first appearance along the curve
@@ -36,9 +42,10 @@ from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 from shapely.geometry import Point
 
-from ..errors import GeometryError, NoRegionError
+from ..errors import GeometryError, NoRegionError, OptionError
 from . import arrangement, intersect, pieces
 from . import polyline as pl
+from .base import Joined
 from .ops import describe, green_area, project
 
 #: default largest tangent turning of one piece (radians): 45 degrees
@@ -46,6 +53,15 @@ MAX_TURN = np.pi / 4
 #: default join tolerance relative to the bounding box diagonal
 REL_TOL = 1e-7
 SMALL_ANGLE = np.pi / 3
+#: supported coordinates (absolute value) and smallest extent (bounding-box diagonal): metric
+#: tensors hold 1/h^2 and their products up to 1/h^8 (relative distortion), which stay within
+#: floating point for sizes between 1e-38 and 1e38; tolerances are relative to the extent, so
+#: any scale in between meshes alike (tested from 1e-30 to 1e30)
+MAX_COORDINATE = 1e30
+MIN_EXTENT = 1e-30
+#: end gaps up to this times the diagonal are round-off (a full circle's sin(2 pi)), far below
+#: what ``verify`` resolves (1e-9): such curves are held as given, larger joined gaps moved
+ROUND_OFF_GAP = 1e-12
 
 
 def _name(curves: Sequence, i: int) -> str:
@@ -89,8 +105,8 @@ class Domain:
         self.curves: List = list(curves)
         if not self.curves:
             raise NoRegionError("no curves given: nothing bounds a region")
-        if not max_turn > 0:
-            raise ValueError(f"max_turn must be > 0 radians, got {max_turn}")
+        if not (np.isfinite(max_turn) and max_turn > 0):
+            raise OptionError(f"max_turn must be finite and > 0 radians, got {max_turn}", "max_turn", max_turn)
         self.max_turn = float(max_turn)
         raw_points = self._check_points(points)
         polys = [self._check_curve(i) for i in range(len(self.curves))]
@@ -102,12 +118,15 @@ class Domain:
         self.size = float(np.hypot(*(hi - lo)))
         if not self.size > 0:
             raise GeometryError("the curves have no extent (every point coincides)")
+        self._check_scale(allxy)
         self.tol = REL_TOL * self.size if tol is None else float(tol)
-        if not self.tol > 0:
-            raise ValueError(f"tol must be > 0, got {tol}")
+        if not (np.isfinite(self.tol) and 0 < self.tol < self.size):
+            raise OptionError(f"tol must be finite, > 0 and below the domain's extent {self.size:.3g}, "
+                              f"got {tol}", "tol", tol)
         self.point_on_curve_tolerance = 1e-9 * self.size
 
         ends, corner_xy, corner_src = self._join_ends(polys)
+        self._move_ends(ends, corner_xy)
         polys = [pl.with_ends(p, corner_xy[a], corner_xy[b]) for p, (a, b) in zip(polys, ends)]
         self.points = self._merge_points(raw_points, corner_xy, polys)
         polys = intersect.check(self.curves, polys, ends, corner_xy, self.tol, self.size)
@@ -141,6 +160,17 @@ class Domain:
         if len(bad):
             raise GeometryError(f"isolated point {int(bad[0])} is NaN or inf: {pts[bad[0]].tolist()}")
         return pts
+
+    def _check_scale(self, xy: np.ndarray) -> None:
+        """Coordinates within ``MAX_COORDINATE`` and an extent of at least ``MIN_EXTENT``."""
+        far = float(np.abs(xy).max())
+        if far > MAX_COORDINATE:
+            k = int(np.argmax(np.abs(xy).max(axis=1)))
+            raise GeometryError(f"coordinate {_fmt(xy[k])} is beyond the supported +-{MAX_COORDINATE:g}: "
+                                "rescale the geometry (and the metric's sizes)")
+        if self.size < MIN_EXTENT:
+            raise GeometryError(f"the domain's extent {self.size:.3g} is below the supported {MIN_EXTENT:g}: "
+                                "rescale the geometry (and the metric's sizes)")
 
     def _check_curve(self, i: int) -> pl.Polyline:
         """Finite parameters, finite points, regular (|c'| > 0) on samples; the initial polyline."""
@@ -181,6 +211,16 @@ class Domain:
                 raise GeometryError(f"{_name(self.curves, i)} is shorter ({length:.3g}) than 10 times "
                                     f"the join tolerance {self.tol:.3g}", curve=i)
         return ends, corner_xy, src
+
+    def _move_ends(self, ends: np.ndarray, corner_xy: np.ndarray) -> None:
+        """Replace each curve whose end points are not exactly at their joined vertices by a
+        :class:`~.base.Joined` view through them, so the curves the domain holds meet there."""
+        for i, (a, b) in enumerate(ends):
+            c = self.curves[i]
+            xy = np.asarray(c.point(np.array([float(c.t0), float(c.t1)])), dtype=float).reshape(2, 2)
+            gap = np.hypot(*(xy - corner_xy[[a, b]]).T).max()
+            if gap > ROUND_OFF_GAP * self.size:
+                self.curves[i] = Joined(c, corner_xy[a], corner_xy[b])
 
     def _merge_points(self, pts: np.ndarray, corner_xy: np.ndarray, polys) -> np.ndarray:
         """Drop points on corners or repeated; GeometryError for a point on a curve's interior."""
