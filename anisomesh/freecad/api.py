@@ -13,6 +13,7 @@ from typing import Callable, Dict, List, Optional
 import numpy as np
 
 
+from ..geometry.base import Joined
 from ..mesh import Mesh
 from .face import face_edge_names, face_of
 from .femwriter import build_femmesh
@@ -60,9 +61,13 @@ def write_femmesh(femmesh, path: str) -> None:
 
 
 def _curve_geo(mesh: Mesh) -> List[int]:
-    """Sketch geometry index of each of ``mesh.curves`` (the Domain keeps the input curves)."""
+    """Sketch geometry index of each of ``mesh.curves``: the Domain keeps the input curves,
+    or a :class:`~anisomesh.geometry.base.Joined` view of one whose end it moved onto a vertex
+    (a sketch end gap below the join tolerance)."""
     out = []
     for k, c in enumerate(mesh.curves):
+        if isinstance(c, Joined):
+            c = c.curve
         if not hasattr(c, "geo_index"):
             raise SketchError(f"mesh curve {k} ({c!r}) is not a sketch curve")
         out.append(int(c.geo_index))

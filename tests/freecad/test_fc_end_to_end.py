@@ -177,3 +177,22 @@ def test_freecadcmd_runs_mesh_sketch(tmp_path, user_home):
     with open(base + ".json", encoding="utf-8") as fh:
         r = json.load(fh)
     assert r["addon_on_path"] and r["faces"] > 50 and os.path.getsize(base + ".inp") > 1000
+
+
+def test_sketch_with_an_end_gap_below_the_join_tolerance_meshes(doc):
+    """A sketch whose corner misses by 1e-8 (solver round-off; the join tolerance is 1e-7 of
+    the diagonal) is joined by the Domain, which then holds a moved view of the curve: the
+    mesh still maps every curve to its sketch geometry and its nodes lie on the joined curves."""
+    import Part
+    sk = doc.addObject("Sketcher::SketchObject", "Gap")
+    corners = [V(0, 0, 0), V(40, 0, 0), V(40, 20, 0), V(0, 20, 0)]
+    for i in range(4):
+        end = corners[(i + 1) % 4] + (V(0, 1e-8, 0) if i == 3 else V(0, 0, 0))
+        sk.addGeometry(Part.LineSegment(corners[i], end), False)
+    doc.recompute()
+    r = mesh_sketch(sk, h1=4.0, h2=4.0, order=1)
+    assert sorted(r.curve_geo) == [0, 1, 2, 3]
+    assert sorted(r.edge_names.values()) == ["Edge1", "Edge2", "Edge3", "Edge4"]
+    assert r.min_metric_angle >= 20.0 - 1e-6
+    from anisomesh.verify import verify
+    assert verify(r.mesh, anisomesh.Domain(r.sketch_geometry.curves), r.mesh.metric).ok
