@@ -1,4 +1,4 @@
-"""``generate``: the meshing pipeline of DESIGN.md section 3.
+"""``generate``: the meshing pipeline of docs/design.md section 3.
 
 (a) the Domain has validated and preprocessed the PRCG; (b) the metric is checked and its
 gradation bounded; (c) curves are seeded at about unit metric length with parameters found on

@@ -1,4 +1,4 @@
-"""Reference cases (DESIGN.md section 5): functions returning ``(domain, metric)``.
+"""Reference cases (docs/design.md section 8): functions returning ``(domain, metric)``.
 
 Every case takes ``scale`` (default 1), which divides all sizes: ``scale=2`` asks for about
 4 times as many triangles.  ``CASES`` maps the names used by the CLI and the benchmarks to

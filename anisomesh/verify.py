@@ -1,4 +1,4 @@
-"""The independent checks a finished mesh must pass (DESIGN.md section 4).
+"""The independent checks a finished mesh must pass (docs/design.md section 4).
 
 ``verify(mesh, domain, metric, min_angle=20.0)`` recomputes everything from the mesh arrays,
 the exact curves and the metric: it shares no code with the engine except the all-roots
@@ -834,7 +834,7 @@ class _Verifier:
 
 
 def verify(mesh, domain, metric, min_angle: float = 20.0, *, check_delaunay: bool = True) -> Report:
-    """Check ``mesh`` against ``domain`` and ``metric`` (DESIGN.md section 4); never raises.
+    """Check ``mesh`` against ``domain`` and ``metric`` (docs/design.md section 4); never raises.
 
     Parameters
     ----------

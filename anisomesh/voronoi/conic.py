@@ -305,7 +305,7 @@ def _accept(u: np.ndarray, converged: np.ndarray, U: np.ndarray, Mn: np.ndarray,
 def voronoi_vertex_newton_batch(P: ArrayLike, M: ArrayLike) -> np.ndarray:
     """One root per triple, by Newton from the circumcentre in the averaged metric.
 
-    The cheap first try (DESIGN.md section 3): ``(n, 2)`` points that satisfy the equations
+    The cheap first try (docs/design.md section 6.3): ``(n, 2)`` points that satisfy the equations
     like the all-roots solver's (same polishing and acceptance), NaN where Newton failed.
     Which root it reaches is not controlled: callers check it, and fall back to
     :func:`voronoi_vertices_all_roots_batch`.

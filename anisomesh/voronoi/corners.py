@@ -5,8 +5,8 @@ degree angle in a 10:1 stretched metric.  An input angle is therefore measured, 
 angles are, by the metric of its apex (the tangents of the two curves mapped by F_apex).  A
 corner whose angle inside the domain is below 60 degrees is a *small input angle*: Voronoi
 refinement cannot remove the small triangle angles it forces, so the engine protects it with
-concentric shells and the triangles it forces are exempt from the angle bound (DESIGN.md
-section 2).  The verifier uses the same definition.
+concentric shells and the triangles it forces are exempt from the angle bound (docs/design.md
+section 2.3).  The verifier uses the same definition.
 
 An angle small in the metric on the side *away* from the domain (a right-angled corner of a
 hole, seen by a metric stretched across it) needs the shells too, though it forces no

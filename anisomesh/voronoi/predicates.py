@@ -1,6 +1,6 @@
 """Vectorised anisotropic predicates: metric distances, Voronoi vertices, angles, wedges.
 
-Conventions (DESIGN.md section 1): a site v with tensor M_v measures ``d_v(q)^2 =
+Conventions (docs/design.md section 1): a site v with tensor M_v measures ``d_v(q)^2 =
 (q - v)^T M_v (q - v)``.  The Voronoi vertex of sites (a, b, c) is a point q with
 ``d_a(q) = d_b(q) = d_c(q)``; its common squared distance is ``r2``.  All functions work on
 stacks: ``P`` has shape (n, 3, 2) (the three sites of n triangles) and ``M`` (n, 3, 2, 2).
@@ -133,7 +133,7 @@ def wedge_bisector_points(pa: np.ndarray, Ma: np.ndarray, pb: np.ndarray, Mb: np
     The boundary through a is ``{q : (q-a)^T M_a (b-a) = 0}``, a line; on it the bisector
     equation is a quadratic in the line parameter.  Returns (k, 4, 2): two roots per line,
     NaN where there is none.  A Voronoi arc of (a, b) leaves the wedge exactly where it
-    crosses one of these points (DESIGN.md section 3: wedges are tested on arcs).  The
+    crosses one of these points (docs/design.md section 3.7: wedges are tested on arcs).  The
     verifier computes the same points with its own code on purpose: it must not trust the
     engine's.
     """

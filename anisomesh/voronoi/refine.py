@@ -1,4 +1,4 @@
-"""Voronoi refinement on a PRCG (seed paper steps 1-2, with the choices of DESIGN.md section 2).
+"""Voronoi refinement on a PRCG (seed paper steps 1-2; docs/design.md sections 2, 3.7).
 
 The driver keeps a :class:`DualTriangulation` whose curve edges are flagged, evaluates every
 new triangle once (Voronoi vertex, local nearest-site test, wedge, quality, size, curve

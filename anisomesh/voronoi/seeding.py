@@ -1,4 +1,4 @@
-"""Metric-aware packing of interior sites (DESIGN.md section 3, step c).
+"""Metric-aware packing of interior sites (docs/design.md section 3.3).
 
 Starting refinement from the bare curve sites makes the anisotropic diagram wild: huge
 triangles whose sites disagree about size and direction, many of them without any Voronoi
