@@ -24,7 +24,10 @@ Checks (``Failure.check`` names):
   vertices of its two triangles, or from the vertex to the curve for a boundary edge) lie in
   ``wedge(v1, v2)`` of their owners.
 - ``quality.angle``: every angle of every triangle, measured by each of its three vertices'
-  metrics, >= ``min_angle``, except triangles exempt because of small input angles.
+  metrics, >= ``min_angle``, except triangles exempt because of small input angles;
+  ``quality.floor``: an exempt triangle's angles still reach asin((sqrt 3/2) sin(phi/2)), phi
+  the smallest input angle (in the apex's metric) behind its exemption, the floor of Delaunay
+  refinement with concentric shells.
 
 Distances: site w measures ``d_w(q)^2 = (q - w)^T M_w (q - w)`` with ``M_w = metric(w)``.
 "Nearest" ties are accepted within 1e-9 relative: a site w is closer than r when
@@ -905,25 +908,42 @@ class _Verifier:
         poor_at = np.any(ang < self.min_angle - 1e-9, axis=1)               # (T, 3) by vertex
         small = self._small_angles()
         exempt_ok = np.zeros_like(poor_at)
+        # the smallest input angle (radians, in the apex's metric) behind each exemption: an
+        # exempt triangle may not go below the floor of Delaunay refinement with concentric
+        # shells, asin((sqrt 3 / 2) sin(phi / 2)) (docs/design.md section 2)
+        phi = np.full(len(T), np.inf)
         if small:
             d = self.domain
             vnode = getattr(self, "vertex_node", None)
             if vnode is None:
                 vnode = cKDTree(P).query(np.asarray(d.vertices, dtype=float).reshape(-1, 2), k=1)[1]
-            apex = np.unique([vnode[s[0]] for s in small if vnode[s[0]] >= 0]).astype(np.int64)
+            apex_phi: Dict[int, float] = {}
+            for s in small:
+                if vnode[s[0]] >= 0:
+                    a = int(vnode[s[0]])
+                    apex_phi[a] = min(apex_phi.get(a, np.inf), float(s[3]))
+            apex = np.array(sorted(apex_phi), dtype=np.int64)
             exempt_ok |= np.isin(T, apex)
+            for a, ang_a in apex_phi.items():
+                at = (T == a).any(axis=1)
+                phi[at] = np.minimum(phi[at], ang_a)
             pc = np.asarray(d.piece_curve)
-            pairs = {_tup(sorted((int(pc[s[1]]), int(pc[s[2]])))) for s in small}
-            pairs = {p for p in pairs if p[0] != p[1]}
+            pair_phi: Dict[Tuple[int, int], float] = {}
+            for s in small:
+                key = _tup(sorted((int(pc[s[1]]), int(pc[s[2]]))))
+                if key[0] != key[1]:
+                    pair_phi[key] = min(pair_phi.get(key, np.inf), float(s[3]))
             n = len(P)
-            for c1, c2 in sorted(pairs):
+            for (c1, c2), ang_p in sorted(pair_phi.items()):
                 on1 = np.zeros(n, dtype=bool)
                 on2 = np.zeros(n, dtype=bool)
                 on1[self.E[self.EC == c1].ravel()] = True
                 on2[self.E[self.EC == c2].ravel()] = True
                 for i in range(3):
                     x, y = T[:, (i + 1) % 3], T[:, (i + 2) % 3]
-                    exempt_ok[:, i] |= (on1[x] & on2[y]) | (on2[x] & on1[y])
+                    spans = (on1[x] & on2[y]) | (on2[x] & on1[y])
+                    exempt_ok[:, i] |= spans
+                    phi[spans] = np.minimum(phi[spans], ang_p)
         poor = poor_at.any(axis=1)
         exempt = poor & ~np.any(poor_at & ~exempt_ok, axis=1)
         fail = poor & ~exempt
@@ -932,8 +952,18 @@ class _Verifier:
         rep.add_many("quality.angle", fail,
                      lambda i: f"triangle {i} {_tup(T[i])}: angle {tmin[i]:.3f} deg < {self.min_angle} deg",
                      lambda i: cen[i], lambda i: (i,))
+        floor = np.degrees(np.arcsin(0.5 * math.sqrt(3.0) * np.sin(0.5 * np.minimum(phi, np.pi))))
+        below = exempt & (tmin < floor - 1e-9)
+        rep.add_many("quality.floor", below,
+                     lambda i: (f"exempt triangle {i} {_tup(T[i])}: angle {tmin[i]:.3f} deg below the "
+                                f"small-corner floor {floor[i]:.3f} deg (input angle "
+                                f"{math.degrees(phi[i]):.2f} deg)"),
+                     lambda i: cen[i], lambda i: (i,))
         f = rep.figures
         f["exempt"] = int(exempt.sum())
+        if exempt.any():
+            f["exempt_angle_min"] = float(tmin[exempt].min())
+            f["exempt_floor_margin"] = float((tmin - floor)[exempt].min())
         f["mesh_exempt"] = int(np.count_nonzero(np.asarray(self.mesh.exempt))) \
             if np.size(self.mesh.exempt) else 0
         f["small_input_angles"] = len(small)

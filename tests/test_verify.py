@@ -284,6 +284,26 @@ def test_small_input_angle_exemptions():
     assert rep.counts.get("quality.angle") == 2 and rep.figures["exempt"] == 1
 
 
+def test_exempt_triangle_below_the_small_corner_floor_fails():
+    """An apex triangle of a 30 degree corner may be poor, but not below the shell floor
+    asin((sqrt 3/2) sin 15 deg) = 12.95 deg: a 3.1 degree sliver at the apex is reported."""
+    c30, s30 = np.cos(np.pi / 6), np.sin(np.pi / 6)
+    A, B, C = (0.0, 0.0), (1.0, 0.0), (c30, s30)
+    curves = [Segment(A, B), Segment(B, C), Segment(C, A)]
+    domain = Domain(curves)
+    P = np.array([A, B, C, curves[0].point(0.5), curves[2].point(0.95)])
+    T = np.array([[0, 3, 4], [3, 1, 2], [3, 2, 4]])      # thin apex triangle, far, shell
+    mesh = Mesh(points=P, triangles=T, regions=np.zeros(3, dtype=np.int64),
+                edges=np.array([[0, 3], [3, 1], [1, 2], [2, 4], [4, 0]]),
+                edge_curve=np.array([0, 0, 1, 2, 2]),
+                edge_params=np.array([[0, .5], [.5, 1], [0, 1], [0, .95], [.95, 1]]),
+                exempt=np.zeros(3, dtype=bool), curves=curves)
+    rep = verify(mesh, domain, constant(np.eye(2)), min_angle=20.0, check_delaunay=False)
+    assert rep.counts.get("quality.floor") == 1, str(rep)
+    assert "12.95" in [f.message for f in rep.failures if f.check == "quality.floor"][0]
+    assert rep.figures["exempt_floor_margin"] < 0
+
+
 def graded_metric(xy):
     """Rotating, graded anisotropic metric: a uniform lattice is far from its Delaunay mesh."""
     xy = np.atleast_2d(xy)
