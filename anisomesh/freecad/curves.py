@@ -35,6 +35,16 @@ class PartCurve:
         self.t0 = float(geometry.FirstParameter)
         self.t1 = float(geometry.LastParameter)
 
+    def breaks(self) -> np.ndarray:
+        """Interior knots of a B-spline, where it is less smooth (quadrature panels end there:
+        :mod:`anisomesh.geometry.ops`); no breaks for the other geometry types."""
+        knots = getattr(self.geometry, "getKnots", None)
+        if knots is None:
+            return np.zeros(0)
+        k = np.asarray(knots(), dtype=float)
+        lo, hi = min(self.t0, self.t1), max(self.t0, self.t1)
+        return np.unique(k[(k > lo) & (k < hi)])
+
     def describe(self) -> str:
         """Human-readable name for messages: ``"sketch geometry 3 (ArcOfCircle)"``."""
         return f"sketch geometry {self.geo_index} ({self.type_name})"

@@ -124,3 +124,22 @@ def test_external_geometry_counts_only_when_defining(doc):
     P = r.mesh.points[r.mesh.triangles]
     u, w = P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]
     assert abs(0.5 * np.abs(u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]).sum() - 800.0) < 1e-6 * 800.0
+
+
+def test_part_bspline_area_is_exact_across_its_knots():
+    """A circle as a rational Part B-spline (interior knots): the Domain's area is pi r^2 to
+    round-off, because quadrature panels end at the knots the curve reports."""
+    import math
+    import Part
+    import anisomesh
+    from anisomesh.freecad.curves import PartCurve
+
+    r, w = 5.0, math.sqrt(0.5)               # four rational quadratic quarter arcs
+    corners = [(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1), (1, 0)]
+    spline = Part.BSplineCurve()
+    spline.buildFromPolesMultsKnots([FreeCAD.Vector(1 + r * x, 2 + r * y, 0) for x, y in corners],
+                                    [3, 2, 2, 2, 3], [0.0, 1.0, 2.0, 3.0, 4.0], False, 2,
+                                    [1, w, 1, w, 1, w, 1, w, 1])
+    curve = PartCurve(spline, 0)
+    assert list(curve.breaks()) == [1.0, 2.0, 3.0]
+    assert abs(anisomesh.Domain([curve]).area - math.pi * 25.0) < 1e-11 * math.pi * 25.0
