@@ -5,8 +5,9 @@ FreeCADGui); :mod:`anisomesh.freecad.locate` does not, and puts FreeCAD on ``sys
 plain Python.  Public entry points (resolved lazily so that ``locate`` can run first):
 
 - :func:`mesh_sketch` (``anisomesh.freecad.api``): mesh a sketch from a script.
-- :func:`make_mesh_object` (``anisomesh.freecad.feature``): the ``Fem::FemMeshObjectPython``
-  document object that FEM analyses use like their Gmsh/Netgen meshes.
+- :func:`make_mesh_object` (``anisomesh.freecad.objects``): creates the
+  ``Fem::FemMeshObjectPython`` document object (:mod:`anisomesh.freecad.feature`) that FEM
+  analyses use like their Gmsh/Netgen meshes.
 - :class:`MeshSettings` (``anisomesh.freecad.settings``).
 """
 from __future__ import annotations
@@ -19,7 +20,7 @@ def __getattr__(name):  # PEP 562 lazy re-exports
         from .api import mesh_sketch
         return mesh_sketch
     if name == "make_mesh_object":
-        from .feature import make_mesh_object
+        from .objects import make_mesh_object
         return make_mesh_object
     if name == "MeshSettings":
         from .settings import MeshSettings

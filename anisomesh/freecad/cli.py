@@ -57,7 +57,7 @@ def _find_sketch(doc, name: str):
 
 
 def _mesh_object_of(sketch):
-    from .feature import make_mesh_object
+    from .objects import make_mesh_object
     for o in sketch.Document.Objects:
         if getattr(getattr(o, "Proxy", None), "Type", "") == "Fem::FemMeshAnisomesh" and o.Sketch == sketch:
             return o
@@ -84,7 +84,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     ensure_freecad()
     import FreeCAD
     from ..errors import AnisomeshError
-    from .feature import apply_settings, settings_from
+    from .settings import apply_settings, settings_from
     try:
         if args.command == "example":
             from .example import EXAMPLE_SETTINGS, example_sketch

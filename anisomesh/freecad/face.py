@@ -5,7 +5,8 @@ A ``Part::FeaturePython`` whose shape is the bullseye face of the sketch's close
 ``Part::Face`` it never fails a recompute: when the sketch bounds no valid face it keeps the
 previous shape and warns, so that the mesh object that depends on it still runs and reports
 the sketch error with geometry indices.  Stored in documents as
-``anisomesh.freecad.face.SketchFace``: never move or rename.
+``anisomesh.freecad.face.SketchFace``: never move or rename.  No GUI code: the factory
+:func:`anisomesh.freecad.objects.make_face` creates the object and its view provider.
 """
 from __future__ import annotations
 
@@ -71,12 +72,3 @@ class SketchFace:
     def __setstate__(self, state):
         return None
 
-
-def make_face(sketch, name=None):
-    """The face object of ``sketch`` (not yet recomputed)."""
-    obj = sketch.Document.addObject("Part::FeaturePython", name or f"{sketch.Name}_Face")
-    SketchFace(obj)
-    obj.Sketch = sketch
-    if FreeCAD.GuiUp:
-        obj.ViewObject.Proxy = 0   # the plain Part view provider, no Python proxy to store
-    return obj

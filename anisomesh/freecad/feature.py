@@ -9,6 +9,10 @@ meshes the sketch with :func:`anisomesh.freecad.mesh_sketch`; a failed recompute
 previous mesh, writes the reason into ``Status`` and the report view, and marks the object
 invalid.  This module's path (``anisomesh.freecad.feature``) and the class name ``AnisoMesh``
 are stored in saved documents: never move or rename them.
+
+Like FEM's object modules it holds no GUI code, so documents open and recompute under
+``freecadcmd``; :func:`anisomesh.freecad.objects.make_mesh_object` creates the object and, in
+the GUI, its view provider.
 """
 from __future__ import annotations
 
@@ -17,69 +21,21 @@ from typing import Callable, Optional
 import FreeCAD
 
 from ..errors import AnisomeshError
-from .face import make_face
-from .settings import SIZE_MODES, MeshSettings
+from .settings import ELEMENT_ORDERS, SETTING_PROPERTIES, SIZE_MODES, MeshSettings, apply_settings, settings_from
 
-#: ``ElementOrder`` values, as FEM's Gmsh object spells them.
-ELEMENT_ORDERS = ("1st", "2nd")
-
-#: (property type, name, group, tooltip, MeshSettings field or None) for every property.
+#: (property type, name, group, tooltip) of every property: links, settings, results.
 PROPERTIES = (
-    ("App::PropertyLink", "Sketch", "Mesh", "Sketcher::SketchObject to mesh", None),
-    ("App::PropertyLinkGlobal", "Shape", "Mesh", "Face built from the sketch (FEM constraints refer to its edges)", None),
-    ("App::PropertyEnumeration", "SizeMode", "Metric", "Constant sizes, or sizes as expressions in x, y", "size_mode"),
-    ("App::PropertyLength", "H1", "Metric", "Element size along the direction Angle", "h1"),
-    ("App::PropertyLength", "H2", "Metric", "Element size across the direction Angle", "h2"),
-    ("App::PropertyAngle", "Angle", "Metric", "Direction of H1, from the sketch x axis", "angle"),
-    ("App::PropertyString", "H1Expression", "Metric", "Size along the direction, expression in x, y (sketch mm)", "h1_expr"),
-    ("App::PropertyString", "H2Expression", "Metric", "Size across the direction, expression in x, y (sketch mm)", "h2_expr"),
-    ("App::PropertyString", "AngleExpression", "Metric", "Direction of H1 in radians, expression in x, y", "angle_expr"),
-    ("App::PropertyIntegerList", "BoundaryLayerGeometry", "Boundary layer",
-     "Sketch geometry indices (Edge n = index n-1) the boundary layer grows from; empty: none", "bl_geometry"),
-    ("App::PropertyLength", "BoundaryLayerNormal", "Boundary layer", "Thickness of the first layer", "bl_normal"),
-    ("App::PropertyFloat", "BoundaryLayerGrowth", "Boundary layer", "Growth factor from one layer to the next (>= 1)", "bl_growth"),
-    ("App::PropertyLength", "BoundaryLayerTangent", "Boundary layer", "Element size along the layer's curves", "bl_tangent"),
-    ("App::PropertyAngle", "MinAngle", "Quality", "Smallest triangle angle, measured in the metric", "min_angle"),
-    ("App::PropertyFloat", "Gradation", "Quality", "Metric gradation bound (0 switches grading off)", "gradation"),
-    ("App::PropertyInteger", "MaxSites", "Quality", "Site budget: meshing stops with an error beyond it", "max_sites"),
-    ("App::PropertyEnumeration", "ElementOrder", "Quality", "1st: tria3; 2nd: tria6 with mid-side nodes on the curves", "order"),
-    ("App::PropertyInteger", "NodeCount", "Results", "Nodes of the mesh (read-only)", None),
-    ("App::PropertyInteger", "TriangleCount", "Results", "Triangles of the mesh (read-only)", None),
-    ("App::PropertyFloat", "MinMetricAngle", "Results", "Smallest angle in degrees, measured in the metric (read-only)", None),
-    ("App::PropertyFloat", "MeshingTime", "Results", "Wall time of the last meshing in seconds (read-only)", None),
-    ("App::PropertyString", "Status", "Results", "Outcome of the last meshing (read-only)", None),
+    ("App::PropertyLink", "Sketch", "Mesh", "Sketcher::SketchObject to mesh"),
+    ("App::PropertyLinkGlobal", "Shape", "Mesh", "Face built from the sketch (FEM constraints refer to its edges)"),
+) + tuple(row[:4] for row in SETTING_PROPERTIES) + (
+    ("App::PropertyInteger", "NodeCount", "Results", "Nodes of the mesh (read-only)"),
+    ("App::PropertyInteger", "TriangleCount", "Results", "Triangles of the mesh (read-only)"),
+    ("App::PropertyFloat", "MinMetricAngle", "Results",
+     "Smallest angle in degrees, measured in the graded metric the mesh was made for (read-only)"),
+    ("App::PropertyFloat", "MeshingTime", "Results", "Wall time of the last meshing in seconds (read-only)"),
+    ("App::PropertyString", "Status", "Results", "Outcome of the last meshing (read-only)"),
 )
 RESULTS = ("NodeCount", "TriangleCount", "MinMetricAngle", "MeshingTime", "Status")
-
-
-def settings_from(obj) -> MeshSettings:
-    """The :class:`MeshSettings` stored in ``obj``'s properties."""
-    def val(x):
-        return float(x.Value) if hasattr(x, "Value") else x
-    kw = {}
-    for _, name, _, _, key in PROPERTIES:
-        if key is None:
-            continue
-        v = getattr(obj, name)
-        if key == "order":
-            v = ELEMENT_ORDERS.index(v) + 1
-        elif key == "bl_geometry":
-            v = list(v)
-        else:
-            v = val(v)
-        kw[key] = v
-    return MeshSettings(**kw)
-
-
-def apply_settings(obj, settings: MeshSettings) -> None:
-    """Write ``settings`` into ``obj``'s properties."""
-    for _, name, _, _, key in PROPERTIES:
-        if key is None:
-            continue
-        v = getattr(settings, key)
-        if key == "order":
-            v = ELEMENT_ORDERS[int(v) - 1]
-        setattr(obj, name, v)
 
 
 class AnisoMesh:
@@ -95,7 +51,7 @@ class AnisoMesh:
 
     @staticmethod
     def _add_properties(obj) -> None:
-        for ptype, name, group, tip, _ in PROPERTIES:
+        for ptype, name, group, tip in PROPERTIES:
             if not hasattr(obj, name):
                 obj.addProperty(ptype, name, group, tip)
                 if name == "SizeMode":
@@ -129,6 +85,13 @@ class AnisoMesh:
         return None
 
 
+def sketch_of(obj):
+    """``obj.Sketch``; AnisomeshError naming the object when it links none."""
+    if obj.Sketch is None:
+        raise AnisomeshError(f"{obj.Label}: no sketch to mesh (set the Sketch property)")
+    return obj.Sketch
+
+
 def run(obj, progress: Optional[Callable[[float, str], Optional[bool]]] = None):
     """Mesh ``obj.Sketch`` with ``obj``'s settings and store the result in ``obj``.
 
@@ -138,13 +101,22 @@ def run(obj, progress: Optional[Callable[[float, str], Optional[bool]]] = None):
     from .api import mesh_sketch
 
     try:
-        if obj.Sketch is None:
-            raise AnisomeshError(f"{obj.Label}: no sketch to mesh (set the Sketch property)")
-        result = mesh_sketch(obj.Sketch, settings_from(obj), progress=progress)
+        result = mesh_sketch(sketch_of(obj), settings_from(obj), progress=progress)
     except (AnisomeshError, ValueError) as exc:
-        obj.Status = f"Failed: {exc}"
-        FreeCAD.Console.PrintError(f"{obj.Label}: meshing failed: {exc}\n")
+        record_failure(obj, exc)
         raise
+    record_result(obj, result)
+    return result
+
+
+def record_failure(obj, exc: Exception) -> None:
+    """Say in ``Status`` and the report view why meshing ``obj`` failed (the mesh stays)."""
+    obj.Status = f"Failed: {exc}"
+    FreeCAD.Console.PrintError(f"{obj.Label}: meshing failed: {exc}\n")
+
+
+def record_result(obj, result) -> None:
+    """Store a :class:`~anisomesh.freecad.api.SketchMesh` in ``obj``: ``FemMesh`` and results."""
     obj.FemMesh = result.femmesh
     obj.NodeCount = int(result.femmesh.NodeCount)
     obj.TriangleCount = int(result.mesh.n_triangles)
@@ -154,46 +126,3 @@ def run(obj, progress: Optional[Callable[[float, str], Optional[bool]]] = None):
                   f"({'tria6' if result.settings.order == 2 else 'tria3'}), "
                   f"min metric angle {obj.MinMetricAngle:.1f} deg, {obj.MeshingTime:.2f} s")
     FreeCAD.Console.PrintMessage(f"{obj.Label}: {obj.Status}\n")
-    return result
-
-
-def _active_analysis(doc):
-    """The GUI's active analysis, else the document's only FEM analysis, else None."""
-    if FreeCAD.GuiUp:
-        import FemGui
-        a = FemGui.getActiveAnalysis()
-        if a is not None and a.Document is doc:
-            return a
-    analyses = [o for o in doc.Objects if o.isDerivedFrom("Fem::FemAnalysis")]
-    return analyses[0] if len(analyses) == 1 else None
-
-
-def make_mesh_object(sketch, name: str = "AnisoMesh", analysis="active",
-                     settings: Optional[MeshSettings] = None, **options):
-    """Create the anisomesh mesh object of ``sketch`` (not yet recomputed).
-
-    ``analysis``: ``"active"`` joins the GUI's active FEM analysis (headless: the document's
-    only analysis) when there is one; an analysis object joins that one; None joins none.
-    ``settings``/``options`` as for :func:`anisomesh.freecad.mesh_sketch`.  Also creates the
-    linked face object (:mod:`anisomesh.freecad.face`).  Call ``doc.recompute()`` to mesh.
-    """
-    from dataclasses import replace
-
-    doc = sketch.Document
-    obj = doc.addObject("Fem::FemMeshObjectPython", name)
-    AnisoMesh(obj)
-    obj.Shape = make_face(sketch)
-    obj.Sketch = sketch
-    base = settings or MeshSettings()
-    apply_settings(obj, replace(base, **options) if options else base)
-    if FreeCAD.GuiUp:
-        from .gui.viewprovider import ViewProviderAnisoMesh
-        ViewProviderAnisoMesh(obj.ViewObject)
-        if "Faces & Wireframe" in obj.ViewObject.listDisplayModes():
-            obj.ViewObject.DisplayMode = "Faces & Wireframe"
-        obj.Shape.ViewObject.Visibility = False
-    if analysis == "active":
-        analysis = _active_analysis(doc)
-    if analysis is not None:
-        analysis.addObject(obj)
-    return obj

@@ -4,18 +4,43 @@ One :class:`MeshSettings` is shared by the document object (its properties), the
 :func:`anisomesh.freecad.mesh_sketch` and the task panel, so that the three build the same
 metric.  Lengths are in the sketch's units (FreeCAD: mm); ``angle`` is in degrees, as FreeCAD
 shows angles, while ``angle_expr`` follows :func:`anisomesh.metric.from_expressions` (radians).
+:data:`SETTING_PROPERTIES` names the document object's property of each field, and
+:func:`settings_from`/:func:`apply_settings` convert between the two; they only read and set
+attributes, so this module imports no FreeCAD.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import List
+from typing import Any, List
 
 from .. import metric as am
 from ..errors import MetricError
 
 #: Size modes of the base metric.
 SIZE_MODES = ("Constant", "Expressions")
+#: ``ElementOrder`` values of the document object, as FEM's Gmsh object spells them.
+ELEMENT_ORDERS = ("1st", "2nd")
+
+#: (property type, name, group, tooltip, MeshSettings field) of the document object's settings.
+SETTING_PROPERTIES = (
+    ("App::PropertyEnumeration", "SizeMode", "Metric", "Constant sizes, or sizes as expressions in x, y", "size_mode"),
+    ("App::PropertyLength", "H1", "Metric", "Element size along the direction Angle", "h1"),
+    ("App::PropertyLength", "H2", "Metric", "Element size across the direction Angle", "h2"),
+    ("App::PropertyAngle", "Angle", "Metric", "Direction of H1, from the sketch x axis", "angle"),
+    ("App::PropertyString", "H1Expression", "Metric", "Size along the direction, expression in x, y (sketch mm)", "h1_expr"),
+    ("App::PropertyString", "H2Expression", "Metric", "Size across the direction, expression in x, y (sketch mm)", "h2_expr"),
+    ("App::PropertyString", "AngleExpression", "Metric", "Direction of H1 in radians, expression in x, y", "angle_expr"),
+    ("App::PropertyIntegerList", "BoundaryLayerGeometry", "Boundary layer",
+     "Sketch geometry indices (Edge n = index n-1) the boundary layer grows from; empty: none", "bl_geometry"),
+    ("App::PropertyLength", "BoundaryLayerNormal", "Boundary layer", "Thickness of the first layer", "bl_normal"),
+    ("App::PropertyFloat", "BoundaryLayerGrowth", "Boundary layer", "Growth factor from one layer to the next (>= 1)", "bl_growth"),
+    ("App::PropertyLength", "BoundaryLayerTangent", "Boundary layer", "Element size along the layer's curves", "bl_tangent"),
+    ("App::PropertyAngle", "MinAngle", "Quality", "Smallest triangle angle, measured in the metric", "min_angle"),
+    ("App::PropertyFloat", "Gradation", "Quality", "Metric gradation bound (0 switches grading off)", "gradation"),
+    ("App::PropertyInteger", "MaxSites", "Quality", "Site budget: meshing stops with an error beyond it", "max_sites"),
+    ("App::PropertyEnumeration", "ElementOrder", "Quality", "1st: tria3; 2nd: tria6 with mid-side nodes on the curves", "order"),
+)
 
 
 @dataclass
@@ -74,3 +99,27 @@ class MeshSettings:
     def gradation_arg(self):
         """``gradation`` as ``anisomesh.generate`` takes it (None switches grading off)."""
         return None if not self.gradation else float(self.gradation)
+
+
+def settings_from(obj: Any) -> "MeshSettings":
+    """The :class:`MeshSettings` stored in the properties of ``obj`` (the document object)."""
+    kw = {}
+    for _, name, _, _, key in SETTING_PROPERTIES:
+        v = getattr(obj, name)
+        if key == "order":
+            v = ELEMENT_ORDERS.index(v) + 1
+        elif key == "bl_geometry":
+            v = list(v)
+        elif hasattr(v, "Value"):          # a FreeCAD quantity (length, angle)
+            v = float(v.Value)
+        kw[key] = v
+    return MeshSettings(**kw)
+
+
+def apply_settings(obj: Any, settings: "MeshSettings") -> None:
+    """Write ``settings`` into the properties of ``obj`` (the document object)."""
+    for _, name, _, _, key in SETTING_PROPERTIES:
+        v = getattr(settings, key)
+        if key == "order":
+            v = ELEMENT_ORDERS[int(v) - 1]
+        setattr(obj, name, v)

@@ -7,8 +7,7 @@ import FreeCAD
 import Part
 
 from anisomesh.freecad import make_mesh_object
-from anisomesh.freecad.feature import settings_from
-from anisomesh.freecad.settings import MeshSettings
+from anisomesh.freecad.settings import MeshSettings, settings_from
 
 from fc_sketches import lines_arcs_sketch
 

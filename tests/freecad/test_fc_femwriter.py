@@ -11,7 +11,7 @@ import Part
 
 from anisomesh.mesh import Mesh
 from anisomesh.freecad.femwriter import build_femmesh
-from anisomesh.freecad.face import make_face
+from anisomesh.freecad.objects import make_face
 from anisomesh.freecad.sketch import read_sketch
 
 V = FreeCAD.Vector

@@ -29,7 +29,7 @@ class MeshFromSketch:
         return FreeCAD.ActiveDocument is not None and selected_sketch() is not None
 
     def Activated(self) -> None:
-        from ..feature import make_mesh_object
+        from ..objects import make_mesh_object
         sketch = selected_sketch()
         doc = sketch.Document
         doc.openTransaction("Anisotropic mesh from sketch")

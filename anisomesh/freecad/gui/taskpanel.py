@@ -12,8 +12,8 @@ from PySide import QtCore, QtGui
 
 from ...errors import AnisomeshError
 from .. import resources
-from ..feature import apply_settings, run, settings_from
-from ..settings import SIZE_MODES, MeshSettings
+from ..feature import run
+from ..settings import SIZE_MODES, MeshSettings, apply_settings, settings_from
 from .overlay import MetricOverlay
 
 
