@@ -31,7 +31,9 @@ class SketchMesh:
     ``mesh`` is the 2-D first-order mesh in sketch coordinates (``mesh.curves`` evaluate the
     Part geometry); ``femmesh`` the ``Fem.FemMesh`` in global coordinates (order as asked);
     ``curve_geo[k]`` the sketch geometry index of ``mesh.curves[k]``; ``seconds`` the wall time
-    of meshing; ``min_metric_angle`` in degrees (see :mod:`anisomesh.freecad.quality`);
+    of meshing; ``metric`` the settings' metric, before the engine clamps and grades it into
+    ``mesh.metric``; ``min_metric_angle`` in degrees, measured in ``mesh.metric``, the metric
+    the angle guarantee holds in (see :mod:`anisomesh.freecad.quality`);
     ``edge_names[g]`` the name of the FEM groups of sketch geometry ``g`` (``Edge<i>`` after
     the face edge it lies on, ``SketchEdge<g+1>`` inside the face).
     """
@@ -126,4 +128,4 @@ def mesh_sketch(sketch, settings: Optional[MeshSettings] = None,
                             edge_names=edge_names)
     seconds = time.perf_counter() - start
     return SketchMesh(mesh, femmesh, sg, settings, curve_geo, metric, seconds,
-                      min_metric_angle(mesh, metric), edge_names)
+                      min_metric_angle(mesh, mesh.metric), edge_names)

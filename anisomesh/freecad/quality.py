@@ -3,7 +3,10 @@
 This is the quality figure the document object shows (``MinMetricAngle``): for every triangle
 and every one of its three vertices ``v``, the three angles are measured with the inner product
 ``M(v)``; the result is the minimum over all of them, in degrees.  Exempt triangles (small
-input angles between curves, ``Mesh.exempt``) are left out.
+input angles between curves, ``Mesh.exempt``) are left out.  Pass ``mesh.metric``, the metric
+after clamping and gradation: the engine's ``min_angle`` guarantee (and :func:`anisomesh.verify`)
+holds in it, not in the metric the settings describe (with a boundary layer the two can differ
+by a factor of two in angle).
 """
 from __future__ import annotations
 

@@ -114,3 +114,20 @@ def test_document_saved_with_the_former_part_link_is_migrated_to_shape(doc, tmp_
         assert o2.isValid(), o2.Status
     finally:
         FreeCAD.closeDocument(d2.Name)
+
+
+def test_min_metric_angle_is_the_guaranteed_figure_of_the_graded_metric(doc):
+    """``MinMetricAngle`` is the smallest angle in ``mesh.metric`` (graded: the metric the
+    min-angle guarantee and the verifier speak of), not in the settings' raw metric, from which
+    a graded boundary layer differs (there the raw figure is about 10 deg for MinAngle 20)."""
+    from anisomesh.freecad.feature import run
+    from anisomesh.freecad.sketch import build_domain
+    from anisomesh.verify import verify
+    obj = make_mesh_object(lines_arcs_sketch(doc), h1=4.0, h2=4.0, bl_geometry=[8], bl_normal=0.2,
+                           bl_growth=1.3, bl_tangent=1.0, order=1, analysis=None)
+    result = run(obj)
+    report = verify(result.mesh, build_domain(result.sketch_geometry), result.mesh.metric)
+    assert report.ok, report.failures[:3]
+    assert report.figures["exempt"] == 0
+    assert abs(obj.MinMetricAngle - report.figures["angle_min"]) < 1e-9
+    assert obj.MinMetricAngle >= obj.MinAngle.Value - 1e-9
