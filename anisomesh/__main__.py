@@ -176,9 +176,7 @@ def run(args: argparse.Namespace) -> int:
         partial = getattr(exc, "mesh", None)
         if partial is not None:
             _write(partial, args, f"{title} (partial)")
-        # refinement that stalls or is cancelled is a meshing failure, not bad input
-        failed = partial is not None or isinstance(exc, (RefinementError, Cancelled))
-        return EXIT_VERIFY if failed else EXIT_INPUT
+        return failure_code(exc)
     elapsed = time.perf_counter() - start
     print(f"{title}: {mesh.n_points} points, {mesh.n_triangles} triangles in {elapsed:.2f} s")
     kwargs = {"min_angle": opts["min_angle"]} if "min_angle" in opts else {}
@@ -187,6 +185,14 @@ def run(args: argparse.Namespace) -> int:
     print(str(report))
     _write(mesh, args, f"{title}: {mesh.n_triangles} triangles")
     return EXIT_OK if report.ok else EXIT_VERIFY
+
+
+def failure_code(exc: AnisomeshError) -> int:
+    """Exit code of an error :func:`anisomesh.generate` raised: ``EXIT_VERIFY`` (3) when
+    meshing itself failed (refinement stalled, was cancelled, or stopped with a partial mesh),
+    ``EXIT_INPUT`` (2) when the input was refused before meshing started."""
+    failed = getattr(exc, "mesh", None) is not None or isinstance(exc, (RefinementError, Cancelled))
+    return EXIT_VERIFY if failed else EXIT_INPUT
 
 
 def main(argv: Optional[List[str]] = None) -> int:

@@ -11,8 +11,11 @@ and joined to the document's only FEM analysis, when the sketch has none), saves
 (in place, or to ``--save``), and writes every ``-o`` file through ``FemMesh.write``
 (.unv, .inp, .vtk, .vtu, .med, .dat, .z88).  ``example`` builds the example sketch of
 :mod:`anisomesh.freecad.example` and writes ``example.FCStd``, ``example.inp``,
-``example.unv`` and ``example.png`` into ``--out``.  Exit status: 0 on success, 2 on a meshing
-or sketch error (message on stderr).
+``example.unv`` and ``example.png`` into ``--out``.  Exit status, as the core command line's
+(:mod:`anisomesh.__main__`): 0 on success; 2 for bad input (no such sketch, a sketch that
+cannot be meshed, a bad setting or expression, a budget exceeded before meshing); 3 when
+meshing failed (refinement stalled, was cancelled, or ran out of ``--max-sites``).  The message
+goes to stderr; the document keeps its previous mesh.
 """
 from __future__ import annotations
 
@@ -53,7 +56,7 @@ def _find_sketch(doc, name: str):
     for o in doc.Objects:
         if o.isDerivedFrom("Sketcher::SketchObject") and name in (o.Name, o.Label):
             return o
-    raise SystemExit(f"error: no sketch named {name!r} in {doc.FileName}")
+    raise ValueError(f"no sketch named {name!r} in {doc.FileName}")
 
 
 def _mesh_object_of(sketch):
@@ -83,6 +86,7 @@ def main(argv: Optional[List[str]] = None) -> int:
             stream.reconfigure(errors="backslashreplace")
     ensure_freecad()
     import FreeCAD
+    from ..__main__ import EXIT_INPUT, EXIT_OK, failure_code
     from ..errors import AnisomeshError
     from .settings import apply_settings, settings_from
     try:
@@ -115,11 +119,11 @@ def main(argv: Optional[List[str]] = None) -> int:
             written = [doc.FileName] + list(args.output)
     except (AnisomeshError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return failure_code(exc) if isinstance(exc, AnisomeshError) else EXIT_INPUT
     print(f"{obj.Label}: {obj.Status}")
     for path in written:
         print(f"wrote {path}")
-    return 0
+    return EXIT_OK
 
 
 if __name__ == "__main__":

@@ -132,6 +132,25 @@ def test_cli_meshes_a_saved_document(doc, tmp_path):
         FreeCAD.closeDocument(d2.Name)
     bad = run_cli(["mesh", path, "--sketch", "Outline", "--h1-expr", "2 +", "--size-mode", "Expressions"], tmp_path)
     assert bad.returncode == 2 and "error:" in bad.stderr
+    missing = run_cli(["mesh", path, "--sketch", "NoSuchSketch"], tmp_path)
+    assert missing.returncode == 2 and "no sketch named 'NoSuchSketch'" in missing.stderr
+
+
+def test_cli_exit_codes_follow_the_core_cli(doc, tmp_path):
+    """2 for input refused before meshing, 3 when meshing itself failed, as ``python -m
+    anisomesh`` (EXIT_INPUT, EXIT_VERIFY); the document keeps its previous mesh."""
+    from anisomesh.__main__ import EXIT_INPUT, EXIT_VERIFY
+    lines_arcs_sketch(doc, name="Outline")
+    path = str(tmp_path / "part.FCStd")
+    doc.saveAs(path)
+    FreeCAD.closeDocument(doc.Name)
+    args = ["mesh", path, "--sketch", "Outline", "--h1", "3", "--h2", "1.5", "--order", "1"]
+    # the metric asks for ~390 triangles (~195 sites); min angle 34 deg needs ~600 sites
+    stalled = run_cli(args + ["--min-angle", "34", "--max-sites", "250"], tmp_path)
+    assert stalled.returncode == EXIT_VERIFY, stalled.stderr
+    assert "refinement reached max_sites=250" in stalled.stderr
+    refused = run_cli(args + ["--max-sites", "100"], tmp_path)     # the estimate is above the budget
+    assert refused.returncode == EXIT_INPUT and "more than max_sites=100" in refused.stderr
 
 
 def test_cli_example(tmp_path):
