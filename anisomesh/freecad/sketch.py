@@ -3,12 +3,12 @@
 Every non-construction geometry is read in the sketch plane: curves become :class:`PartCurve`
 objects evaluated by the Part kernel, ``Part.Point`` geometries become embedded sites.  The
 sketch's global placement maps sketch ``(x, y, 0)`` to document coordinates; FEM nodes are
-written through it.  Errors from :class:`anisomesh.Domain` (which speak of curve indices) are
-re-raised as :class:`SketchError` naming the *sketch geometry* indices and what is wrong.
+written through it.  Errors from :class:`anisomesh.Domain` (whose fields hold the indices of its
+curve list) are re-raised as :class:`SketchError` naming the *sketch geometry* indices and what
+is wrong.
 """
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass, field
 from typing import List, Optional, Sequence, Tuple
 
@@ -142,8 +142,7 @@ def dangling_ends(sg: SketchGeometry, rtol: float = 1e-7) -> List[Tuple[int, Tup
         ends += [a, b]
         owner += [c.geo_index, c.geo_index]
     ends = np.array(ends)
-    size = float(np.ptp(ends, axis=0).max()) if len(ends) > 1 else 1.0
-    tol = rtol * max(size, 1e-300)
+    tol = rtol * _size(sg)
     d = np.hypot(*(ends[:, None, :] - ends[None, :, :]).transpose(2, 0, 1))
     np.fill_diagonal(d, np.inf)
     # the two ends of one closed curve coincide: that is not a join
@@ -160,22 +159,53 @@ def dangling_ends(sg: SketchGeometry, rtol: float = 1e-7) -> List[Tuple[int, Tup
     return out
 
 
-def _translate(message: str, sg: SketchGeometry) -> str:
-    """Rewrite the Domain's ``curve k (...)`` names as sketch geometry names."""
-    for k in sorted(range(len(sg.curves)), reverse=True):   # "curve 12" before "curve 1"
-        c = sg.curves[k]
-        message = message.replace(f"curve {k} ({c.describe()})", c.describe())
-    return re.sub(r"\bcurve (\d+)\b",
-                  lambda m: (f"geometry {sg.curves[int(m.group(1))].geo_index}"
-                             if int(m.group(1)) < len(sg.curves) else m.group(0)), message)
+def _at(p: Sequence[float]) -> str:
+    return f"({p[0]:.6g}, {p[1]:.6g})"
+
+
+def _meeting(a: PartCurve, b: PartCurve, p: np.ndarray, tol: float) -> str:
+    """How curves ``a`` and ``b`` meet at ``p``, away from a shared end (the fields of the
+    Domain's IntersectionError): a T-junction when ``p`` is an end of one curve only, an
+    overlap (or touch) when their tangents there are parallel, else a crossing."""
+    at_end = [min(np.hypot(*(c.point(t) - p)) for t in (c.t0, c.t1)) <= tol for c in (a, b)]
+    if at_end[0] != at_end[1]:
+        end, other = (a, b) if at_end[0] else (b, a)
+        return (f"the end of {end.describe()} at {_at(p)} lies on {other.describe()} (a T-junction): "
+                f"split geometry {other.geo_index} there so that the curves share an end point")
+    da, db = (np.asarray(c.derivative(c.project(p)), dtype=float) for c in (a, b))
+    sin = abs(da[0] * db[1] - da[1] * db[0]) / max(np.hypot(*da) * np.hypot(*db), 1e-300)
+    how = "overlap or touch" if sin < 1e-3 else "cross"
+    return (f"{a.describe()} and {b.describe()} {how} at {_at(p)}; curves may only meet at their "
+            "end points")
+
+
+def _size(sg: SketchGeometry) -> float:
+    """The sketch's extent: the largest side of the bounding box of its curves' ends."""
+    ends = np.array([c.point(t) for c in sg.curves for t in (c.t0, c.t1)])
+    return max(float(np.ptp(ends, axis=0).max()), 1e-300)
+
+
+def _open_profile(label: str, sg: SketchGeometry, loose) -> SketchError:
+    """The error of an open profile: the loose ends, and how far apart the closest two are."""
+    where = "; ".join(f"the end of geometry {g} at {_at(p)}" for g, p in loose)
+    gap = ""
+    if len(loose) > 1:
+        xy = np.array([p for _, p in loose])
+        d = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
+        gap = f" (the closest two loose ends are {d[np.triu_indices(len(xy), 1)].min():.3g} apart)"
+    return SketchError(f"{label}: open profile, no closed region to mesh: {where} is joined to no "
+                       f"other geometry{gap}", geometry=[g for g, _ in loose], point=loose[0][1])
 
 
 def build_domain(sg: SketchGeometry):
     """The :class:`anisomesh.Domain` of the sketch, with errors naming sketch geometry indices.
 
-    Raises :class:`SketchError` (``geometry``: the indices concerned) for curves that cross,
-    overlap, meet in a T-junction or intersect themselves, for an open profile (naming the
-    geometry whose end is loose), and for invalid single curves.
+    Raises :class:`SketchError` (``geometry``: the indices concerned, ``point``: where, in
+    sketch coordinates) for curves that cross, overlap, meet in a T-junction or intersect
+    themselves, for an open profile (naming the geometry whose end is loose), and for invalid
+    single curves.  The messages are built from the Domain errors' fields (curve indices and
+    point), mapped to the sketch's geometry; where a field is all the Domain gives (a single
+    invalid curve), its own explanation follows the sketch geometry's name.
     """
     from ..geometry.domain import Domain
 
@@ -183,25 +213,23 @@ def build_domain(sg: SketchGeometry):
     try:
         return Domain(sg.curves, [tuple(p) for p in sg.points])
     except IntersectionError as exc:
-        geos = sorted({sg.curves[c].geo_index for c in exc.curves if 0 <= c < len(sg.curves)})
-        raise SketchError(f"{label}: {_translate(str(exc), sg)} (sketch coordinates); curves may "
-                          f"only meet at their end points", geometry=geos, point=exc.point) from exc
+        a, b = (sg.curves[c] for c in exc.curves[:2])
+        p = np.asarray(exc.point, dtype=float)
+        what = (f"{a.describe()} intersects itself at {_at(p)}" if a is b
+                else _meeting(a, b, p, 1e-7 * _size(sg)))
+        raise SketchError(f"{label}: {what} (sketch coordinates)",
+                          geometry=sorted({a.geo_index, b.geo_index}), point=exc.point) from exc
     except NoRegionError as exc:
         loose = dangling_ends(sg)
         if loose:
-            where = "; ".join(f"the end of geometry {g} at ({x:.6g}, {y:.6g})" for g, (x, y) in loose)
-            hint = str(exc).split("; the closest", 1)
-            extra = f" (the closest{hint[1]})" if len(hint) == 2 else ""
-            raise SketchError(f"{label}: open profile, no closed region to mesh: {where} "
-                              f"is joined to no other geometry{extra}", geometry=[g for g, _ in loose],
-                              point=loose[0][1]) from exc
-        raise SketchError(f"{label}: {_translate(str(exc), sg)}") from exc
+            raise _open_profile(label, sg, loose) from exc
+        raise SketchError(f"{label}: the curves bound no closed region to mesh") from exc
     except GeometryError as exc:
         if exc.curve is not None and 0 <= exc.curve < len(sg.curves):
             c = sg.curves[exc.curve]
-            raise SketchError(f"{label}: {c.describe()} is invalid: {_translate(str(exc), sg)}",
+            raise SketchError(f"{label}: {c.describe()} cannot be meshed: {exc}",
                               geometry=(c.geo_index,)) from exc
-        raise SketchError(f"{label}: {_translate(str(exc), sg)}") from exc
+        raise SketchError(f"{label}: {exc}") from exc
 
 
 def geometry_near(sg: SketchGeometry, global_point) -> int:
