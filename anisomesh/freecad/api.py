@@ -89,6 +89,50 @@ def _edge_names(sketch, mesh: Mesh, curve_geo: List[int], sg: SketchGeometry) ->
     return face_edge_names(face, mid, 1e-6 * size + 1e-7)
 
 
+@dataclass
+class ComputedMesh:
+    """What :func:`compute_mesh` returns: the engine's mesh, the settings' metric, and when
+    meshing started (``time.perf_counter``), so that ``SketchMesh.seconds`` spans both phases."""
+
+    mesh: Mesh
+    metric: Callable
+    started: float
+
+
+def compute_mesh(sg: SketchGeometry, settings: MeshSettings,
+                 progress: Optional[Callable[[float, str], Optional[bool]]] = None) -> ComputedMesh:
+    """The long part of meshing a sketch: its Domain, its metric and :func:`anisomesh.generate`.
+
+    Touches no document: it only evaluates the curves of ``sg``, which own copies of the
+    sketch's Part geometry (``sketch.Geometry`` hands out copies), so a worker thread may run
+    it while the GUI thread goes on (:mod:`anisomesh.freecad.background`).
+    """
+    from ..engine import generate
+
+    started = time.perf_counter()
+    domain = build_domain(sg)
+    metric = settings.metric(sg)
+    mesh = generate(domain, metric, min_angle=float(settings.min_angle),
+                    gradation=settings.gradation_arg, max_sites=int(settings.max_sites),
+                    progress=progress)
+    return ComputedMesh(mesh, metric, started)
+
+
+def finish_mesh(sketch, sg: SketchGeometry, settings: MeshSettings, computed: ComputedMesh) -> SketchMesh:
+    """The FEM side of meshing a sketch: FEM group names after the sketch's face and the
+    ``Fem.FemMesh``.  Reads the sketch's shape and builds FreeCAD objects: run it in the
+    thread that owns the document (the GUI thread)."""
+    mesh = computed.mesh
+    curve_geo = _curve_geo(mesh)
+    edge_names = _edge_names(sketch, mesh, curve_geo, sg)
+    femmesh = build_femmesh(mesh, curve_geo, sg.to_global, order=settings.order,
+                            point_geo=sg.point_geo, point_nodes=_point_nodes(mesh, sg),
+                            edge_names=edge_names)
+    seconds = time.perf_counter() - computed.started
+    return SketchMesh(mesh, femmesh, sg, settings, curve_geo, computed.metric, seconds,
+                      min_metric_angle(mesh, mesh.metric), edge_names)
+
+
 def mesh_sketch(sketch, settings: Optional[MeshSettings] = None,
                 progress: Optional[Callable[[float, str], Optional[bool]]] = None,
                 **options) -> SketchMesh:
@@ -98,6 +142,8 @@ def mesh_sketch(sketch, settings: Optional[MeshSettings] = None,
     ``h1=5, h2=1, angle=30, bl_geometry=[4], bl_normal=0.5, order=2``) choose the metric and
     quality; keywords override ``settings``.  ``progress(fraction, message)`` is passed to
     :func:`anisomesh.generate`; returning False cancels (``anisomesh.errors.Cancelled``).
+    The phases: :func:`~anisomesh.freecad.sketch.read_sketch`, :func:`compute_mesh` (no
+    document access), :func:`finish_mesh`.
 
     Raises :class:`~anisomesh.freecad.sketch.SketchError` for sketch problems (naming the
     geometry index), and the engine's errors (:mod:`anisomesh.errors`) otherwise.
@@ -111,21 +157,7 @@ def mesh_sketch(sketch, settings: Optional[MeshSettings] = None,
                              bl_normal=0.3, bl_growth=1.2, bl_tangent=2)
         result.write("plate.inp")
     """
-    from ..engine import generate
-
-    settings = replace(settings or MeshSettings(), **options) if options else (settings or MeshSettings())
+    base = settings or MeshSettings()
+    settings = replace(base, **options) if options else base
     sg = read_sketch(sketch)
-    domain = build_domain(sg)
-    metric = settings.metric(sg)
-    start = time.perf_counter()
-    mesh = generate(domain, metric, min_angle=float(settings.min_angle),
-                    gradation=settings.gradation_arg, max_sites=int(settings.max_sites),
-                    progress=progress)
-    curve_geo = _curve_geo(mesh)
-    edge_names = _edge_names(sketch, mesh, curve_geo, sg)
-    femmesh = build_femmesh(mesh, curve_geo, sg.to_global, order=settings.order,
-                            point_geo=sg.point_geo, point_nodes=_point_nodes(mesh, sg),
-                            edge_names=edge_names)
-    seconds = time.perf_counter() - start
-    return SketchMesh(mesh, femmesh, sg, settings, curve_geo, metric, seconds,
-                      min_metric_angle(mesh, mesh.metric), edge_names)
+    return finish_mesh(sketch, sg, settings, compute_mesh(sg, settings, progress))

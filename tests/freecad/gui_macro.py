@@ -1,10 +1,12 @@
 # Run inside the real FreeCAD GUI (under xvfb-run) by test_fc_gui.py; not a pytest module.
 # Loads the Anisomesh workbench, makes a sketch, runs "Anisotropic mesh from sketch" on it,
-# presses Mesh in the task panel, saves a screenshot and writes the findings as JSON to
-# $ANISOMESH_GUI_RESULT.  Exits FreeCAD when done.
+# presses Mesh in the task panel, cancels a mesh, tries to close the dialog under a running
+# mesh, saves a screenshot and writes the findings as JSON to $ANISOMESH_GUI_RESULT.  Exits
+# FreeCAD when done.
 import json
 import os
 import sys
+import time
 import traceback
 
 import FreeCAD
@@ -19,6 +21,35 @@ mesh_too = os.environ.get("ANISOMESH_GUI_MESH", "1") == "1"
 def step(name, value=True):
     result["steps"].append(name)
     result[name] = value
+
+
+def run_events(tp, seconds=120.0, check=None):
+    """Let the GUI run (processEvents) until the panel's mesh has ended; a 10 ms timer shows
+    how promptly the GUI thread handled events meanwhile.  ``check()`` runs on every turn.
+    Returns (seconds the mesh ran, timer ticks, longest gap between ticks in seconds)."""
+    from PySide import QtCore, QtGui
+    ticks = []
+    timer = QtCore.QTimer()
+    timer.setInterval(10)
+    timer.timeout.connect(lambda: ticks.append(time.perf_counter()))
+    timer.start()
+    start = time.perf_counter()
+    while tp.meshing and time.perf_counter() - start < seconds:
+        QtGui.QApplication.processEvents()
+        if check is not None:
+            check()
+        time.sleep(0.002)
+    ran = time.perf_counter() - start
+    timer.stop()
+    gaps = [b - a for a, b in zip([start] + ticks, ticks + [time.perf_counter()])]
+    return ran, len(ticks), max(gaps)
+
+
+def task_panel():
+    """The open dialog's TaskPanel (FreeCAD drops a closed dialog's ``form``)."""
+    from anisomesh.freecad.gui.taskpanel import TaskPanel
+    return [p for p in __import__("gc").get_objects()
+            if isinstance(p, TaskPanel) and getattr(p, "form", None) is not None][-1]
 
 
 try:
@@ -59,8 +90,7 @@ try:
     step("display_modes", [obj.ViewObject.DisplayMode] + list(obj.ViewObject.listDisplayModes()))
     panel = FreeCADGui.Control.activeDialog()
     step("task_panel_open", bool(panel))
-    from anisomesh.freecad.gui.taskpanel import TaskPanel
-    tp = [p for p in __import__("gc").get_objects() if isinstance(p, TaskPanel)][-1]
+    tp = task_panel()
     tp.form.h1.setValue(4.0)
     tp.form.h2.setValue(1.5)
     tp.form.angle.setValue(30.0)
@@ -76,8 +106,9 @@ try:
     tp.form.blGeometry.setText("")
     FreeCADGui.Selection.clearSelection()
     if mesh_too:
-        ok = tp.mesh()
-        step("mesh_ok", ok)
+        step("mesh_started", tp.mesh())
+        step("mesh_events", run_events(tp))
+        step("mesh_ok", obj.Status.startswith("OK"))
         step("panel_error", tp.form.error.text())
         step("panel_results", tp.form.results.text())
         step("node_count", int(obj.NodeCount))
@@ -87,7 +118,9 @@ try:
         tp.form.h1.setValue(0.6)
         tp.form.h2.setValue(0.3)
         QtCore.QTimer.singleShot(0, tp.form.cancelButton.click)
-        step("cancel_returned_ok", tp.mesh())
+        tp.mesh()
+        run_events(tp)
+        step("cancel_status", obj.Status)
         step("cancel_error", tp.form.error.text())
         step("nodes_after_cancel", int(obj.FemMesh.NodeCount))
         tp.load(settings_before)
@@ -111,9 +144,51 @@ try:
     painter.end()
     pix.save(shot)
     step("screenshot", os.path.exists(shot))
-    tp.accept()
+    tp.accept()          # the settings differ from the object's: meshes, closes when done
+    run_events(tp)
     FreeCADGui.updateGui()
     step("panel_closed", not FreeCADGui.Control.activeDialog())
+    if mesh_too:
+        # Close the dialog while a mesh runs: Close (the dialog's button box) and Escape
+        # (reject) must not close it under the running mesh; Escape cancels the mesh, and the
+        # dialog closes once the worker has stopped, keeping the previous mesh.
+        from PySide import QtCore, QtGui
+        FreeCADGui.ActiveDocument.setEdit(obj.Name)
+        FreeCADGui.updateGui()
+        tp = task_panel()
+        nodes_before = int(obj.FemMesh.NodeCount)
+        tp.form.h1.setValue(0.5)
+        tp.form.h2.setValue(0.25)
+        seen = {"closed_while_running": False}
+
+        def try_to_close():
+            box = tp.buttons
+            seen["box"] = box is not None
+            seen["buttons_disabled"] = box is not None and not any(b.isEnabled() for b in box.buttons())
+            for b in (box.buttons() if box is not None else []):
+                b.click()
+            seen["open_after_click"] = bool(FreeCADGui.Control.activeDialog())
+            seen["worker_alive_at_reject"] = tp.job is not None and tp.job.running
+            seen["reject_returned"] = tp.reject()
+            seen["open_after_reject"] = bool(FreeCADGui.Control.activeDialog())
+            seen["job"] = tp.job
+
+        def watch():
+            job = seen.get("job")
+            if job is not None and job.running and not FreeCADGui.Control.activeDialog():
+                seen["closed_while_running"] = True
+
+        QtCore.QTimer.singleShot(300, try_to_close)
+        tp.mesh()
+        ran, ticks, gap = run_events(tp, check=watch)
+        for _ in range(20):
+            QtGui.QApplication.processEvents()
+        job = seen.pop("job", None)
+        step("close_attempt", dict(seen, ran=ran, ticks=ticks, max_gap=gap,
+                                   worker_ended=job is not None and not job.running,
+                                   open_after_mesh=bool(FreeCADGui.Control.activeDialog()),
+                                   status=obj.Status,
+                                   nodes_kept=int(obj.FemMesh.NodeCount) == nodes_before))
 except Exception:  # report everything to the test
     result["error"] = traceback.format_exc()
 finally:

@@ -32,12 +32,22 @@ def test_workbench_command_and_mesh_in_gui(out_dir, user_home, tmp_path):
     assert r["workbench"] == "AnisomeshWorkbench"
     assert r["command_registered"] and r["inactive_without_selection"] and r["active_with_sketch"]
     assert r["mesh_object_created"] and r["task_panel_open"] and r["ellipses_drawn"]
-    assert r["mesh_ok"], r.get("panel_error")
+    assert r["mesh_started"] and r["mesh_ok"], r.get("panel_error")
     assert r["node_count"] > 50 and r["femmesh_nodes"] == r["node_count"]
     assert r["panel_results"].startswith("OK")
     assert r["selected_bl_geometry"] == "4"
-    assert not r["cancel_returned_ok"] and "cancel" in r["cancel_error"].lower()
+    assert "cancel" in r["cancel_error"].lower() and r["cancel_status"].startswith("Failed")
     assert r["nodes_after_cancel"] == r["node_count"]
     assert r["screenshot"] and os.path.getsize(shot) > 10000
     assert r["view_image"] and os.path.getsize(shot.replace(".png", "_3dview.png")) > 3000
     assert r["panel_closed"]
+    # closing the dialog under a running mesh: refused until the worker has stopped
+    c = r["close_attempt"]
+    assert c["worker_alive_at_reject"], c            # the attempt came while the mesh ran
+    assert c["box"] and c["buttons_disabled"], c     # OK/Close disabled while meshing
+    assert c["open_after_click"] and c["reject_returned"] is False and c["open_after_reject"], c
+    assert not c["closed_while_running"], c
+    assert c["worker_ended"] and not c["open_after_mesh"], c    # closed once the worker stopped
+    assert "cancel" in c["status"].lower() and c["nodes_kept"], c
+    # the GUI thread handled events all along (a 10 ms timer, never held up for long)
+    assert c["ticks"] >= 0.3 * c["ran"] / 0.010 and c["max_gap"] < 0.5, c

@@ -1,20 +1,33 @@
 """Task panel of the anisomesh mesh object: metric, boundary layer, quality, Mesh/Cancel.
 
-Meshing runs in the GUI thread; the engine's progress callback moves the progress bar, keeps
-the GUI responsive (``processEvents``) and returns False once Cancel was pressed, which makes
-:func:`anisomesh.generate` stop (``Cancelled``).  Errors appear in the panel (red) and, through
-:func:`anisomesh.freecad.feature.run`, in the report view.
+*Mesh* reads the sketch (its Part geometry is copied) in the GUI thread and computes the mesh
+in a worker thread (:class:`~anisomesh.freecad.background.BackgroundMesh`), so the GUI stays
+responsive; a timer polls the worker for progress and, when it has ended, builds the FEM mesh
+and writes it and the results into the object, in the GUI thread that owns the document.
+*Cancel meshing* makes the engine's progress callback return False (``Cancelled``).  While a
+mesh runs the dialog cannot close under it: its OK/Close buttons are disabled, OK does nothing,
+and Close/Escape cancel the mesh and close the dialog once the worker has stopped.  Errors
+appear in the panel (red) and, through :func:`anisomesh.freecad.feature.record_failure`, in the
+report view.
 """
 from __future__ import annotations
 
 import FreeCADGui
 from PySide import QtCore, QtGui
 
+from typing import Callable, Optional
+
 from ...errors import AnisomeshError
 from .. import resources
-from ..feature import run
+from ..api import finish_mesh
+from ..background import BackgroundMesh
+from ..feature import record_failure, record_result, sketch_of
 from ..settings import SIZE_MODES, MeshSettings, apply_settings, settings_from
+from ..sketch import read_sketch
 from .overlay import MetricOverlay
+
+#: how often (ms) the GUI thread looks at the worker's progress
+POLL_MS = 50
 
 
 class TaskPanel:
@@ -28,8 +41,13 @@ class TaskPanel:
         f.sizeMode.addItems(list(SIZE_MODES))
         f.order.addItems(["1st (tria3)", "2nd (tria6, nodes on curves)"])
         self.overlay = MetricOverlay()
-        self.cancel_requested = False
-        self.meshing = False
+        self.job: Optional[BackgroundMesh] = None
+        self.when_done: Optional[Callable[[bool], None]] = None
+        self.buttons = None                    # the dialog's OK/Close box, see modifyStandardButtons
+        self.timer = QtCore.QTimer(self.form)
+        self.timer.setInterval(POLL_MS)
+        self.timer.timeout.connect(self.poll)
+        self.form.destroyed.connect(self._abandon)
         self.load(settings_from(obj))
         self.show_results()
         f.meshButton.clicked.connect(self.mesh)
@@ -98,7 +116,7 @@ class TaskPanel:
     # --- actions ----------------------------------------------------------------------------
     def use_selected_edges(self) -> None:
         """Boundary-layer geometry from the edges selected in the 3D view (sketch or face)."""
-        from ..sketch import geometry_near, read_sketch
+        from ..sketch import geometry_near
         try:
             sg = read_sketch(self.obj.Sketch)
             geos = []
@@ -117,12 +135,16 @@ class TaskPanel:
         self.show_error("")
         self.update_overlay()
 
+    @property
+    def meshing(self) -> bool:
+        """True while a worker computes a mesh (until :meth:`poll` has taken its outcome)."""
+        return self.job is not None
+
     def update_overlay(self, *_):
         """Redraw the metric ellipses (when shown) for the settings in the panel."""
         self.overlay.remove()
         if not self.form.showEllipses.isChecked() or self.meshing:
             return
-        from ..sketch import read_sketch
         try:
             sg = read_sketch(self.obj.Sketch)
             metric = self.settings().metric(sg)
@@ -133,69 +155,117 @@ class TaskPanel:
             return
         self.show_error("" if n else "no grid point inside the sketch's face")
 
-    def progress(self, fraction: float, message: str) -> bool:
-        self.form.progress.setValue(int(1000 * max(0.0, min(1.0, fraction))))
-        self.form.progress.setFormat(f"{message} %p%")
-        QtGui.QApplication.processEvents(QtCore.QEventLoop.AllEvents, 50)
-        return not self.cancel_requested
-
     def cancel(self) -> None:
-        self.cancel_requested = True
+        """Cancel meshing: the worker stops at the engine's next progress report."""
+        if self.job is not None:
+            self.job.cancel()
 
     def mesh(self) -> bool:
-        """Store the panel's settings in the object and mesh; True on success."""
+        """Store the panel's settings in the object and start meshing in a worker thread;
+        True when it started (:meth:`poll` finishes it)."""
         if self.meshing:
             return False
-        f = self.form
         self.show_error("")
         try:
             apply_settings(self.obj, self.settings())
         except (AnisomeshError, ValueError) as exc:
             self.show_error(str(exc))
             return False
-        self.cancel_requested, self.meshing = False, True
-        f.meshButton.setEnabled(False)
-        f.cancelButton.setEnabled(True)
-        f.progress.setValue(0)
-        ok = False
         try:
             self.obj.Shape.recompute()
-            run(self.obj, progress=self.progress)
+            sg = read_sketch(sketch_of(self.obj))
+        except (AnisomeshError, ValueError) as exc:
+            record_failure(self.obj, exc)
+            self.show_error(f"Meshing failed: {exc}")
+            self.show_results()
+            return False
+        self.job = BackgroundMesh(sg, settings_from(self.obj))
+        self.job.start()
+        self.set_running(True)
+        return True
+
+    def set_running(self, running: bool) -> None:
+        """Buttons and polling for a running (or ended) mesh."""
+        f = self.form
+        f.meshButton.setEnabled(not running)
+        f.cancelButton.setEnabled(running)
+        if self.buttons is not None:
+            for button in self.buttons.buttons():
+                button.setEnabled(not running)
+        if running:
+            f.progress.setValue(0)
+            self.timer.start()
+        else:
+            self.timer.stop()
+
+    def poll(self) -> None:
+        """Show the worker's progress; once it has ended, store its outcome in the object."""
+        job = self.job
+        if job is None:
+            return
+        self.form.progress.setValue(int(1000 * max(0.0, min(1.0, job.fraction))))
+        self.form.progress.setFormat(f"{job.message} %p%")
+        if job.running:
+            return
+        self.job = None
+        ok = False
+        try:
+            result = finish_mesh(sketch_of(self.obj), job.sketch_geometry, job.settings, job.outcome())
+        except (AnisomeshError, ValueError) as exc:
+            record_failure(self.obj, exc)
+            self.show_error(f"Meshing failed: {exc}")
+        else:
+            record_result(self.obj, result)
             self.obj.purgeTouched()
             self.obj.Shape.purgeTouched()
             self.obj.ViewObject.Visibility = True
             ok = True
-        except (AnisomeshError, ValueError) as exc:
-            self.show_error(f"Meshing failed: {exc}")
-        finally:
-            self.meshing = False
-            f.meshButton.setEnabled(True)
-            f.cancelButton.setEnabled(False)
-            f.progress.setValue(1000 if ok else 0)
+        self.set_running(False)
+        self.form.progress.setValue(1000 if ok else 0)
         self.show_results()
         FreeCADGui.updateGui()
-        return ok
+        when_done, self.when_done = self.when_done, None
+        if when_done is not None:
+            when_done(ok)
+
+    def _abandon(self, *_) -> None:
+        """The form was deleted under a running mesh (e.g. its document closed): stop the worker."""
+        if self.job is not None:
+            self.job.cancel()
 
     # --- task dialog protocol ---------------------------------------------------------------
     def getStandardButtons(self) -> int:
         return int(QtGui.QDialogButtonBox.Ok | QtGui.QDialogButtonBox.Cancel)
 
+    def modifyStandardButtons(self, box) -> None:
+        """FreeCAD hands over the dialog's button box: kept to disable OK/Close while meshing."""
+        self.buttons = box
+
     def accept(self) -> bool:
-        """OK: mesh with the panel's settings unless the current mesh already has them."""
+        """OK: close, after meshing with the panel's settings unless the current mesh already
+        has them (the dialog then closes when that mesh succeeds); nothing while meshing."""
+        if self.meshing:
+            return False
         try:
             unchanged = self.settings() == settings_from(self.obj) and self.obj.NodeCount > 0
         except (AnisomeshError, ValueError) as exc:
             self.show_error(str(exc))
             return False
-        if not unchanged and not self.mesh():
-            return False
-        self.close()
-        return True
+        if unchanged:
+            self.close()
+            return True
+        if self.mesh():
+            self.when_done = lambda ok: ok and self.close()
+        return False
 
     def reject(self) -> bool:
-        self.cancel_requested = True
-        self.close()
-        return True
+        """Close/Escape: close; while meshing, cancel it and close once the worker has stopped."""
+        if not self.meshing:
+            self.close()
+            return True
+        self.job.cancel()
+        self.when_done = lambda ok: self.close()
+        return False
 
     def close(self) -> None:
         self.overlay.remove()
