@@ -33,7 +33,8 @@ def test_sketch_geometry_is_a_copy(doc):
     sg = read_sketch(sk)
     line = sg.curve_of_geometry(geo["LineSegment"])
     before = line.point(line.t0).copy()
-    sk.movePoint(geo["LineSegment"], 1, V(81, 41, 0))      # the sketch changes, the copy does not
+    move = getattr(sk, "movePoint", None) or sk.moveGeometry      # 1.1 renamed movePoint
+    move(geo["LineSegment"], 1, V(81, 41, 0))                   # the sketch changes, the copy does not
     doc.recompute()
     assert tuple(sk.Geometry[geo["LineSegment"]].StartPoint)[:2] != tuple(before)
     np.testing.assert_array_equal(line.point(line.t0), before)
