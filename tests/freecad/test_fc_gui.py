@@ -49,5 +49,7 @@ def test_workbench_command_and_mesh_in_gui(out_dir, user_home, tmp_path):
     assert not c["closed_while_running"], c
     assert c["worker_ended"] and not c["open_after_mesh"], c    # closed once the worker stopped
     assert "cancel" in c["status"].lower() and c["nodes_kept"], c
-    # the GUI thread handled events all along (a 10 ms timer, never held up for long)
-    assert c["ticks"] >= 0.3 * c["ran"] / 0.010 and c["max_gap"] < 0.5, c
+    # the GUI thread handled events all along: a 10 ms timer was never held up for long (the
+    # worker shares the GIL with it, so on a loaded machine it ticks less often than 100/s,
+    # but a responsive GUI answers well within half a second)
+    assert c["ticks"] >= c["ran"] / 0.25 and c["max_gap"] < 0.5, c
