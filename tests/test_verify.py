@@ -432,13 +432,13 @@ def test_site_index_examines_few_sites_under_a_stretched_metric(monkeypatch):
     bucket tensor keeps the sites examined per query near the ones really within r (verify
     took 6 s on a 23k-triangle mesh at 300:1, 0.5 s with this)."""
     import importlib
-    vmod = importlib.import_module("anisomesh.verify")
+    vmod = importlib.import_module("anisomesh.verify.sites")
     rng = np.random.default_rng(3)
     P, M = _stretched(20000, rng, 300.0, 0.0)
     index = SiteIndex(P, M)
     examined = []
-    d2_exact = vmod._d2
-    monkeypatch.setattr(vmod, "_d2", lambda q, w, m: examined.append(len(q)) or d2_exact(q, w, m))
+    d2_exact = vmod.d2
+    monkeypatch.setattr(vmod, "d2", lambda q, w, m: examined.append(len(q)) or d2_exact(q, w, m))
     Q = rng.uniform(0.2, 0.8, (2000, 2))
     qi, _, _ = index.candidates(Q, np.full(len(Q), 1.0))
     within = len(qi) / len(Q)
