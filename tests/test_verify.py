@@ -374,10 +374,10 @@ def test_arc_wedge_check_matches_dense_sampling(iso):
     assert dense and flagged & interior == dense
 
 
-def test_region_areas_allow_the_chord_error_of_interior_curves():
-    """A disk bridged to the boundary is a region whose arc is an interior curve; with long
-    edges along the arc (a 100:1 metric) the straight triangles miss the arc's segments, on
-    both sides of it.  Mislabelled regions are still caught."""
+@pytest.fixture(scope="module")
+def bridged_disk():
+    """A disk bridged to the boundary (its arc an interior curve) meshed by the engine under a
+    100:1 metric: long edges along the arc."""
     import anisomesh
     from anisomesh import metric as am
     from anisomesh.geometry import CircularArc, Domain, Segment
@@ -387,14 +387,31 @@ def test_region_areas_allow_the_chord_error_of_interior_curves():
               CircularArc((0.3, 0.3), 0.1, np.pi, 3 * np.pi)]
     domain = Domain(curves)
     mesh = anisomesh.generate(domain, am.constant(0.15, 0.0015, 0.3))
-    report = verify(mesh, domain, mesh.metric)
-    assert report.ok, str(report)
+    return domain, mesh, verify(mesh, domain, mesh.metric)
+
+
+def test_region_areas_allow_the_chord_error_of_interior_curves(bridged_disk):
+    """With long edges along the arc the straight triangles miss the arc's segments, on both
+    sides of it: the areas still pass.  Mislabelled regions are still caught.  (The mesh's
+    encroachment, an engine defect, is the xfail test below.)"""
+    domain, mesh, report = bridged_disk
+    assert set(report.counts) <= {"curves.encroached"}, str(report)
     import dataclasses
     disk = int(np.argmin([r.area for r in domain.regions]))
     wrong = mesh.regions.copy()
     wrong[np.flatnonzero(mesh.regions == disk)[:20]] = 1 - disk
     bad = dataclasses.replace(mesh, regions=wrong)
     assert "triangulation.regions" in {f.check for f in verify(bad, domain, mesh.metric).failures}
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "engine defect, to be fixed separately (issue 13: one exact engine predicate): the engine "
+    "tests encroachment on 15 samples per curve edge; here arc node 1796 owns 2.3% of curve "
+    "edge (1800, 1801) around the fraction 0.526, between the samples 1/2 and 5/9 (the mirror "
+    "image on edge (1930, 1931)); confirmed by 2e6-point brute force"))
+def test_engine_mesh_of_the_bridged_disk_is_not_encroached(bridged_disk):
+    """The exact encroachment test on the engine's mesh of the bridged disk."""
+    assert "curves.encroached" not in bridged_disk[2].counts, str(bridged_disk[2])
 
 
 def _stretched(n, rng, ratio, turning):

@@ -1,35 +1,244 @@
-"""``curves.encroached``: no site other than its ends is nearest on a curve edge
-(docs/design.md sections 1.7 and 4.2)."""
+"""``curves.encroached``: no site other than its two ends owns a point of a curve edge
+(docs/design.md sections 1.7 and 4.2).
+
+A curve edge (a, b), the piece c of its curve between the nodes a and b, is encroached by a
+site w when some point z of c is closer to w, in w's metric, than to both a and b, each in its
+own metric (with the tie rule ``d_w < (1 - TIE) d``): then Vor(a) and Vor(b) do not cover c.
+The test is the verifier's own and does not sample the engine's points:
+
+- candidates: every site w that could be closer than ``R`` somewhere on c, where c lies in a
+  convex hull of four points (:func:`_hulls`) and ``R`` bounds ``min(d_a, d_b)`` on it
+  (:meth:`~.sites.SiteIndex.near_hull`; sound, no site is missed);
+- segments and elliptical (so circular) arcs, exact: ``q_e(t) = d_w^2 - (1 - TIE)^2 d_e^2``,
+  e in {a, b}, is a quadratic in the segment's parameter, and for an arc a trigonometric
+  polynomial of degree 2 in the angle, a quartic in ``tan(phi / 2)``.  Between consecutive
+  real roots of q_a and q_b neither changes sign, so testing one point of each interval (its
+  middle) decides exactly whether ``max(q_a, q_b) < 0`` anywhere on c;
+- other curves (Bezier, B-splines, wrapped or FreeCAD curves): ``GENERIC_SAMPLES`` points per
+  edge (the engine uses 15), then a golden-section refinement of ``max(q_a, q_b)`` around the
+  best sample.  A sampled claim still, but denser than and independent of the engine's.
+"""
 from __future__ import annotations
+
+import math
+from typing import Tuple
 
 import numpy as np
 
+from ..geometry.curves import EllipticalArc, Segment
 from .report import Report, ids_tuple
 from .sites import SiteIndex
-from .tensors import d2
+from .tensors import TIE, d2
 from .topology import Topology
 
-#: interior samples per curve edge for the encroachment test
-CURVE_SAMPLES = 8
+#: uniform split points per edge added to the roots (harmless extra tests of the exact path)
+EXACT_GUARD_SAMPLES = 16
+#: sample points per curve edge on curves without an exact test
+GENERIC_SAMPLES = 64
+#: golden-section steps of the refinement on those curves
+REFINE_STEPS = 40
+#: (edge, site) pairs per chunk of the evaluation
+PAIR_CHUNK = 20000
+KAPPA = (1.0 - TIE) ** 2
 
 
 def check_encroachment(topo: Topology, index: SiteIndex, domain, report: Report) -> None:
-    """Samples inside each curve edge: nearest site must be one of the edge's endpoints."""
-    E, EC, EP, P, M = topo.E, topo.EC, topo.EP, topo.P, topo.M
+    """Report every curve edge with a site other than its ends owning part of it; the failure
+    names the first such site and a point of the edge it owns.  Figures: ``encroachment_pairs``
+    (edge, candidate site) pairs tested, ``encroachment_margin`` the smallest
+    ``(d_w^2 - (1 - TIE)^2 min(d_a^2, d_b^2)) / d_w^2`` found (< 0: encroached)."""
+    E, EC = topo.E, topo.EC
     if not len(E):
         return
-    s = np.arange(1, CURVE_SAMPLES + 1) / (CURVE_SAMPLES + 1)
-    Z = np.zeros((len(E), CURVE_SAMPLES, 2))
+    who = np.full(len(E), -1, dtype=np.int64)
+    where = np.full((len(E), 2), np.nan)
+    pairs, margin = 0, np.inf
     for c in np.unique(EC):
         k = np.flatnonzero(EC == c)
-        t = EP[k, :1] + (EP[k, 1:] - EP[k, :1]) * s
-        Z[k] = np.asarray(domain.curves[int(c)].point(t.ravel()), dtype=float).reshape(len(k), -1, 2)
-    owner = np.repeat(E, CURVE_SAMPLES, axis=0)
-    z = Z.reshape(-1, 2)
-    r2 = np.minimum(d2(z, P[owner[:, 0]], M[owner[:, 0]]), d2(z, P[owner[:, 1]], M[owner[:, 1]]))
-    w = index.closer_than(z, r2, owner).reshape(len(E), CURVE_SAMPLES)
-    hit = np.any(w >= 0, axis=1)
-    j = np.argmax(w >= 0, axis=1)
-    report.add_many("curves.encroached", hit,
-                    lambda i: f"curve edge {ids_tuple(E[i])} (curve {EC[i]}) is encroached by node {w[i, j[i]]}",
-                    lambda i: Z[i, j[i]], lambda i: (E[i, 0], E[i, 1], w[i, j[i]]))
+        w, z, n, m = _encroachers(topo, index, domain.curves[int(c)], k)
+        who[k], where[k] = w, z
+        pairs, margin = pairs + n, min(margin, m)
+    report.figures["encroachment_pairs"] = pairs
+    report.figures["encroachment_margin"] = float(margin) if pairs else None
+    report.add_many("curves.encroached", who >= 0,
+                    lambda i: f"curve edge {ids_tuple(E[i])} (curve {EC[i]}) is encroached by node {who[i]}",
+                    lambda i: where[i], lambda i: (E[i, 0], E[i, 1], who[i]))
+
+
+def _speed_bound(curve, ta: np.ndarray, tb: np.ndarray) -> np.ndarray:
+    """An upper bound of ``|c'(t)|`` on each [ta, tb] of a curve without an exact test: 1.5
+    times the largest of ``GENERIC_SAMPLES + 1`` sampled speeds."""
+    s = np.linspace(0.0, 1.0, GENERIC_SAMPLES + 1)
+    t = ta[:, None] + (tb - ta)[:, None] * s
+    g = np.asarray(curve.derivative(t.ravel()), dtype=float).reshape(len(ta), -1, 2)
+    return 1.5 * np.hypot(g[..., 0], g[..., 1]).max(axis=1)
+
+
+#: an elliptical arc edge spanning at most this angle is bounded by the triangle of its chord
+#: and end tangents; a longer one by a square about its middle
+TANGENT_HULL_SPAN = 2.0 * math.pi / 3.0
+
+
+def _hulls(curve, ta: np.ndarray, tb: np.ndarray) -> np.ndarray:
+    """Four points per edge (k, 4, 2) whose convex hull holds the curve between ta and tb: the
+    chord of a segment; for an elliptical arc spanning at most ``TANGENT_HULL_SPAN`` the chord
+    and the meeting point of the end tangents (an affine image of a circular arc below pi
+    lies in that triangle); else the square about ``c((ta + tb) / 2)`` whose half side is
+    ``max|c'| (tb - ta) / 2`` (exact speed for arcs, sampled for other curves)."""
+    za = np.asarray(curve.point(ta), dtype=float).reshape(-1, 2)
+    zb = np.asarray(curve.point(tb), dtype=float).reshape(-1, 2)
+    if isinstance(curve, Segment):
+        return np.stack([za, zb, za, zb], axis=1)
+    mid = np.asarray(curve.point(0.5 * (ta + tb)), dtype=float).reshape(-1, 2)
+    speed = np.full(len(ta), max(curve.a, curve.b)) if isinstance(curve, EllipticalArc) \
+        else _speed_bound(curve, ta, tb)
+    rho = 0.5 * speed * (tb - ta) * (1 + 1e-9)
+    corners = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]])
+    out = mid[:, None] + rho[:, None, None] * corners
+    if isinstance(curve, EllipticalArc):
+        short = np.flatnonzero(tb - ta <= TANGENT_HULL_SPAN)
+        ga = np.asarray(curve.derivative(ta[short]), dtype=float).reshape(-1, 2)
+        gb = np.asarray(curve.derivative(tb[short]), dtype=float).reshape(-1, 2)
+        # za + s ga = zb - u gb, solved by Cramer's rule
+        det = ga[:, 0] * gb[:, 1] - ga[:, 1] * gb[:, 0]
+        rhs = zb[short] - za[short]
+        s_ = (rhs[:, 0] * gb[:, 1] - rhs[:, 1] * gb[:, 0]) / det
+        apex = za[short] + s_[:, None] * ga
+        out[short] = np.stack([za[short], zb[short], apex, apex], axis=1)
+    return out
+
+
+def _encroachers(topo: Topology, index: SiteIndex, curve,
+                 k: np.ndarray) -> Tuple[np.ndarray, np.ndarray, int, float]:
+    """For curve edges k of ``curve``: the first encroaching site (-1: none), a point of the
+    edge it owns, the number of (edge, site) pairs tested and the smallest excess found."""
+    P, M, E, EP = topo.P, topo.M, topo.E, topo.EP
+    a, b = E[k, 0], E[k, 1]
+    ta, tb = EP[k, 0], EP[k, 1]
+    hull = _hulls(curve, ta, tb)
+    # d_e is convex, so on the hull min(d_a, d_b) <= d_e <= its largest value at a hull point
+    reach = [np.sqrt(d2(hull, P[e][:, None], M[e][:, None]).max(axis=1)) for e in (a, b)]
+    ei, wi = index.near_hull(hull, np.minimum(*reach) * (1 + 1e-9))
+    keep = (wi != a[ei]) & (wi != b[ei])
+    ei, wi = ei[keep], wi[keep]
+    who = np.full(len(k), -1, dtype=np.int64)
+    where = np.full((len(k), 2), np.nan)
+    margin = np.inf
+    for s in range(0, len(ei), PAIR_CHUNK):
+        e, w = ei[s:s + PAIR_CHUNK], wi[s:s + PAIR_CHUNK]
+        u, h = _worst_point(topo, curve, k[e], w)
+        margin = min(margin, float(h.min()))
+        hit = np.flatnonzero(h < 0)[::-1]            # reversed: the first pair of an edge wins
+        first = who[e[hit]] < 0
+        who[e[hit[first]]] = w[hit[first]]
+        t = ta[e[hit[first]]] + u[hit[first]] * (tb - ta)[e[hit[first]]]
+        where[e[hit[first]]] = np.asarray(curve.point(t), dtype=float).reshape(-1, 2)
+    return who, where, len(ei), margin
+
+
+def _excess(topo: Topology, curve, k: np.ndarray, w: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """``max(q_a, q_b) / d_w^2`` scale-free at the fractions u (pairs, m) of the edges k: < 0
+    where w is closer than both ends."""
+    P, M, E, EP = topo.P, topo.M, topo.E, topo.EP
+    ta, tb = EP[k, :1], EP[k, 1:]
+    z = np.asarray(curve.point((ta + u * (tb - ta)).ravel()), dtype=float).reshape(u.shape + (2,))
+    dw = d2(z, P[w][:, None], M[w][:, None])
+    da = d2(z, P[E[k, 0]][:, None], M[E[k, 0]][:, None])
+    db = d2(z, P[E[k, 1]][:, None], M[E[k, 1]][:, None])
+    return (dw - KAPPA * np.minimum(da, db)) / np.maximum(dw, 1e-300)
+
+
+def _worst_point(topo: Topology, curve, k: np.ndarray, w: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Per pair (edge k, site w): the fraction u in (0, 1) of the edge where w is closest
+    relative to the ends among the points tested, and the excess there (< 0: encroached)."""
+    exact = isinstance(curve, (Segment, EllipticalArc))
+    if exact:
+        guard = np.linspace(0.0, 1.0, EXACT_GUARD_SAMPLES + 1)
+        splits = np.concatenate([_root_fractions(topo, curve, k, w), np.broadcast_to(guard, (len(k), len(guard)))],
+                                axis=1)
+    else:
+        splits = np.broadcast_to(np.linspace(0, 1, GENERIC_SAMPLES + 1), (len(k), GENERIC_SAMPLES + 1))
+    splits = np.sort(np.where(np.isfinite(splits), np.clip(splits, 0.0, 1.0), 1.0), axis=1)
+    u = 0.5 * (splits[:, 1:] + splits[:, :-1])                      # the middle of each interval
+    h = _excess(topo, curve, k, w, u)
+    j = np.argmin(h, axis=1)
+    rows = np.arange(len(k))
+    best_u, best_h = u[rows, j], h[rows, j]
+    if exact:
+        return best_u, best_h
+    # golden-section search of the excess on the two sample intervals around the best middle
+    step = 1.0 / GENERIC_SAMPLES
+    lo, hi = np.maximum(best_u - 1.5 * step, 0.0), np.minimum(best_u + 1.5 * step, 1.0)
+    g = 0.5 * (math.sqrt(5.0) - 1.0)
+    for _ in range(REFINE_STEPS):
+        x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
+        h12 = _excess(topo, curve, k, w, np.column_stack([x1, x2]))
+        left = h12[:, 0] < h12[:, 1]
+        hi, lo = np.where(left, x2, hi), np.where(left, lo, x1)
+        better = h12.min(axis=1) < best_h
+        best_u = np.where(better, np.where(left, x1, x2), best_u)
+        best_h = np.minimum(best_h, h12.min(axis=1))
+    return best_u, best_h
+
+
+def _root_fractions(topo: Topology, curve, k: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Fractions u of the edge (t = ta + u (tb - ta)) where q_a or q_b vanishes, for a segment
+    (roots of two quadratics) or an elliptical arc (two quartics in tan(phi / 2)); NaN pads."""
+    P, M, E, EP = topo.P, topo.M, topo.E, topo.EP
+    ta, tb = EP[k, 0], EP[k, 1]
+    if isinstance(curve, Segment):
+        z0 = np.asarray(curve.point(ta), dtype=float).reshape(-1, 2)
+        D = np.asarray(curve.point(tb), dtype=float).reshape(-1, 2) - z0
+
+        def coeffs(x: np.ndarray) -> np.ndarray:
+            """d_x^2 along z0 + u D as A u^2 + 2 B u + C: columns (A, 2B, C)."""
+            g, Mx = z0 - P[x], M[x]
+            MD = np.einsum("kij,kj->ki", Mx, D)
+            return np.column_stack([np.einsum("ki,ki->k", D, MD), 2 * np.einsum("ki,ki->k", g, MD),
+                                    d2(g, 0.0, Mx)])
+
+        def fraction(r: np.ndarray) -> np.ndarray:
+            return r
+    else:
+        theta, tm = tb - ta, 0.5 * (ta + tb)
+        cr, sr = math.cos(curve.rotation), math.sin(curve.rotation)
+        U0, V0 = curve.a * np.array([cr, sr]), curve.b * np.array([-sr, cr])
+        U = np.cos(tm)[:, None] * U0 + np.sin(tm)[:, None] * V0          # z = C + cos(phi) U + sin(phi) V
+        V = -np.sin(tm)[:, None] * U0 + np.cos(tm)[:, None] * V0          # with t = tm + phi
+        X = np.tan(0.25 * theta)                                         # |tan(phi / 2)| at the ends
+
+        def coeffs(x: np.ndarray) -> np.ndarray:
+            """(1 + x^2)^2 d_x^2, x = tan(phi / 2), as a quartic in y = x / X, highest power first
+            (from c0 + c1 cos + s1 sin + c2 cos 2phi + s2 sin 2phi)."""
+            g, Mx = curve.center - P[x], M[x]
+            MU, MV = np.einsum("kij,kj->ki", Mx, U), np.einsum("kij,kj->ki", Mx, V)
+            uu, vv, uv = (np.einsum("ki,ki->k", U, MU), np.einsum("ki,ki->k", V, MV),
+                          np.einsum("ki,ki->k", U, MV))
+            c0 = d2(g, 0.0, Mx) + 0.5 * (uu + vv)
+            c1, s1 = 2 * np.einsum("ki,ki->k", g, MU), 2 * np.einsum("ki,ki->k", g, MV)
+            c2, s2 = 0.5 * (uu - vv), uv
+            p = np.column_stack([c0 - c1 + c2, 2 * s1 - 4 * s2, 2 * c0 - 6 * c2, 2 * s1 + 4 * s2, c0 + c1 + c2])
+            return p * X[:, None] ** np.arange(4, -1, -1)
+
+        def fraction(r: np.ndarray) -> np.ndarray:
+            return (2.0 * np.arctan(r * X[:, None]) + 0.5 * theta[:, None]) / theta[:, None]
+    cw = coeffs(w)
+    return np.concatenate([fraction(_real_roots(cw - KAPPA * coeffs(e))) for e in (E[k, 0], E[k, 1])], axis=1)
+
+
+def _real_roots(p: np.ndarray) -> np.ndarray:
+    """Real parts of the roots of the polynomials p (k, n + 1), highest power first, whose
+    imaginary part is below 1e-6 (1 + |root|): every real root and the near-real pairs of a
+    near-double root (extra split points do no harm).  Companion eigenvalues; a vanishing
+    leading coefficient is raised to 1e-13 of the largest, which moves the lost roots far
+    outside the edge."""
+    p = p / np.maximum(np.abs(p).max(axis=1, keepdims=True), 1e-300)
+    lead = p[:, 0].copy()
+    tiny = 1e-13
+    p[:, 0] = np.where(np.abs(lead) < tiny, np.where(lead < 0, -tiny, tiny), lead)
+    n = p.shape[1] - 1
+    C = np.zeros((len(p), n, n))
+    C[:, 0, :] = -p[:, 1:] / p[:, :1]
+    C[:, np.arange(1, n), np.arange(n - 1)] = 1.0
+    r = np.linalg.eigvals(C) if len(p) else np.zeros((0, n), dtype=complex)
+    return np.where(np.abs(r.imag) <= 1e-6 * (1 + np.abs(r.real)), r.real, np.nan)

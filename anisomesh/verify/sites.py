@@ -209,6 +209,35 @@ class SiteIndex:
         best_d[qi[first]] = dist2[first]
         return best_s, best_d
 
+    def near_hull(self, hulls: np.ndarray, R: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Every (hull index, site index) such that some point z of the convex hull of
+        ``hulls[i]`` (m points) may have ``d_site(z) < R[i]``: a superset, never missing one.
+
+        For a site w of a bucket, ``d_w(z) >= |G (z - w)|``; in G's coordinates the hull lies
+        in the ball about its points' centroid Yc reaching its farthest point, so only sites
+        with ``|G w - Yc| < R + that radius`` can qualify (plus the rounding allowance).
+        """
+        H = np.asarray(hulls, dtype=float)
+        R = np.broadcast_to(np.asarray(R, dtype=float), (len(H),))
+        out_q, out_s = [np.zeros(0, dtype=np.int64)], [np.zeros(0, dtype=np.int64)]
+        for b in self.buckets:
+            off = H - b.centre
+            Y = off @ b.G
+            Yc = Y.mean(axis=1)
+            spread = np.sqrt(np.max(np.sum((Y - Yc[:, None]) ** 2, axis=2), axis=1))
+            far = np.max(np.hypot(off[..., 0], off[..., 1]), axis=1)
+            rad = (R + spread) * (1 + 1e-9) + b.slack * (b.reach + far)
+            gap = np.maximum(np.maximum(b.lo - Yc, Yc - b.hi), 0.0)
+            near = np.flatnonzero(np.einsum("ki,ki->k", gap, gap) <= rad * rad)
+            if not len(near):
+                continue
+            hits = b.tree.query_ball_point(Yc[near], rad[near])
+            lens = np.fromiter((len(h) for h in hits), dtype=np.int64, count=len(hits))
+            out_q.append(np.repeat(near, lens))
+            out_s.append(b.ids[np.fromiter(itertools.chain.from_iterable(hits), dtype=np.int64,
+                                           count=int(lens.sum()))])
+        return np.concatenate(out_q), np.concatenate(out_s)
+
     def closer_than(self, Q: np.ndarray, r2: np.ndarray, owners: np.ndarray) -> np.ndarray:
         """For each query, a site not in ``owners[query]`` with d^2 < r2 (1 - TIE)^2, else -1."""
         owners = np.asarray(owners, dtype=np.int64).reshape(len(Q), -1)
