@@ -21,11 +21,13 @@ from scipy.spatial import Delaunay
 
 from ..errors import Cancelled, RefinementError, SiteBudgetError
 from ..geometry import ops
+from . import criteria
 from .conic import voronoi_vertices_all_roots_batch
-from .corners import exempt_triangles, small_input_angles
+from .corners import small_input_angles
 from .flips import flip_rounds
 from .optimise import FIXED, FRAME, SEED, SeedOptimiser, Sites
-from .predicates import dist2, in_wedge, metric_angles, voronoi_vertices_newton, wedge_bisector_points
+from .criteria import NONLOCAL, WEDGE
+from .predicates import dist2, voronoi_vertices_newton, wedge_bisector_points
 from .search import SiteIndex
 from .seeding import interior_sites, region_of
 from .triangulation import Blocked, Deferred, DualTriangulation, Refused, canonical_rows, orient_rows
@@ -33,8 +35,6 @@ from .triangulation import Blocked, Deferred, DualTriangulation, Refused, canoni
 #: within a round of insertions, progress is reported (and cancellation honoured) after
 #: every this many violators
 REPORT_EVERY = 256
-# per-triangle violation bits
-NO_VERTEX, POOR, SIZE, WEDGE, NONLOCAL = 1, 2, 4, 8, 16
 #: a curve edge shorter than this (metric units, in both end metrics) is not split for a
 #: violator whose Voronoi vertex lies beyond it: its centroid is inserted instead.  Where a
 #: strongly anisotropic front meets a boundary obliquely, such vertices lie outside again
@@ -269,27 +269,10 @@ class Refiner:
         tri.V[ids] = q
         tri.R2[ids] = r2
         tri.vstate[ids] = np.where(ok, 1, 2)
-        flags = np.where(ok, 0, NO_VERTEX).astype(np.int16)
-        # local Delaunay (dual) test against the three opposite sites
-        nonlocal_ = np.zeros((len(ids), 3), dtype=bool)
-        for i in range(3):
-            has = (opp[:, i] >= 0) & ok
-            w = opp[has, i]
-            dw = dist2(q[has], tri.P[w], tri.M[w])
-            nonlocal_[has, i] = dw < r2[has] * (1.0 - 1e-9)
+        nonlocal_ = criteria.nonlocal_edges(q, r2, ok, opp, tri.P, tri.M)
         self.nonlocal_[ids] = nonlocal_
-        flags |= np.where(nonlocal_.any(axis=1), NONLOCAL, 0).astype(np.int16)
-        # wedges at the vertex
-        wedged = np.ones(len(ids), dtype=bool)
-        for i, j in ((0, 1), (1, 2), (2, 0)):
-            wedged &= in_wedge(q, Pt[:, i], Mt[:, i], Pt[:, j], Mt[:, j])
-        flags |= np.where(ok & ~wedged, WEDGE, 0).astype(np.int16)
-        # quality in each vertex's metric
-        angles = metric_angles(Pt, Mt)                    # (k, 3 metrics, 3 vertices)
-        poor = angles.min(axis=2) < self.theta - 1e-12
-        exempt = self._exempt(T, ang_by_vertex=angles)
-        flags |= np.where(poor.any(axis=1) & ~exempt, POOR, 0).astype(np.int16)
-        flags |= np.where(ok & (r2 > self.opt.size_bound ** 2), SIZE, 0).astype(np.int16)
+        poor, exempt = criteria.quality(T, Pt, Mt, self.theta, self.small_angles, lambda: self._node_curves(T))
+        flags = criteria.flags(ok, nonlocal_, criteria.wedged(q, Pt, Mt), poor, exempt, r2, self.opt.size_bound)
         self.flags[ids] = flags
         self.exempt_[ids] = exempt
         # curve edges of new triangles: encroached by the opposite site?
@@ -335,7 +318,7 @@ class Refiner:
             has = w >= 0
             wj = np.maximum(w, 0)
             d = dist2(R, tri.P[wj][:, None], tri.M[wj][:, None])
-            intr += (has[:, None] & (d < rr * (1 - 1e-9))).astype(np.int64)
+            intr += (has[:, None] & (d < rr * (1 - criteria.TIE))).astype(np.int64)
         far = np.hypot(*(R - P3.mean(axis=1)[:, None]).transpose(2, 0, 1))
         # best root: fewest intruders, then nearest the sites (lexicographic, as a sort key)
         key = np.where(finite, intr * (1.0 + far.max(initial=0.0) * 4.0 + 1.0) + far, np.inf)
@@ -345,13 +328,9 @@ class Refiner:
         k = bad[good]
         q[k], r2[k], ok[k] = R[rows, pick][good], rr[rows, pick][good], True
 
-    def _exempt(self, T: np.ndarray, ang_by_vertex: np.ndarray) -> np.ndarray:
-        """Triangles whose poor angles are forced by small input angles (see corners.py)."""
-        if not self.small_angles:
-            return np.zeros(len(T), dtype=bool)
-        node_curve = np.fromiter((self.site_curve[v] for v in T.ravel()), dtype=np.int64,
-                                 count=T.size).reshape(T.shape)
-        return exempt_triangles(T, ang_by_vertex, self.theta, self.small_angles, node_curve)
+    def _node_curves(self, T: np.ndarray) -> np.ndarray:
+        """The input curve of each site of ``T`` (-1: none), shaped as ``T``."""
+        return np.fromiter((self.site_curve[v] for v in T.ravel()), dtype=np.int64, count=T.size).reshape(T.shape)
 
     def _guard_samples(self, edges: Sequence[CurveEdge], P: Optional[np.ndarray] = None,
                        M: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
@@ -709,9 +688,7 @@ class Refiner:
                         n0 = tri.n
                         progress += self.insert_violator(int(t), q, Mq)
                         if tri.n > n0:
-                            f = int(self.flags[t])
-                            cause = ("no_vertex" if f & NO_VERTEX else "poor" if f & POOR else
-                                     "wedge" if f & WEDGE else "nonlocal" if f & NONLOCAL else "size")
+                            cause = criteria.cause(int(self.flags[t]))
                             self.stats["by_" + cause] = self.stats.get("by_" + cause, 0) + 1
             if tri.n > self.opt.max_sites:
                 raise SiteBudgetError(f"refinement reached max_sites={self.opt.max_sites} sites "
@@ -728,8 +705,7 @@ class Refiner:
                 if not stuck:
                     return
                 t = stuck[0]
-                names = [n for bit, n in ((NO_VERTEX, "no Voronoi vertex"), (POOR, "poor angle"), (SIZE, "too large"),
-                                          (WEDGE, "not wedged"), (NONLOCAL, "not Delaunay")) if self.flags[t] & bit]
+                names = criteria.describe(int(self.flags[t]))
                 x, y = tri.P[tri.T[t]].mean(axis=0)
                 raise RefinementError(f"refinement stagnated: {len(set(stuck))} violator(s) cannot be removed, "
                                       f"e.g. a triangle at ({x:.6g}, {y:.6g}) ({', '.join(names)})")
