@@ -21,7 +21,7 @@ import math
 import os
 import sys
 import time
-from typing import Callable, Dict, List, Tuple
+from typing import Callable, Dict, List, Optional, Tuple
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir))
 
@@ -91,7 +91,7 @@ def mesh_hash(mesh: anisomesh.Mesh) -> str:
     return h.hexdigest()
 
 
-def main(argv: List[str] = None) -> None:
+def main(argv: Optional[List[str]] = None) -> None:
     """Print ``name sha256 n_triangles seconds`` for every case."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("cases", nargs="*", help="only these cases")

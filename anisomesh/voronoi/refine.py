@@ -27,6 +27,7 @@ from .corners import small_input_angles
 from .flips import flip_rounds
 from .optimise import FIXED, FRAME, SEED, SeedOptimiser, Sites
 from .criteria import NONLOCAL, WEDGE
+from .curve_edges import CurveEdge, CurveEdgeRegistry, key
 from .predicates import dist2, voronoi_vertices_newton, wedge_bisector_points
 from .search import SiteIndex
 from .seeding import interior_sites, region_of
@@ -41,23 +42,6 @@ REPORT_EVERY = 256
 #: and again and the splits cascaded (the bench's tanh front at 1500 triangles: curve edges
 #: down to 0.008 metric units without the bound, 0.49 with it; at 6000, 8% fewer nodes)
 BLOCKED_SPLIT_MIN = 0.7
-#: interior parameters (fractions) at which curve edges are tested for encroachment: the
-#: verifier's k/9 and the k/8 between them, so that what the engine accepts the verifier does
-CURVE_SAMPLES = np.unique(np.concatenate([np.arange(1, 9) / 9.0, np.arange(1, 8) / 8.0]))
-
-
-@dataclass
-class CurveEdge:
-    """A curve edge between sites ``a`` (at parameter ``ta``) and ``b`` (at ``tb > ta``)."""
-
-    curve: int
-    piece: int
-    a: int
-    b: int
-    ta: float
-    tb: float
-
-
 @dataclass
 class RefineOptions:
     min_angle: float = 20.0            # degrees, measured by each vertex's metric
@@ -94,7 +78,6 @@ class Refiner:
         self.opt = options
         self.cos_min = math.cos(math.radians(options.min_angle))
         self.theta = math.radians(options.min_angle)
-        self.edges: Dict[Tuple[int, int], CurveEdge] = {}
         self.site_curve: List[int] = []
         self.site_param: List[float] = []
         self.refused: Set[int] = set()
@@ -102,23 +85,17 @@ class Refiner:
         self.blocked_once: Set[int] = set()
         #: the short curve edge the last violator was not allowed to split (see insert_violator)
         self.spared: Optional[Tuple[int, int]] = None
-        #: curve edge -> why its last split was refused (for the error when refinement is stuck)
-        self.split_refusals: Dict[Tuple[int, int], str] = {}
         self.stats: Dict[str, float] = {"inserted": 0, "curve_splits": 0, "flips": 0, "refused": 0,
                                         "deferred": 0, "global_passes": 0, "fallback_vertices": 0,
                                         "rounds": 0, "spared_splits": 0}
         self.small_angles = small_input_angles(domain, metric)         # exemptions
         # concentric shells also where the angle facing away from the domain is small
-        self.apexes = {a.vertex for a in small_input_angles(domain, metric, outside=True)}
+        self.edges = CurveEdgeRegistry(domain.curves, (a.vertex for a in small_input_angles(domain, metric, outside=True)))
         self.t_start = time.perf_counter()
 
     # ----------------------------------------------------------------- helpers
     def _metric(self, xy: np.ndarray) -> np.ndarray:
         return np.asarray(self.metric(np.atleast_2d(xy)), dtype=float)
-
-    @staticmethod
-    def key(a: int, b: int) -> Tuple[int, int]:
-        return (a, b) if a < b else (b, a)
 
     def _report(self, message: str) -> None:
         cb = self.opt.progress
@@ -163,7 +140,7 @@ class Refiner:
         # no seed may encroach a curve edge: clearance from the curve sites alone let a
         # lattice point into the sliver between a circle and the polygon that samples it
         # (1e-6 inside a hole, halfway between two curve sites), where no split could clear it
-        guard = self._guard_samples(pending_edges, P, M) if self.opt.seed_interior else None
+        guard = self.edges.guard_samples(pending_edges, P, M) if self.opt.seed_interior else None
         if self.opt.seed_interior:
             X = interior_sites(d, self.metric, P, M, guard=guard)
             if len(X):
@@ -187,13 +164,13 @@ class Refiner:
         if self.opt.seed_interior and (self.opt.seed_cycles > 0 or self.opt.seed_settle > 0):
             self._optimise_seeds(n, len(frame), guard)
         for e in pending_edges:
-            self.edges[self.key(e.a, e.b)] = e
+            self.edges.add(e)
 
     def _optimise_seeds(self, n_fixed: int, n_frame: int, guard: Tuple[np.ndarray, np.ndarray]) -> None:
         """Metric-unit optimisation of the interior seeds (:mod:`.optimise`) on the initial
         triangulation; the ``n_fixed`` curve and PRCG sites keep their ids, and no seed may
         encroach a curve edge (come closer to a point of ``guard``, from
-        :meth:`_guard_samples`, than its radius)."""
+        :meth:`.CurveEdgeRegistry.guard_samples`, than its radius)."""
         tri = self.tri
         P, M = tri.P[: tri.n].copy(), tri.M[: tri.n].copy()
         kind = np.full(len(P), SEED, dtype=np.int8)
@@ -281,9 +258,9 @@ class Refiner:
             tk, ik = np.nonzero(cons)
             for t_local, i in zip(tk, ik):
                 a, b = int(T[t_local, (i + 1) % 3]), int(T[t_local, (i + 2) % 3])
-                e = self.edges.get(self.key(a, b))
+                e = self.edges.get(key(a, b))
                 if e is not None and self._encroached_by(e, [int(T[t_local, i])]):
-                    self.encroached.add(self.key(a, b))
+                    self.edges.encroached.add(key(a, b))
         return ids
 
     def _grow_flags(self) -> None:
@@ -292,7 +269,6 @@ class Refiner:
             self.flags = np.zeros(cap, dtype=np.int16)
             self.nonlocal_ = np.zeros((cap, 3), dtype=bool)
             self.exempt_ = np.zeros(cap, dtype=bool)
-            self.encroached: Set[Tuple[int, int]] = set()
         if len(self.flags) < cap:
             for name in ("flags", "nonlocal_", "exempt_"):
                 old = getattr(self, name)
@@ -321,10 +297,10 @@ class Refiner:
             intr += (has[:, None] & (d < rr * (1 - criteria.TIE))).astype(np.int64)
         far = np.hypot(*(R - P3.mean(axis=1)[:, None]).transpose(2, 0, 1))
         # best root: fewest intruders, then nearest the sites (lexicographic, as a sort key)
-        key = np.where(finite, intr * (1.0 + far.max(initial=0.0) * 4.0 + 1.0) + far, np.inf)
-        pick = np.argmin(key, axis=1)
+        score = np.where(finite, intr * (1.0 + far.max(initial=0.0) * 4.0 + 1.0) + far, np.inf)
+        pick = np.argmin(score, axis=1)
         rows = np.arange(len(bad))
-        good = np.isfinite(key[rows, pick])
+        good = np.isfinite(score[rows, pick])
         k = bad[good]
         q[k], r2[k], ok[k] = R[rows, pick][good], rr[rows, pick][good], True
 
@@ -332,33 +308,10 @@ class Refiner:
         """The input curve of each site of ``T`` (-1: none), shaped as ``T``."""
         return np.fromiter((self.site_curve[v] for v in T.ravel()), dtype=np.int64, count=T.size).reshape(T.shape)
 
-    def _guard_samples(self, edges: Sequence[CurveEdge], P: Optional[np.ndarray] = None,
-                       M: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
-        """Points of the curve ``edges`` at ``CURVE_SAMPLES`` and the squared metric distance
-        of each to its edge's nearer end: a site closer than that to a point, in its own
-        metric, encroaches the edge.  The ends are sites of the triangulation, or rows of
-        ``P`` (tensors ``M``) before there is one.  Vectorised per curve."""
-        if P is None:
-            P, M = self.tri.P, self.tri.M
-        by_curve: Dict[int, List[CurveEdge]] = {}
-        for e in edges:
-            by_curve.setdefault(e.curve, []).append(e)
-        z, own = [np.zeros((0, 2))], [np.zeros(0)]
-        for c, mine in sorted(by_curve.items()):
-            ta = np.array([e.ta for e in mine])[:, None]
-            tb = np.array([e.tb for e in mine])[:, None]
-            zc = np.asarray(self.domain.curves[c].point((ta + (tb - ta) * CURVE_SAMPLES).ravel()),
-                            dtype=float).reshape(-1, 2)
-            a = np.repeat([e.a for e in mine], len(CURVE_SAMPLES))
-            b = np.repeat([e.b for e in mine], len(CURVE_SAMPLES))
-            z.append(zc)
-            own.append(np.minimum(dist2(zc, P[a], M[a]), dist2(zc, P[b], M[b])))
-        return np.vstack(z), np.concatenate(own)
-
     def _encroached_by(self, e: CurveEdge, sites: Sequence[int]) -> bool:
         """Does any of ``sites`` reach the curve piece of ``e`` in its Voronoi cell?"""
         tri = self.tri
-        z, own = self._guard_samples([e])
+        z, own = self.edges.samples(e, tri.P, tri.M)
         for w in sites:
             if w in (e.a, e.b):
                 continue
@@ -380,36 +333,18 @@ class Refiner:
         self.stats["flips"] += flip_rounds(self.tri, self.tri.pending, self.opt.flip_rounds)
 
     # ----------------------------------------------------------------- insertion
-    def split_point_equidistant(self, e: CurveEdge) -> Tuple[float, np.ndarray]:
-        """The point of the exact curve piece of e equidistant (each in its own metric) from
-        its ends."""
-        tri = self.tri
-        curve = self.domain.curves[e.curve]
-        t = float(ops.equidistant_parameter(curve, e.ta, e.tb, tri.P[e.a], tri.M[e.a], tri.P[e.b], tri.M[e.b]))
-        if not (e.ta < t < e.tb):
-            t = 0.5 * (e.ta + e.tb)
-        return t, np.asarray(curve.point(t), dtype=float)
-
-    def split_point(self, e: CurveEdge) -> Tuple[float, np.ndarray]:
-        """Where to split curve edge e: on a concentric shell near a small-angle apex, else
-        at the point of the exact curve equidistant (each in its own metric) from both ends."""
-        t = self._shell_parameter(e)
-        if t is None:
-            return self.split_point_equidistant(e)
-        return t, np.asarray(self.domain.curves[e.curve].point(t), dtype=float)
-
     def split_edges(self, keys: Sequence[Tuple[int, int]]) -> int:
         """Split several curve edges (metric evaluated once for all split points)."""
         keys = [k for k in keys if k in self.edges]
         if not keys:
             return 0
-        pts = [self.split_point(self.edges[k]) for k in keys]
+        pts = [self.edges.split_point(self.edges[k], self.tri.P, self.tri.M) for k in keys]
         Mz = self._metric(np.asarray([z for _, z in pts]))
         return sum(self._split(k, t, z, m) for k, (t, z), m in zip(keys, pts, Mz))
 
-    def _split(self, key: Tuple[int, int], t: float, z: np.ndarray, Mz: np.ndarray) -> bool:
-        """Insert z = curve(t) (tensor Mz), splitting curve edge ``key``."""
-        e = self.edges.get(key)
+    def _split(self, k: Tuple[int, int], t: float, z: np.ndarray, Mz: np.ndarray) -> bool:
+        """Insert z = curve(t) (tensor Mz), splitting curve edge ``k``."""
+        e = self.edges.get(k)
         if e is None:
             return False
         tri = self.tri
@@ -427,44 +362,13 @@ class Refiner:
             return False
         except (Blocked, Refused) as exc:
             self.stats["refused"] += 1
-            self.split_refusals[key] = str(exc) if isinstance(exc, Refused) else "blocked by a curve edge"
+            self.edges.refused(k, str(exc) if isinstance(exc, Refused) else "blocked by a curve edge")
             return False
         self.site_curve.append(e.curve)
         self.site_param.append(t)
-        del self.edges[key]
-        self.encroached.discard(key)
-        self.edges[self.key(e.a, s)] = CurveEdge(e.curve, e.piece, e.a, s, e.ta, t)
-        self.edges[self.key(s, e.b)] = CurveEdge(e.curve, e.piece, s, e.b, t, e.tb)
+        self.edges.split(k, s, t)
         self.stats["curve_splits"] += 1
         return True
-
-    def _shell_parameter(self, e: CurveEdge) -> Optional[float]:
-        """Split parameter on a concentric shell around a small-angle apex, or None.
-
-        Shell radii are powers of two in the apex metric, so the two curves of a small angle
-        are split at equal distances from the apex and the triangles between them stay good.
-        """
-        if e.a in self.apexes:
-            apex, other = e.a, e.b
-        elif e.b in self.apexes:
-            apex, other = e.b, e.a
-        else:
-            return None
-        tri = self.tri
-        p0, M0 = tri.P[apex], tri.M[apex]
-        L = math.sqrt(float(dist2(tri.P[other], p0, M0)))
-        r = 2.0 ** round(math.log2(L / 2.0))
-        r = min(max(r, L / 3.0), 2.0 * L / 3.0)
-        curve = self.domain.curves[e.curve]
-
-        def g(t: float) -> float:
-            return math.sqrt(float(dist2(np.asarray(curve.point(t), dtype=float), p0, M0))) - r
-
-        from scipy.optimize import brentq
-        ga, gb = g(e.ta), g(e.tb)
-        if ga * gb >= 0:
-            return None
-        return float(brentq(g, e.ta, e.tb, xtol=1e-14 * max(1.0, abs(e.tb - e.ta)), rtol=1e-15))
 
     def _edge_present(self, e: CurveEdge) -> bool:
         return bool(self.tri.triangles_of_edge(e.a, e.b))
@@ -518,7 +422,7 @@ class Refiner:
             # vertex is not its own, far behind the boundary, would otherwise split the same
             # edge again and again) and only if the edge is not already short; otherwise the
             # caller falls back to the centroid
-            k = self.key(*blk.edge)
+            k = key(*blk.edge)
             if k not in self.edges or t in self.blocked_once:
                 return None
             if self._short_curve_edge(*blk.edge):
@@ -552,16 +456,16 @@ class Refiner:
         tri = self.tri
         for a, b, _, cflag in boundary:
             if cflag:
-                e = self.edges.get(self.key(a, b))
+                e = self.edges.get(key(a, b))
                 if e is not None and self._cell_reaches(e, q, Mq):
-                    return self.key(a, b)
+                    return key(a, b)
         for v in sorted({int(v) for tt in cav for v in tri.T[tt]}):
             if self.site_curve[v] < 0:
                 continue
             for u in tri.star(v):
                 for i in range(3):
                     if tri.C[u, i]:
-                        k = self.key(int(tri.T[u, (i + 1) % 3]), int(tri.T[u, (i + 2) % 3]))
+                        k = key(int(tri.T[u, (i + 1) % 3]), int(tri.T[u, (i + 2) % 3]))
                         e = self.edges.get(k)
                         if e is not None and self._cell_reaches(e, q, Mq):
                             return k
@@ -569,10 +473,7 @@ class Refiner:
 
     def _cell_reaches(self, e: CurveEdge, q: np.ndarray, Mq: np.ndarray) -> bool:
         """Would a site at q (tensor Mq) own part of the curve piece of e?"""
-        tri = self.tri
-        curve = self.domain.curves[e.curve]
-        z = np.asarray(curve.point(e.ta + (e.tb - e.ta) * CURVE_SAMPLES), dtype=float)
-        own = np.minimum(dist2(z, tri.P[e.a], tri.M[e.a]), dist2(z, tri.P[e.b], tri.M[e.b]))
+        z, own = self.edges.samples(e, self.tri.P, self.tri.M)
         return bool(np.any(dist2(z, q, Mq) < own))
 
     # ----------------------------------------------------------------- phases
@@ -611,7 +512,7 @@ class Refiner:
         for tl, i in zip(tk, ik):
             t = live[tl]
             a, b = int(tri.T[t, (i + 1) % 3]), int(tri.T[t, (i + 2) % 3])
-            e = self.edges.get(self.key(a, b))
+            e = self.edges.get(key(a, b))
             if e is None:
                 continue
             # the triangle is to the left of a -> b (counter-clockwise)
@@ -657,11 +558,11 @@ class Refiner:
             if self.stats["rounds"] > self.opt.max_rounds:
                 raise RefinementError("refinement did not finish within max_rounds", mesh=None)
             self.flip_pass()
-            self.encroached = {k for k in self.encroached if k in self.edges}
+            self.edges.prune_encroached()
             live = tri.live_ids()
             bad = live[(self.flags[live] != 0)]
             bad = np.asarray([t for t in bad if t not in self.refused], dtype=np.int64)
-            if not self.encroached and not len(bad):
+            if not self.edges.encroached and not len(bad):
                 if any(tri.alive[t] and self.flags[t] != 0 for t in self.refused):
                     # violators refused earlier are still there: their surroundings have
                     # changed since, so each gets one more try (a round that makes no
@@ -671,7 +572,7 @@ class Refiner:
                 if self.global_checks():
                     continue
                 return
-            progress = self.split_edges(sorted(self.encroached))
+            progress = self.split_edges(sorted(self.edges.encroached))
             if len(bad):
                 # largest Voronoi radius first: refines big triangles before small ones
                 r2 = np.where(np.isfinite(tri.R2[bad]), tri.R2[bad], np.inf)
@@ -730,8 +631,7 @@ class Refiner:
             zs, r2s, owners = [], [], []
             for k in keys:
                 e = self.edges[k]
-                z = np.asarray(self.domain.curves[e.curve].point(e.ta + (e.tb - e.ta) * CURVE_SAMPLES), dtype=float)
-                own = np.minimum(dist2(z, tri.P[e.a], tri.M[e.a]), dist2(z, tri.P[e.b], tri.M[e.b]))
+                z, own = self.edges.samples(e, tri.P, tri.M)
                 zs.append(z)
                 r2s.append(own)
                 owners.append(np.tile([e.a, e.b, e.b], (len(z), 1)))
@@ -739,7 +639,7 @@ class Refiner:
             per_edge = hit.reshape(len(keys), -1).any(axis=1)
             for k, h in zip(keys, per_edge):
                 if h:
-                    self.encroached.add(k)
+                    self.edges.encroached.add(k)
                     found = True
         found |= self._arc_wedges(index)
         if found and self.stats["global_passes"] > 50:
@@ -749,15 +649,15 @@ class Refiner:
     def _stuck_message(self) -> str:
         """Why refinement cannot finish: the curve edges that stay encroached (where, on
         which curves, why their splits were refused), else the count of other violators."""
-        stuck = sorted(k for k in self.encroached if k in self.edges)
+        stuck = sorted(k for k in self.edges.encroached if k in self.edges)
         if not stuck:
             return "refinement cannot finish: the global checks keep finding violators"
         tri = self.tri
-        k = next((k for k in stuck if k in self.split_refusals), stuck[0])
+        k = next((k for k in stuck if k in self.edges.refusals), stuck[0])
         e = self.edges[k]
         x, y = np.asarray(self.domain.curves[e.curve].point(0.5 * (e.ta + e.tb)), dtype=float).reshape(2)
         curves = sorted({self.edges[j].curve for j in stuck})
-        why = self.split_refusals.get(k, "the edge is encroached again after every split")
+        why = self.edges.refusals.get(k, "the edge is encroached again after every split")
         return (f"refinement cannot finish: {len(stuck)} curve edge(s) stay encroached (curves "
                 f"{', '.join(map(str, curves))}), e.g. on curve {e.curve} near ({x:.6g}, {y:.6g}), "
                 f"{float(np.linalg.norm(tri.P[e.a] - tri.P[e.b])):.3g} long; splitting it was refused: {why}")
@@ -785,12 +685,12 @@ class Refiner:
             e1.append(tri.V[live[inner]])
             e2.append(tri.V[u[inner]])
             outer = np.flatnonzero((u < 0) & tri.C[live, i])
-            found_edges = [(k, self.edges.get(self.key(int(a[k]), int(b[k])))) for k in outer]
+            found_edges = [(k, self.edges.get(key(int(a[k]), int(b[k])))) for k in outer]
             keep = np.asarray([k for k, e in found_edges if e is not None], dtype=np.int64)
             tk.append(live[keep])
             ik.append(np.full(len(keep), i))
             e1.append(tri.V[live[keep]])
-            e2.append(self._equidistant_points([e for _, e in found_edges if e is not None]))
+            e2.append(self.edges.equidistant_points([e for _, e in found_edges if e is not None], tri.P, tri.M))
         tk, ik = np.concatenate(tk), np.concatenate(ik)
         if not len(tk):
             return False
@@ -818,31 +718,6 @@ class Refiner:
         self.stats["arc_wedge_violators"] = self.stats.get("arc_wedge_violators", 0) + int(found)
         return found
 
-    def _equidistant_points(self, edges: Sequence[CurveEdge]) -> np.ndarray:
-        """For many curve edges at once, the curve point equidistant from both ends (each in
-        its own metric): vectorised bisection on the parameter, curve by curve."""
-        tri = self.tri
-        out = np.zeros((len(edges), 2))
-        if not edges:
-            return out
-        cid = np.asarray([e.curve for e in edges])
-        A = np.asarray([e.a for e in edges])
-        B = np.asarray([e.b for e in edges])
-        lo0 = np.asarray([e.ta for e in edges], dtype=float)
-        hi0 = np.asarray([e.tb for e in edges], dtype=float)
-        for c in np.unique(cid):
-            sel = np.flatnonzero(cid == c)
-            curve = self.domain.curves[int(c)]
-            lo, hi = lo0[sel].copy(), hi0[sel].copy()
-            a, b = A[sel], B[sel]
-            for _ in range(60):
-                mid = 0.5 * (lo + hi)
-                z = np.asarray(curve.point(mid), dtype=float).reshape(-1, 2)
-                nearer_a = dist2(z, tri.P[a], tri.M[a]) < dist2(z, tri.P[b], tri.M[b])
-                lo, hi = np.where(nearer_a, mid, lo), np.where(nearer_a, hi, mid)
-            out[sel] = np.asarray(curve.point(0.5 * (lo + hi)), dtype=float).reshape(-1, 2)
-        return out
-
     # ----------------------------------------------------------------- result
     def result(self) -> RefineResult:
         tri = self.tri
@@ -850,6 +725,6 @@ class Refiner:
         regions = self.classify()
         live = tri.live_ids()
         keep = live[regions[live] >= 0]
-        return RefineResult(tri=tri, edges=self.edges, site_curve=np.asarray(self.site_curve),
+        return RefineResult(tri=tri, edges=self.edges.edges, site_curve=np.asarray(self.site_curve),
                             site_param=np.asarray(self.site_param, dtype=float), triangles=tri.T[keep].copy(),
                             regions=regions[keep], exempt=self.exempt_[keep].copy(), stats=dict(self.stats))

@@ -1,0 +1,204 @@
+"""The curve-edge registry: the edges of the dual that lie on input curves, and their splits.
+
+Every curve piece of the PRCG is held as a chain of :class:`CurveEdge` between sites at exact
+curve parameters.  The registry maps an edge's site pair to it, splits it (where: on a
+concentric shell near a small-angle apex, else at the curve point equidistant from both ends
+in their own metrics), and knows which edges are encroached and why a split was refused.  It
+owns no triangulation: site positions ``P`` and tensors ``M`` are passed in (docs/design.md
+sections 2.3, 3.3, 3.7).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Dict, ItemsView, Iterable, KeysView, List, Optional, Sequence, Set, Tuple, ValuesView
+
+import numpy as np
+from scipy.optimize import brentq
+
+from ..geometry import ops
+from .predicates import dist2
+
+Key = Tuple[int, int]
+
+#: interior parameters (fractions) at which curve edges are tested for encroachment: the
+#: verifier's k/9 and the k/8 between them, so that what the engine accepts the verifier does
+CURVE_SAMPLES = np.unique(np.concatenate([np.arange(1, 9) / 9.0, np.arange(1, 8) / 8.0]))
+#: bisection steps of :meth:`CurveEdgeRegistry.equidistant_points`
+BISECTIONS = 60
+
+
+@dataclass
+class CurveEdge:
+    """A curve edge between sites ``a`` (at parameter ``ta``) and ``b`` (at ``tb > ta``) of
+    piece ``piece`` of input curve ``curve``."""
+
+    curve: int
+    piece: int
+    a: int
+    b: int
+    ta: float
+    tb: float
+
+
+def key(a: int, b: int) -> Key:
+    """The registry key of the edge between sites a and b: the ordered pair."""
+    return (a, b) if a < b else (b, a)
+
+
+class CurveEdgeRegistry:
+    """The curve edges of a run, by :func:`key`, with the encroached ones and split refusals.
+
+    ``curves`` are the domain's curves; ``apexes`` the sites (PRCG vertices) of small input
+    angles, around which edges are split on concentric shells.  Reads like a dict of
+    :class:`CurveEdge` (``get``, ``in``, ``[]``, ``keys``, ``values``, ``items``, ``len``).
+    """
+
+    def __init__(self, curves: Sequence, apexes: Iterable[int] = ()):
+        self.curves = curves
+        self.apexes: Set[int] = set(apexes)
+        self.edges: Dict[Key, CurveEdge] = {}
+        #: edges a site encroaches, to be split
+        self.encroached: Set[Key] = set()
+        #: edge -> why its last split was refused (for the error when refinement is stuck)
+        self.refusals: Dict[Key, str] = {}
+
+    # ---------------------------------------------------------------- the mapping
+    def get(self, k: Key) -> Optional[CurveEdge]:
+        return self.edges.get(k)
+
+    def __contains__(self, k: Key) -> bool:
+        return k in self.edges
+
+    def __getitem__(self, k: Key) -> CurveEdge:
+        return self.edges[k]
+
+    def __len__(self) -> int:
+        return len(self.edges)
+
+    def keys(self) -> KeysView:
+        return self.edges.keys()
+
+    def values(self) -> ValuesView:
+        return self.edges.values()
+
+    def items(self) -> ItemsView:
+        return self.edges.items()
+
+    # ---------------------------------------------------------------- bookkeeping
+    def add(self, e: CurveEdge) -> None:
+        """Register e (its key replaces any edge between the same sites)."""
+        self.edges[key(e.a, e.b)] = e
+
+    def split(self, k: Key, s: int, t: float) -> Tuple[CurveEdge, CurveEdge]:
+        """Replace edge ``k`` by its halves at site ``s`` = curve(t); it is no longer encroached."""
+        e = self.edges.pop(k)
+        self.encroached.discard(k)
+        halves = (CurveEdge(e.curve, e.piece, e.a, s, e.ta, t), CurveEdge(e.curve, e.piece, s, e.b, t, e.tb))
+        for h in halves:
+            self.add(h)
+        return halves
+
+    def refused(self, k: Key, why: str) -> None:
+        """Record why splitting ``k`` was refused."""
+        self.refusals[k] = why
+
+    def prune_encroached(self) -> None:
+        """Forget encroached keys that are no longer edges."""
+        self.encroached = {k for k in self.encroached if k in self.edges}
+
+    # ---------------------------------------------------------------- samples
+    def samples(self, e: CurveEdge, P: np.ndarray, M: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """The points of e at ``CURVE_SAMPLES`` and the squared metric distance of each to the
+        nearer end of e, in that end's metric: a site closer than that encroaches e."""
+        z = np.asarray(self.curves[e.curve].point(e.ta + (e.tb - e.ta) * CURVE_SAMPLES), dtype=float)
+        own = np.minimum(dist2(z, P[e.a], M[e.a]), dist2(z, P[e.b], M[e.b]))
+        return z, own
+
+    def guard_samples(self, edges: Sequence[CurveEdge], P: np.ndarray, M: np.ndarray
+                      ) -> Tuple[np.ndarray, np.ndarray]:
+        """:meth:`samples` of many edges, stacked curve by curve (vectorised per curve)."""
+        by_curve: Dict[int, List[CurveEdge]] = {}
+        for e in edges:
+            by_curve.setdefault(e.curve, []).append(e)
+        z, own = [np.zeros((0, 2))], [np.zeros(0)]
+        for c, mine in sorted(by_curve.items()):
+            ta = np.array([e.ta for e in mine])[:, None]
+            tb = np.array([e.tb for e in mine])[:, None]
+            zc = np.asarray(self.curves[c].point((ta + (tb - ta) * CURVE_SAMPLES).ravel()),
+                            dtype=float).reshape(-1, 2)
+            a = np.repeat([e.a for e in mine], len(CURVE_SAMPLES))
+            b = np.repeat([e.b for e in mine], len(CURVE_SAMPLES))
+            z.append(zc)
+            own.append(np.minimum(dist2(zc, P[a], M[a]), dist2(zc, P[b], M[b])))
+        return np.vstack(z), np.concatenate(own)
+
+    # ---------------------------------------------------------------- split points
+    def split_point(self, e: CurveEdge, P: np.ndarray, M: np.ndarray) -> Tuple[float, np.ndarray]:
+        """Where to split e: ``(t, curve(t))`` on a concentric shell near a small-angle apex,
+        else at the curve point equidistant (each in its own metric) from both ends."""
+        t = self.shell_parameter(e, P, M)
+        if t is None:
+            return self.equidistant_point(e, P, M)
+        return t, np.asarray(self.curves[e.curve].point(t), dtype=float)
+
+    def equidistant_point(self, e: CurveEdge, P: np.ndarray, M: np.ndarray) -> Tuple[float, np.ndarray]:
+        """``(t, curve(t))`` equidistant from the ends of e, each in its own metric (the
+        midpoint parameter when the root falls outside the edge)."""
+        curve = self.curves[e.curve]
+        t = float(ops.equidistant_parameter(curve, e.ta, e.tb, P[e.a], M[e.a], P[e.b], M[e.b]))
+        if not (e.ta < t < e.tb):
+            t = 0.5 * (e.ta + e.tb)
+        return t, np.asarray(curve.point(t), dtype=float)
+
+    def shell_parameter(self, e: CurveEdge, P: np.ndarray, M: np.ndarray) -> Optional[float]:
+        """Split parameter on a concentric shell around a small-angle apex end of e, or None.
+
+        Shell radii are powers of two in the apex metric, clamped to the middle third of the
+        edge, so the two curves of a small angle are split at equal distances from the apex
+        and the triangles between them stay good.
+        """
+        if e.a in self.apexes:
+            apex, other = e.a, e.b
+        elif e.b in self.apexes:
+            apex, other = e.b, e.a
+        else:
+            return None
+        p0, M0 = P[apex], M[apex]
+        L = math.sqrt(float(dist2(P[other], p0, M0)))
+        r = 2.0 ** round(math.log2(L / 2.0))
+        r = min(max(r, L / 3.0), 2.0 * L / 3.0)
+        curve = self.curves[e.curve]
+
+        def g(t: float) -> float:
+            return math.sqrt(float(dist2(np.asarray(curve.point(t), dtype=float), p0, M0))) - r
+
+        ga, gb = g(e.ta), g(e.tb)
+        if ga * gb >= 0:
+            return None
+        return float(brentq(g, e.ta, e.tb, xtol=1e-14 * max(1.0, abs(e.tb - e.ta)), rtol=1e-15))
+
+    def equidistant_points(self, edges: Sequence[CurveEdge], P: np.ndarray, M: np.ndarray) -> np.ndarray:
+        """For many edges at once, the curve point equidistant from both ends (each in its own
+        metric): vectorised bisection on the parameter, curve by curve (where the Voronoi arc
+        of a boundary edge meets the curve)."""
+        out = np.zeros((len(edges), 2))
+        if not edges:
+            return out
+        cid = np.asarray([e.curve for e in edges])
+        A = np.asarray([e.a for e in edges])
+        B = np.asarray([e.b for e in edges])
+        lo0 = np.asarray([e.ta for e in edges], dtype=float)
+        hi0 = np.asarray([e.tb for e in edges], dtype=float)
+        for c in np.unique(cid):
+            sel = np.flatnonzero(cid == c)
+            curve = self.curves[int(c)]
+            lo, hi = lo0[sel].copy(), hi0[sel].copy()
+            a, b = A[sel], B[sel]
+            for _ in range(BISECTIONS):
+                mid = 0.5 * (lo + hi)
+                z = np.asarray(curve.point(mid), dtype=float).reshape(-1, 2)
+                nearer_a = dist2(z, P[a], M[a]) < dist2(z, P[b], M[b])
+                lo, hi = np.where(nearer_a, mid, lo), np.where(nearer_a, hi, mid)
+            out[sel] = np.asarray(curve.point(0.5 * (lo + hi)), dtype=float).reshape(-1, 2)
+        return out

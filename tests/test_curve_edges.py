@@ -1,0 +1,84 @@
+"""The curve-edge registry (voronoi/curve_edges.py): split bookkeeping, samples, split points."""
+import math
+
+import numpy as np
+import pytest
+
+from anisomesh.geometry import Segment
+from anisomesh.voronoi.curve_edges import CURVE_SAMPLES, CurveEdge, CurveEdgeRegistry, key
+
+
+def _registry(apexes=()):
+    """Curve 0: the segment (0, 0) -> (4, 0), one edge between sites 0 and 1."""
+    curves = [Segment((0.0, 0.0), (4.0, 0.0))]
+    reg = CurveEdgeRegistry(curves, apexes)
+    c = curves[0]
+    t0, t1 = float(c.t0), float(c.t1)
+    reg.add(CurveEdge(0, 0, 0, 1, t0, t1))
+    P = np.array([c.point(t0), c.point(t1)], dtype=float).reshape(2, 2)
+    return reg, P, np.tile(np.eye(2), (2, 1, 1))
+
+
+def test_key_is_the_ordered_pair():
+    assert key(5, 2) == key(2, 5) == (2, 5)
+
+
+def test_split_replaces_the_edge_by_its_halves_and_clears_its_encroachment():
+    reg, _, _ = _registry()
+    e = reg[(0, 1)]
+    tm = 0.5 * (e.ta + e.tb)
+    reg.encroached.add((0, 1))
+    left, right = reg.split((0, 1), 7, tm)
+    assert (0, 1) not in reg and len(reg) == 2
+    assert reg[(0, 7)] is left and reg[(1, 7)] is right
+    assert (left.a, left.b, left.ta, left.tb) == (0, 7, e.ta, tm)
+    assert (right.a, right.b, right.ta, right.tb) == (7, 1, tm, e.tb)
+    assert left.curve == right.curve == 0 and left.piece == right.piece == 0
+    assert not reg.encroached
+    # the halves split again, and a stale encroached key is pruned
+    reg.split((0, 7), 8, 0.5 * (e.ta + tm))
+    assert sorted(reg.keys()) == [(0, 8), (1, 7), (7, 8)]
+    reg.encroached.update({(0, 7), (1, 7)})
+    reg.prune_encroached()
+    assert reg.encroached == {(1, 7)}
+    reg.refused((1, 7), "cavity not star-shaped")
+    assert reg.refusals == {(1, 7): "cavity not star-shaped"}
+
+
+def test_samples_and_their_radii():
+    reg, P, M = _registry()
+    z, own = reg.samples(reg[(0, 1)], P, M)
+    assert len(z) == len(CURVE_SAMPLES) == 15
+    assert np.allclose(z[:, 0], 4.0 * CURVE_SAMPLES) and np.allclose(z[:, 1], 0.0)
+    assert np.allclose(own, np.minimum(z[:, 0], 4.0 - z[:, 0]) ** 2)
+    # the batch form gives the same points and radii
+    zb, ownb = reg.guard_samples(list(reg.values()), P, M)
+    assert np.array_equal(zb, z) and np.array_equal(ownb, own)
+    assert reg.guard_samples([], P, M)[0].shape == (0, 2)
+
+
+def test_split_point_is_equidistant_in_the_end_metrics():
+    """A finer metric at site 1 pulls the split point towards it: d_0 = d_1 at the point."""
+    reg, P, M = _registry()
+    M = M.copy()
+    M[1] *= 9.0
+    t, z = reg.split_point(reg[(0, 1)], P, M)
+    assert z[0] == pytest.approx(3.0) and z[1] == pytest.approx(0.0)   # 3 = 3 * (4 - 3)
+    pts = reg.equidistant_points([reg[(0, 1)]], P, M)
+    assert np.allclose(pts, [[3.0, 0.0]], atol=1e-9)
+
+
+def test_split_point_near_an_apex_is_on_a_power_of_two_shell():
+    """Site 0 is an apex: the edge of metric length 4 is split at radius 2 = 2^round(log2 2)."""
+    reg, P, M = _registry(apexes=[0])
+    t, z = reg.split_point(reg[(0, 1)], P, M)
+    assert math.hypot(*z) == pytest.approx(2.0, abs=1e-12)
+    # no apex at either end: no shell
+    assert CurveEdgeRegistry(reg.curves).shell_parameter(reg[(0, 1)], P, M) is None
+    # an edge of metric length 8 (a metric twice as fine): radius 2^round(log2 4) = 4, which
+    # is 2 in the plane
+    t, z = reg.split_point(reg[(0, 1)], P, 4.0 * M)
+    assert math.hypot(*z) == pytest.approx(2.0, abs=1e-12)
+    # metric length 12: 2^round(log2 6) = 8 is clamped to 2L/3 = 8, 8/12 of the way along
+    t, z = reg.split_point(reg[(0, 1)], P, 9.0 * M)
+    assert math.hypot(*z) == pytest.approx(4.0 * 8.0 / 12.0, abs=1e-12)
