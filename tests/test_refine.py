@@ -52,3 +52,37 @@ def test_a_short_curve_edge_spared_by_a_violator_is_split_when_its_centroid_fail
         report = verify(mesh, d, mesh.metric, min_angle=25.0)
         assert report.ok, str(report)
     assert spared > 0
+
+
+def _square_with_hole_refiner():
+    """A refiner on a square with a square hole, its curves recovered (no refinement)."""
+    from anisomesh.geometry import Domain, Segment
+
+    def loop(*p):
+        return [Segment(p[k], p[(k + 1) % len(p)]) for k in range(len(p))]
+    d = Domain(loop((0, 0), (1, 0), (1, 1), (0, 1)) + loop((0.4, 0.4), (0.6, 0.4), (0.6, 0.6), (0.4, 0.6)))
+    ref = Refiner(d, am.constant(0.1, 0.1), RefineOptions())
+    ref.seed()
+    ref.recover_curves()
+    return ref
+
+
+def test_regions_label_the_domain_and_drop_the_hole_and_the_frame():
+    """Flood fill: the frame's triangles and the hole's are outside (-1) and dropped; what is
+    left is region 0, with the domain's area (Green's theorem)."""
+    from anisomesh.voronoi import regions
+    ref = _square_with_hole_refiner()
+    tri = ref.tri
+    before = regions.classify(tri, ref.edges, ref.domain)
+    live = tri.live_ids()
+    assert set(before[live].tolist()) == {-1, 0}
+    regions.drop_outside(tri, ref.edges, ref.domain)
+    live = tri.live_ids()
+    assert (regions.classify(tri, ref.edges, ref.domain)[live] == 0).all()
+    a, b, c = (tri.P[tri.T[live, i]] for i in range(3))
+    area = 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+    assert area.sum() == pytest.approx(1.0 - 0.04, rel=1e-12)
+    # no link leads to a dead triangle, and every site of a live triangle has a live one
+    nb = tri.N[live]
+    assert tri.alive[nb[nb >= 0]].all()
+    assert tri.alive[tri.vert_tri[np.unique(tri.T[live])]].all()

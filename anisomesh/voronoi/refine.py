@@ -15,13 +15,11 @@ from dataclasses import dataclass, field
 from typing import Callable, Dict, List, Optional, Sequence, Set, Tuple
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import Delaunay
 
 from ..errors import Cancelled, RefinementError, SiteBudgetError
 from ..geometry import ops
-from . import criteria
+from . import criteria, regions
 from .conic import voronoi_vertices_all_roots_batch
 from .corners import small_input_angles
 from .flips import flip_rounds
@@ -494,61 +492,9 @@ class Refiner:
                 raise SiteBudgetError(f"recovering the curves needed more than max_sites={self.opt.max_sites} sites")
         raise RefinementError("could not make every curve piece an edge of the triangulation")
 
-    def classify(self) -> np.ndarray:
-        """Region of each live triangle by flood fill across non-curve edges (-1 = outside)."""
-        tri = self.tri
-        live = tri.live_ids()
-        index = np.full(tri.m, -1, dtype=np.int64)
-        index[live] = np.arange(len(live))
-        nb = tri.N[live]
-        open_ = (nb >= 0) & ~tri.C[live]
-        rows = np.repeat(np.arange(len(live)), 3)[open_.ravel()]
-        cols = index[nb[open_]]
-        graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(len(live), len(live)))
-        ncomp, label = connected_components(graph, directed=False)
-        comp_region = np.full(ncomp, -2, dtype=np.int64)
-        d = self.domain
-        tk, ik = np.nonzero(tri.C[live])
-        for tl, i in zip(tk, ik):
-            t = live[tl]
-            a, b = int(tri.T[t, (i + 1) % 3]), int(tri.T[t, (i + 2) % 3])
-            e = self.edges.get(key(a, b))
-            if e is None:
-                continue
-            # the triangle is to the left of a -> b (counter-clockwise)
-            left = (a == e.a)
-            reg = int(d.piece_left_region[e.piece] if left else d.piece_right_region[e.piece])
-            c = label[tl]
-            if comp_region[c] == -2:
-                comp_region[c] = reg
-            elif comp_region[c] != reg:
-                raise RefinementError(f"inconsistent region labels around curve {e.curve}")
-        comp_region[comp_region == -2] = -1
-        regions = np.full(tri.m, -1, dtype=np.int64)
-        regions[live] = comp_region[label]
-        return regions
-
     def drop_outside(self) -> None:
-        """Remove triangles outside the domain (holes, the outside of the boundary)."""
-        tri = self.tri
-        regions = self.classify()
-        live = tri.live_ids()
-        out = live[regions[live] < 0]
-        tri.alive[out] = False
-        nb = tri.N[: tri.m]
-        dead = (nb >= 0) & ~tri.alive[np.maximum(nb, 0)]
-        tri.N[: tri.m][dead] = -1
-        # sites whose triangle went get the first live triangle around them (vectorised:
-        # assigning in reverse order makes the first occurrence win)
-        vt = tri.vert_tri[: tri.n]
-        gone = (vt >= 0) & ~tri.alive[np.maximum(vt, 0)]
-        vt[gone] = -1
-        live = tri.live_ids()
-        order = np.repeat(live, 3)[::-1]
-        verts = tri.T[live].ravel()[::-1]
-        first = np.full(tri.n, -1, dtype=np.int64)
-        first[verts] = order
-        vt[vt < 0] = first[vt < 0]
+        """Remove the triangles outside the domain (:func:`.regions.drop_outside`)."""
+        regions.drop_outside(self.tri, self.edges, self.domain)
 
     def refine(self) -> None:
         """Seed step 2: insert violators (or split what they encroach) until none is left."""
@@ -722,9 +668,9 @@ class Refiner:
     def result(self) -> RefineResult:
         tri = self.tri
         self._grow_flags()  # a partial result (an error mid-run) may hold unevaluated slots
-        regions = self.classify()
+        labels = regions.classify(tri, self.edges, self.domain)
         live = tri.live_ids()
-        keep = live[regions[live] >= 0]
+        keep = live[labels[live] >= 0]
         return RefineResult(tri=tri, edges=self.edges.edges, site_curve=np.asarray(self.site_curve),
                             site_param=np.asarray(self.site_param, dtype=float), triangles=tri.T[keep].copy(),
-                            regions=regions[keep], exempt=self.exempt_[keep].copy(), stats=dict(self.stats))
+                            regions=labels[keep], exempt=self.exempt_[keep].copy(), stats=dict(self.stats))
