@@ -191,7 +191,7 @@ def generate(domain, metric, min_angle: float = 20.0, gradation: Optional[float]
         t2 = time.perf_counter()
         ref.refine()
     except AnisomeshError as exc:
-        if hasattr(exc, "mesh") and exc.mesh is None and getattr(ref, "tri", None) is not None:
+        if hasattr(exc, "mesh") and exc.mesh is None and ref.tri is not None:
             try:  # the partial mesh, when the state has one (curves recovered)
                 exc.mesh = _to_mesh(ref, domain, expected, timings)
                 exc.mesh.metric = field

@@ -24,12 +24,12 @@ def test_refinement_does_not_stop_while_refused_violators_remain():
     ref.drop_outside()
     ref.evaluate_pending()
     live = ref.tri.live_ids()
-    bad = live[ref.flags[live] != 0]
+    bad = live[ref.tri.flags[live] != 0]
     assert len(bad) > 10
     ref.refused.update(int(t) for t in bad)       # as if their first insertion had been refused
     ref.refine()
     live = ref.tri.live_ids()
-    assert not (ref.flags[live] != 0).any()
+    assert not (ref.tri.flags[live] != 0).any()
     assert ref.stats["inserted"] > 0
 
 

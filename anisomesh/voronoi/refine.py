@@ -10,7 +10,6 @@ over all sites, radii from metric eigenvalue bounds) look for anything local tes
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
 from typing import Callable, Dict, List, Optional, Sequence, Set, Tuple
 
@@ -74,7 +73,8 @@ class Refiner:
         self.domain = domain
         self.metric = metric
         self.opt = options
-        self.cos_min = math.cos(math.radians(options.min_angle))
+        #: the dual; made by :meth:`seed`
+        self.tri: Optional[DualTriangulation] = None
         self.theta = math.radians(options.min_angle)
         self.site_curve: List[int] = []
         self.site_param: List[float] = []
@@ -89,7 +89,6 @@ class Refiner:
         self.small_angles = small_input_angles(domain, metric)         # exemptions
         # concentric shells also where the angle facing away from the domain is small
         self.edges = CurveEdgeRegistry(domain.curves, (a.vertex for a in small_input_angles(domain, metric, outside=True)))
-        self.t_start = time.perf_counter()
 
     # ----------------------------------------------------------------- helpers
     def _metric(self, xy: np.ndarray) -> np.ndarray:
@@ -226,7 +225,6 @@ class Refiner:
         tri.pending = []
         if not len(ids):
             return ids
-        self._grow_flags()
         self.stats["evaluated"] = self.stats.get("evaluated", 0) + len(ids)
         T = tri.T[ids]
         Pt, Mt = tri.P[T], tri.M[T]
@@ -245,11 +243,10 @@ class Refiner:
         tri.R2[ids] = r2
         tri.vstate[ids] = np.where(ok, 1, 2)
         nonlocal_ = criteria.nonlocal_edges(q, r2, ok, opp, tri.P, tri.M)
-        self.nonlocal_[ids] = nonlocal_
         poor, exempt = criteria.quality(T, Pt, Mt, self.theta, self.small_angles, lambda: self._node_curves(T))
         flags = criteria.flags(ok, nonlocal_, criteria.wedged(q, Pt, Mt), poor, exempt, r2, self.opt.size_bound)
-        self.flags[ids] = flags
-        self.exempt_[ids] = exempt
+        tri.flags[ids] = flags
+        tri.exempt[ids] = exempt
         # curve edges of new triangles: encroached by the opposite site?
         cons = tri.C[ids]
         if cons.any():
@@ -260,19 +257,6 @@ class Refiner:
                 if e is not None and self._encroached_by(e, [int(T[t_local, i])]):
                     self.edges.encroached.add(key(a, b))
         return ids
-
-    def _grow_flags(self) -> None:
-        cap = len(self.tri.T)
-        if getattr(self, "flags", None) is None:
-            self.flags = np.zeros(cap, dtype=np.int16)
-            self.nonlocal_ = np.zeros((cap, 3), dtype=bool)
-            self.exempt_ = np.zeros(cap, dtype=bool)
-        if len(self.flags) < cap:
-            for name in ("flags", "nonlocal_", "exempt_"):
-                old = getattr(self, name)
-                new = np.zeros((cap,) + old.shape[1:], dtype=old.dtype)
-                new[: len(old)] = old
-                setattr(self, name, new)
 
     def _fallback_vertices(self, bad: np.ndarray, Pt, Mt, opp, q, r2, ok) -> None:
         """All real vertices of the failed triples; keep the one no opposite site is closer to.
@@ -506,10 +490,10 @@ class Refiner:
             self.flip_pass()
             self.edges.prune_encroached()
             live = tri.live_ids()
-            bad = live[(self.flags[live] != 0)]
+            bad = live[(tri.flags[live] != 0)]
             bad = np.asarray([t for t in bad if t not in self.refused], dtype=np.int64)
             if not self.edges.encroached and not len(bad):
-                if any(tri.alive[t] and self.flags[t] != 0 for t in self.refused):
+                if any(tri.alive[t] and tri.flags[t] != 0 for t in self.refused):
                     # violators refused earlier are still there: their surroundings have
                     # changed since, so each gets one more try (a round that makes no
                     # progress stops the run below)
@@ -535,7 +519,7 @@ class Refiner:
                         n0 = tri.n
                         progress += self.insert_violator(int(t), q, Mq)
                         if tri.n > n0:
-                            cause = criteria.cause(int(self.flags[t]))
+                            cause = criteria.cause(int(tri.flags[t]))
                             self.stats["by_" + cause] = self.stats.get("by_" + cause, 0) + 1
             if tri.n > self.opt.max_sites:
                 raise SiteBudgetError(f"refinement reached max_sites={self.opt.max_sites} sites "
@@ -545,14 +529,14 @@ class Refiner:
                 self.evaluate_pending()
                 if tri.pending:
                     continue
-                stuck = [int(t) for t in bad if tri.alive[t] and self.flags[t] != 0]
+                stuck = [int(t) for t in bad if tri.alive[t] and tri.flags[t] != 0]
                 if not stuck and self.global_checks():
                     continue
-                stuck += [t for t in self.refused if tri.alive[t] and self.flags[t] != 0]
+                stuck += [t for t in self.refused if tri.alive[t] and tri.flags[t] != 0]
                 if not stuck:
                     return
                 t = stuck[0]
-                names = criteria.describe(int(self.flags[t]))
+                names = criteria.describe(int(tri.flags[t]))
                 x, y = tri.P[tri.T[t]].mean(axis=0)
                 raise RefinementError(f"refinement stagnated: {len(set(stuck))} violator(s) cannot be removed, "
                                       f"e.g. a triangle at ({x:.6g}, {y:.6g}) ({', '.join(names)})")
@@ -569,7 +553,7 @@ class Refiner:
         if len(ids):
             hit = index.any_closer(tri.V[ids], tri.R2[ids], tri.T[ids])
             if hit.any():
-                self.flags[ids[hit]] |= NONLOCAL
+                tri.flags[ids[hit]] |= NONLOCAL
                 found = True
         # curve pieces: the sites owning each sample must be the piece's ends
         keys = list(self.edges.keys())
@@ -659,7 +643,7 @@ class Refiner:
             t = int(tk[k])
             if t not in self.wedge_points:
                 self.wedge_points[t] = zz
-                self.flags[t] |= WEDGE
+                tri.flags[t] |= WEDGE
                 found = True
         self.stats["arc_wedge_violators"] = self.stats.get("arc_wedge_violators", 0) + int(found)
         return found
@@ -667,10 +651,9 @@ class Refiner:
     # ----------------------------------------------------------------- result
     def result(self) -> RefineResult:
         tri = self.tri
-        self._grow_flags()  # a partial result (an error mid-run) may hold unevaluated slots
         labels = regions.classify(tri, self.edges, self.domain)
         live = tri.live_ids()
         keep = live[labels[live] >= 0]
         return RefineResult(tri=tri, edges=self.edges.edges, site_curve=np.asarray(self.site_curve),
                             site_param=np.asarray(self.site_param, dtype=float), triangles=tri.T[keep].copy(),
-                            regions=labels[keep], exempt=self.exempt_[keep].copy(), stats=dict(self.stats))
+                            regions=labels[keep], exempt=tri.exempt[keep].copy(), stats=dict(self.stats))

@@ -36,11 +36,13 @@ class Refused(Exception):
 
 
 class DualTriangulation:
-    """Triangulation of a growing site set with per-triangle Voronoi vertices.
+    """Triangulation of a growing site set with per-triangle Voronoi vertices and criteria.
 
     ``V[t]`` and ``R2[t]`` are the Voronoi vertex and common squared metric distance of
     triangle t; ``vstate[t]`` is 0 (not computed yet), 1 (vertex found) or 2 (the three
-    sites have no acceptable common vertex).
+    sites have no acceptable common vertex).  ``flags[t]`` holds the violation bits of
+    :mod:`.criteria` (0: good, or not evaluated yet) and ``exempt[t]`` whether its poor
+    angles are forced by small input angles; the refiner fills them when it evaluates t.
     """
 
     def __init__(self, points: np.ndarray, metrics: np.ndarray, triangles: np.ndarray):
@@ -59,6 +61,8 @@ class DualTriangulation:
         self.V = np.full((cap, 2), np.nan)
         self.R2 = np.full(cap, np.nan)
         self.vstate = np.zeros(cap, dtype=np.int8)
+        self.flags = np.zeros(cap, dtype=np.int16)
+        self.exempt = np.zeros(cap, dtype=bool)
         self.pending: List[int] = []
         self._add_triangles(np.asarray(triangles, dtype=np.int64).reshape(-1, 3))
         self._link_all()
@@ -80,7 +84,8 @@ class DualTriangulation:
         if need <= len(self.T):
             return
         cap = max(need, 2 * len(self.T))
-        fills = {"T": 0, "N": -1, "C": False, "alive": False, "V": np.nan, "R2": np.nan, "vstate": 0}
+        fills = {"T": 0, "N": -1, "C": False, "alive": False, "V": np.nan, "R2": np.nan, "vstate": 0,
+                 "flags": 0, "exempt": False}
         for name, fill in fills.items():
             old = getattr(self, name)
             new = np.full((cap,) + old.shape[1:], fill, dtype=old.dtype)
