@@ -86,3 +86,105 @@ def test_regions_label_the_domain_and_drop_the_hole_and_the_frame():
     nb = tri.N[live]
     assert tri.alive[nb[nb >= 0]].all()
     assert tri.alive[tri.vert_tri[np.unique(tri.T[live])]].all()
+
+
+def _evaluated_refiner():
+    """The square-with-hole refiner with the outside dropped and every triangle evaluated."""
+    ref = _square_with_hole_refiner()
+    ref.drop_outside()
+    ref.evaluate_pending()
+    return ref
+
+
+def _interior_triangle(ref):
+    """A live triangle away from the curves whose neighbours all have Voronoi vertices."""
+    tri = ref.tri
+    for t in tri.live_ids():
+        t = int(t)
+        nb = tri.N[t]
+        if (nb >= 0).all() and not tri.C[t].any() and (tri.vstate[nb] == 1).all() and not tri.C[nb].any():
+            c = tri.P[tri.T[t]].mean(axis=0)
+            if 0.15 < abs(c - 0.5).max() < 0.35:
+                return t, c
+    raise AssertionError("no interior triangle")
+
+
+def test_insertion_outcomes_done_then_deferred_then_refused():
+    """A centroid goes in (DONE); a point next to it, before the new triangles are evaluated,
+    waits (DEFERRED); once they are, a point on top of the new site cannot go in (REFUSED)."""
+    from anisomesh.voronoi.refine import Outcome
+    ref = _evaluated_refiner()
+    tri = ref.tri
+    t, c = _interior_triangle(ref)
+    n0 = tri.n
+    assert ref._try_insert(t, c, ref._metric(c)[0], home=None, grow=True) == (Outcome.DONE, None)
+    assert tri.n == n0 + 1 and ref.stats["inserted"] == 1 and ref.site_curve[-1] == -1
+    new = [u for u in tri.pending if tri.alive[u]]
+    q = c + 1e-3
+    assert ref._try_insert(new[0], q, ref._metric(q)[0], home=None, grow=True) == (Outcome.DEFERRED, None)
+    ref.evaluate_pending()
+    near = tri.P[n0] + 1e-9
+    home = next(u for u in tri.live_ids() if n0 in tri.T[u])
+    assert ref._try_insert(int(home), near, ref._metric(near)[0], home=int(home), grow=False) == (Outcome.REFUSED, None)
+    assert tri.n == n0 + 1
+
+
+def test_a_point_behind_a_curve_edge_splits_it_once_per_violator_or_spares_it_when_short(monkeypatch):
+    """From a triangle on the hole's edge, a point inside the hole is blocked by the curve
+    edge: it is split (DONE), once only for that violator (then REFUSED); an edge shorter
+    than BLOCKED_SPLIT_MIN is SPARED, and insert_violator falls back to the centroid, which
+    makes progress, so the short edge is not split after all."""
+    from anisomesh.voronoi import refine
+    from anisomesh.voronoi.refine import Outcome
+    ref = _evaluated_refiner()
+    tri = ref.tri
+
+    def on_hole_edge():
+        for t in tri.live_ids():
+            for i in range(3):
+                a, b = int(tri.T[t, (i + 1) % 3]), int(tri.T[t, (i + 2) % 3])
+                m = 0.5 * (tri.P[a] + tri.P[b])
+                if tri.C[t, i] and abs(m - 0.5).max() < 0.11:
+                    return int(t), m + 0.5 * (np.array([0.5, 0.5]) - m)   # halfway to the centre
+        raise AssertionError("no triangle on the hole")
+
+    t, q = on_hole_edge()
+    splits = ref.stats["curve_splits"]
+    assert ref._try_insert(t, q, ref._metric(q)[0], home=None, grow=True) == (Outcome.DONE, None)
+    assert ref.stats["curve_splits"] == splits + 1 and t in ref.blocked_once
+    ref.flip_pass()
+    t, q = on_hole_edge()
+    ref.blocked_once.add(t)
+    assert ref._try_insert(t, q, ref._metric(q)[0], home=None, grow=True) == (Outcome.REFUSED, None)
+    ref.blocked_once.discard(t)
+    monkeypatch.setattr(refine, "BLOCKED_SPLIT_MIN", 100.0)
+    outcome, spared = ref._try_insert(t, q, ref._metric(q)[0], home=None, grow=True)
+    assert outcome is Outcome.SPARED and spared in ref.edges
+    n0 = tri.n
+    # the centroid goes in (or the curve edge its cell would reach is split): one new site,
+    # and the spared edge is not split after all
+    assert ref.insert_violator(t, q, ref._metric(q)[0]) is Outcome.DONE
+    assert tri.n == n0 + 1 and ref.stats["spared_splits"] == 0
+
+
+@pytest.mark.parametrize("attempts, outcome, spared_splits, refused", [
+    ([("SPARED", True), ("REFUSED", False)], "DONE", 1, False),     # the short edge after all
+    ([("REFUSED", False), ("SPARED", True)], "REFUSED", 0, True),   # only the first attempt's edge
+    ([("REFUSED", False), ("DONE", False)], "DONE", 0, False),      # the centroid went in
+    ([("DEFERRED", False)], "DEFERRED", 0, False),                  # waits, no fallback
+    ([("FAILED_SPLIT", False)], "FAILED_SPLIT", 0, False),
+])
+def test_insert_violator_policy(monkeypatch, attempts, outcome, spared_splits, refused):
+    """How insert_violator combines the attempts: the point, then its centroid, then the edge
+    the point was spared from splitting; a violator none of them helps is refused."""
+    from anisomesh.voronoi.refine import Outcome
+    ref = _evaluated_refiner()
+    t, _ = _interior_triangle(ref)
+    k = next(iter(ref.edges.keys()))
+    answers = iter([(Outcome[name], k if with_key else None) for name, with_key in attempts])
+    monkeypatch.setattr(ref, "_try_insert", lambda *args, **kw: next(answers))
+    q = ref.tri.V[t]
+    assert ref.insert_violator(t, q, ref._metric(q)[0]) is Outcome[outcome]
+    assert ref.stats["spared_splits"] == spared_splits
+    assert (k not in ref.edges) == (spared_splits == 1)
+    assert (t in ref.refused) == refused

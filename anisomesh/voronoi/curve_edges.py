@@ -11,7 +11,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Dict, ItemsView, Iterable, KeysView, List, Optional, Sequence, Set, Tuple, ValuesView
+from typing import (
+    Dict,
+    ItemsView,
+    Iterable,
+    KeysView,
+    List,
+    Optional,
+    Sequence,
+    Set,
+    Tuple,
+    ValuesView,
+)
 
 import numpy as np
 from scipy.optimize import brentq

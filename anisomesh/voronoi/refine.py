@@ -9,26 +9,24 @@ over all sites, radii from metric eigenvalue bounds) look for anything local tes
 """
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import dataclass, field
 from typing import Callable, Dict, List, Optional, Sequence, Set, Tuple
 
 import numpy as np
-from scipy.spatial import Delaunay
 
 from ..errors import Cancelled, RefinementError, SiteBudgetError
-from ..geometry import ops
-from . import criteria, regions
+from . import criteria, initial, regions
 from .conic import voronoi_vertices_all_roots_batch
 from .corners import small_input_angles
-from .flips import flip_rounds
-from .optimise import FIXED, FRAME, SEED, SeedOptimiser, Sites
 from .criteria import NONLOCAL, WEDGE
-from .curve_edges import CurveEdge, CurveEdgeRegistry, key
+from .curve_edges import CurveEdge, CurveEdgeRegistry, Key, key
+from .flips import flip_rounds
 from .predicates import dist2, voronoi_vertices_newton, wedge_bisector_points
 from .search import SiteIndex
-from .seeding import interior_sites, region_of
-from .triangulation import Blocked, Deferred, DualTriangulation, Refused, canonical_rows, orient_rows
+from .seeding import interior_sites
+from .triangulation import Blocked, Deferred, DualTriangulation, Refused
 
 #: within a round of insertions, progress is reported (and cancellation honoured) after
 #: every this many violators
@@ -39,6 +37,25 @@ REPORT_EVERY = 256
 #: and again and the splits cascaded (the bench's tanh front at 1500 triangles: curve edges
 #: down to 0.008 metric units without the bound, 0.49 with it; at 6000, 8% fewer nodes)
 BLOCKED_SPLIT_MIN = 0.7
+class Outcome(enum.Enum):
+    """What one attempt to insert a point (a violator's, or a curve split's) did."""
+
+    #: a site went in (or the curve edge the point encroaches, or lies behind, was split)
+    DONE = enum.auto()
+    #: its cavity reached a triangle made this round (no Voronoi vertex yet): next round
+    DEFERRED = enum.auto()
+    #: the point lies behind a curve edge whose split was not done
+    FAILED_SPLIT = enum.auto()
+    #: the point lies behind a curve edge too short to split (``BLOCKED_SPLIT_MIN``)
+    SPARED = enum.auto()
+    #: the point cannot go in (cavity not valid, too close to a site, edge not splittable)
+    REFUSED = enum.auto()
+
+
+#: outcomes after which a violator tries another point (its centroid)
+RETRY = (Outcome.SPARED, Outcome.REFUSED)
+
+
 @dataclass
 class RefineOptions:
     min_angle: float = 20.0            # degrees, measured by each vertex's metric
@@ -57,7 +74,7 @@ class RefineOptions:
 @dataclass
 class RefineResult:
     tri: DualTriangulation
-    edges: Dict[Tuple[int, int], CurveEdge]
+    edges: Dict[Key, CurveEdge]
     site_curve: np.ndarray
     site_param: np.ndarray
     triangles: np.ndarray
@@ -81,8 +98,6 @@ class Refiner:
         self.refused: Set[int] = set()
         self.wedge_points: Dict[int, np.ndarray] = {}
         self.blocked_once: Set[int] = set()
-        #: the short curve edge the last violator was not allowed to split (see insert_violator)
-        self.spared: Optional[Tuple[int, int]] = None
         self.stats: Dict[str, float] = {"inserted": 0, "curve_splits": 0, "flips": 0, "refused": 0,
                                         "deferred": 0, "global_passes": 0, "fallback_vertices": 0,
                                         "rounds": 0, "spared_splits": 0}
@@ -105,116 +120,47 @@ class Refiner:
         if cb(frac, message) is False:
             raise Cancelled("meshing cancelled by the caller", mesh=None)
 
-    # ----------------------------------------------------------------- seeding
+    # ----------------------------------------------------------------- initial phase
     def seed(self) -> None:
-        """Sites of the PRCG plus curve sites about one metric unit apart (exact parameters)."""
-        d = self.domain
-        pts = [np.asarray(d.vertices, dtype=float)]
-        self.site_curve = [int(c) for c in d.vertex_curve]
-        self.site_param = [float(t) for t in d.vertex_param]
-        n = len(d.vertices)
-        pending_edges = []
-        for k in range(len(d.piece_curve)):
-            c = int(d.piece_curve[k])
-            ta, tb = (float(x) for x in d.piece_t[k])
-            va, vb = (int(x) for x in d.piece_vertices[k])
-            curve = d.curves[c]
-            params = np.asarray(ops.split_by_metric_length(curve, self.metric, ta, tb, self.opt.curve_length))
-            inner = params[1:-1]
-            ids = [va]
-            if len(inner):
-                pts.append(np.asarray(curve.point(inner), dtype=float).reshape(-1, 2))
-                ids += list(range(n, n + len(inner)))
-                self.site_curve += [c] * len(inner)
-                self.site_param += [float(t) for t in inner]
-                n += len(inner)
-            ids.append(vb)
-            tp = [ta] + [float(t) for t in inner] + [tb]
-            for i in range(len(ids) - 1):
-                pending_edges.append(CurveEdge(c, k, ids[i], ids[i + 1], tp[i], tp[i + 1]))
-        P = np.vstack(pts)
+        """Seed steps 0-1 of docs/design.md section 3: curve sites about ``curve_length``
+        metric units apart at exact parameters, interior sites (when ``seed_interior``), the
+        frame, the initial Delaunay triangulation, the seed optimisation; registers the curve
+        edges.  No seed encroaches a curve edge (the guard samples of the pending edges)."""
+        d, opt = self.domain, self.opt
+        P, self.site_curve, self.site_param, pending = initial.curve_sites(d, self.metric, opt.curve_length)
+        n_fixed = len(P)
         M = self._metric(P)
         # no seed may encroach a curve edge: clearance from the curve sites alone let a
         # lattice point into the sliver between a circle and the polygon that samples it
         # (1e-6 inside a hole, halfway between two curve sites), where no split could clear it
-        guard = self.edges.guard_samples(pending_edges, P, M) if self.opt.seed_interior else None
-        if self.opt.seed_interior:
+        guard = self.edges.guard_samples(pending, P, M) if opt.seed_interior else None
+        if opt.seed_interior:
             X = interior_sites(d, self.metric, P, M, guard=guard)
             if len(X):
                 P = np.vstack([P, X])
                 M = np.vstack([M, self._metric(X)])
-                self.site_curve += [-1] * len(X)
-                self.site_param += [float("nan")] * len(X)
+                self._add_free_sites(len(X))
         self.stats["seeded_sites"] = len(P)
-        # a frame of sites around the domain keeps every domain site off the convex hull,
-        # where collinear boundary sites would make flat hull triangles
-        x0, y0, x1, y1 = d.bbox
-        pad = 0.5 * max(x1 - x0, y1 - y0)
-        fx, fy = np.meshgrid([x0 - pad, 0.5 * (x0 + x1), x1 + pad], [y0 - pad, 0.5 * (y0 + y1), y1 + pad])
-        frame = np.column_stack([fx.ravel(), fy.ravel()])[[0, 1, 2, 3, 5, 6, 7, 8]]
-        from ..metric.tensors import exp_tensor, log_tensor
-        Mframe = np.repeat(exp_tensor(log_tensor(M).mean(axis=0, keepdims=True)), len(frame), axis=0)
+        frame, Mframe = initial.frame_sites(d.bbox, M)
         P, M = np.vstack([P, frame]), np.vstack([M, Mframe])
-        self.site_curve += [-1] * len(frame)
-        self.site_param += [float("nan")] * len(frame)
-        self.tri = self._initial_triangulation(P, M)
-        if self.opt.seed_interior and (self.opt.seed_cycles > 0 or self.opt.seed_settle > 0):
-            self._optimise_seeds(n, len(frame), guard)
-        for e in pending_edges:
+        self._add_free_sites(len(frame))
+        self.tri = initial.initial_triangulation(P, M)
+        if opt.seed_interior and (opt.seed_cycles > 0 or opt.seed_settle > 0):
+            self.tri, seeds, seed_stats = initial.optimise_seeds(
+                self.tri, d, self._metric, n_fixed, len(frame), guard, opt.flip_rounds, opt.seed_cycles,
+                opt.seed_settle)
+            del self.site_curve[n_fixed:], self.site_param[n_fixed:]
+            self._add_free_sites(self.tri.n - n_fixed)
+            self.stats["seeded_sites"] = n_fixed + seeds
+            for k, v in seed_stats.items():
+                self.stats["seed_" + k] = v
+        for e in pending:
             self.edges.add(e)
 
-    def _optimise_seeds(self, n_fixed: int, n_frame: int, guard: Tuple[np.ndarray, np.ndarray]) -> None:
-        """Metric-unit optimisation of the interior seeds (:mod:`.optimise`) on the initial
-        triangulation; the ``n_fixed`` curve and PRCG sites keep their ids, and no seed may
-        encroach a curve edge (come closer to a point of ``guard``, from
-        :meth:`.CurveEdgeRegistry.guard_samples`, than its radius)."""
-        tri = self.tri
-        P, M = tri.P[: tri.n].copy(), tri.M[: tri.n].copy()
-        kind = np.full(len(P), SEED, dtype=np.int8)
-        kind[:n_fixed] = FIXED
-        kind[len(P) - n_frame:] = FRAME
-        region = np.full(len(P), -1, dtype=np.int64)
-        region[kind == SEED] = region_of(self.domain, P[kind == SEED])
-        opt = SeedOptimiser(self.domain, self._metric, self.opt.flip_rounds, guard)
-        s = opt.run(Sites(P, M, kind, region, tri.T[tri.live_ids()]), self.opt.seed_cycles,
-                    self.opt.seed_settle)
-        seeds = int(np.count_nonzero(s.kind == SEED))
-        self.site_curve = self.site_curve[:n_fixed] + [-1] * (len(s.P) - n_fixed)
-        self.site_param = self.site_param[:n_fixed] + [float("nan")] * (len(s.P) - n_fixed)
-        self.stats["seeded_sites"] = n_fixed + seeds
-        for k, v in opt.stats.items():
-            self.stats["seed_" + k] = v
-        self.tri = DualTriangulation(s.P, s.M, s.T)
-
-    def _initial_triangulation(self, P: np.ndarray, M: np.ndarray) -> DualTriangulation:
-        """Delaunay triangulation in coordinates mapped by the log-mean metric of the seeds.
-
-        For a constant metric this already is the anisotropic Delaunay triangulation; for
-        others it is a good candidate that flips then repair.
-        """
-        from ..metric.tensors import deformation, exp_tensor, log_tensor
-        Mbar = exp_tensor(log_tensor(M).mean(axis=0, keepdims=True))
-        Q = P @ deformation(Mbar)[0].T
-        scale = max(np.ptp(Q[:, 0]), np.ptp(Q[:, 1]), 1e-300)
-        dl = Delaunay((Q - Q.mean(axis=0)) / scale)
-        tris = dl.simplices.astype(np.int64)
-        a, b, c = P[tris[:, 0]], P[tris[:, 1]], P[tris[:, 2]]
-        neg = orient_rows(a, b, c) < 0
-        tris[neg] = tris[neg][:, [0, 2, 1]]
-        # qhull's simplex order is no part of the triangulation: it moves when a coordinate
-        # moves by one ulp (the Part-backed and the numpy curves put 4 of the lines-and-arcs
-        # sketch's curve sites 1.8e-15 apart) and between qhull builds, and the seed
-        # optimisation that follows depends on the triangle order (split rows, collapse
-        # choices, summation order of the ODT points)
-        tri = DualTriangulation(P, M, canonical_rows(tris))
-        # Qhull merges sites closer than its precision allows (relative to the cloud: a 1e-7
-        # boundary layer in a unit square, whose sites are 5e-8 of the mapped cloud apart);
-        # they go in one by one, in site order, splitting the triangle or edge they lie in
-        # (flips follow)
-        dropped = dl.coplanar[:, [0, 2]]
-        for v, near in dropped[np.argsort(dropped[:, 0], kind="stable")].tolist():
-            tri.add_vertex(v, int(tri.vert_tri[near]))
-        return tri
+    def _add_free_sites(self, count: int) -> None:
+        """Record ``count`` new sites on no curve."""
+        self.site_curve += [-1] * count
+        self.site_param += [float("nan")] * count
 
     # ----------------------------------------------------------------- evaluation
     def evaluate_pending(self) -> np.ndarray:
@@ -315,20 +261,20 @@ class Refiner:
         self.stats["flips"] += flip_rounds(self.tri, self.tri.pending, self.opt.flip_rounds)
 
     # ----------------------------------------------------------------- insertion
-    def split_edges(self, keys: Sequence[Tuple[int, int]]) -> int:
-        """Split several curve edges (metric evaluated once for all split points)."""
+    def split_edges(self, keys: Sequence[Key]) -> int:
+        """Split several curve edges (metric evaluated once for all split points); returns
+        how many were split."""
         keys = [k for k in keys if k in self.edges]
         if not keys:
             return 0
         pts = [self.edges.split_point(self.edges[k], self.tri.P, self.tri.M) for k in keys]
         Mz = self._metric(np.asarray([z for _, z in pts]))
-        return sum(self._split(k, t, z, m) for k, (t, z), m in zip(keys, pts, Mz))
+        return sum(self._split(k, t, z, m) is Outcome.DONE for k, (t, z), m in zip(keys, pts, Mz))
 
-    def _split(self, k: Tuple[int, int], t: float, z: np.ndarray, Mz: np.ndarray) -> bool:
-        """Insert z = curve(t) (tensor Mz), splitting curve edge ``k``."""
-        e = self.edges.get(k)
-        if e is None:
-            return False
+    def _split(self, k: Key, t: float, z: np.ndarray, Mz: np.ndarray) -> Outcome:
+        """Insert z = curve(t) (tensor Mz), splitting curve edge ``k``: DONE, DEFERRED (its
+        cavity reached a triangle made this round) or REFUSED (why is kept by the registry)."""
+        e = self.edges[k]
         tri = self.tri
         seeds = tri.triangles_of_edge(e.a, e.b)
         present = bool(seeds)
@@ -341,16 +287,16 @@ class Refiner:
             s, _ = tri.insert(z, Mz, seeds, split_edge=(e.a, e.b) if present else None)
         except Deferred:
             self.stats["deferred"] += 1
-            return False
+            return Outcome.DEFERRED
         except (Blocked, Refused) as exc:
             self.stats["refused"] += 1
             self.edges.refused(k, str(exc) if isinstance(exc, Refused) else "blocked by a curve edge")
-            return False
+            return Outcome.REFUSED
         self.site_curve.append(e.curve)
         self.site_param.append(t)
         self.edges.split(k, s, t)
         self.stats["curve_splits"] += 1
-        return True
+        return Outcome.DONE
 
     def _edge_present(self, e: CurveEdge) -> bool:
         return bool(self.tri.triangles_of_edge(e.a, e.b))
@@ -363,34 +309,34 @@ class Refiner:
             return self.wedge_points[t].copy()
         return tri.V[t].copy() if tri.vstate[t] == 1 else tri.P[tri.T[t]].mean(axis=0)
 
-    def insert_violator(self, t: int, q: np.ndarray, Mq: np.ndarray) -> bool:
+    def insert_violator(self, t: int, q: np.ndarray, Mq: np.ndarray) -> Outcome:
         """Insert q (tensor Mq) for bad triangle t, or split the curve it would encroach.
 
-        If the anisotropic cavity of q cannot be made valid, the triangle's centroid is
-        inserted with the smallest cavity instead, so that every violator makes progress.
+        If q cannot go in (its anisotropic cavity cannot be made valid, or it lies behind a
+        curve edge too short to split), the triangle's centroid is inserted with the smallest
+        cavity instead; if that fails too, the short edge is split after all, so that every
+        violator makes progress.  A violator that none of this helps is ``refused``.
+        Returns DONE, DEFERRED, FAILED_SPLIT or REFUSED.
         """
-        self.spared = None
-        done = self._try_insert(t, q, Mq, home=None, grow=True)
-        if done is None:
+        first, spared = self._try_insert(t, q, Mq, home=None, grow=True)
+        outcome = first
+        if outcome in RETRY:
             tri = self.tri
             c = tri.P[tri.T[t]].mean(axis=0)
-            spared = self.spared
-            done = self._try_insert(t, c, self._metric(c)[0], home=int(t), grow=False)
-            if done is None and spared is not None:
-                # the centroid cannot go in either: split the short edge after all, so
-                # that the violator still makes progress
-                done = self.split_edges([spared]) > 0
+            outcome, _ = self._try_insert(t, c, self._metric(c)[0], home=int(t), grow=False)
+            if outcome in RETRY and first is Outcome.SPARED:
+                outcome = Outcome.DONE if self.split_edges([spared]) > 0 else Outcome.FAILED_SPLIT
                 self.stats["spared_splits"] += 1
-        if done is None:
+        if outcome in RETRY:
             self.refused.add(int(t))
             self.stats["refused"] += 1
-            return False
-        return done
+            return Outcome.REFUSED
+        return outcome
 
     def _try_insert(self, t: int, q: np.ndarray, Mq: np.ndarray, home: Optional[int], grow: bool
-                    ) -> Optional[bool]:
-        """One insertion attempt: True done, False deferred (or its curve split failed),
-        None refused (the caller may try another point)."""
+                    ) -> Tuple[Outcome, Optional[Key]]:
+        """One attempt to insert q for violator t, starting the cavity at ``home`` (located
+        from t when None); returns the outcome and, when SPARED, the short edge q lies behind."""
         tri = self.tri
         try:
             if home is None:
@@ -398,7 +344,7 @@ class Refiner:
             cav, boundary = tri.cavity(q, Mq, [home], grow=grow)
         except Deferred:
             self.stats["deferred"] += 1
-            return False
+            return Outcome.DEFERRED, None
         except Blocked as blk:
             # q lies beyond a curve edge: split it, once per triangle (a triangle whose
             # vertex is not its own, far behind the boundary, would otherwise split the same
@@ -406,26 +352,24 @@ class Refiner:
             # caller falls back to the centroid
             k = key(*blk.edge)
             if k not in self.edges or t in self.blocked_once:
-                return None
+                return Outcome.REFUSED, None
             if self._short_curve_edge(*blk.edge):
-                self.spared = k
-                return None
+                return Outcome.SPARED, k
             self.blocked_once.add(int(t))
-            return self.split_edges([k]) > 0
+            return (Outcome.DONE if self.split_edges([k]) > 0 else Outcome.FAILED_SPLIT), None
         except Refused:
-            return None
+            return Outcome.REFUSED, None
         hit = self._encroached_curve(q, Mq, cav, boundary)
         if hit is not None:
             # when the edge cannot be split, the caller may try another point
-            return True if self.split_edges([hit]) > 0 else None
+            return (Outcome.DONE if self.split_edges([hit]) > 0 else Outcome.REFUSED), None
         try:
             tri.fill_cavity(q, Mq, cav, boundary)
         except Refused:
-            return None
-        self.site_curve.append(-1)
-        self.site_param.append(float("nan"))
+            return Outcome.REFUSED, None
+        self._add_free_sites(1)
         self.stats["inserted"] += 1
-        return True
+        return Outcome.DONE, None
 
     def _short_curve_edge(self, a: int, b: int) -> bool:
         """Is curve edge (a, b) shorter than ``BLOCKED_SPLIT_MIN`` in both end metrics?"""
@@ -433,7 +377,7 @@ class Refiner:
         return max(float(dist2(P[a], P[b], M[a])), float(dist2(P[a], P[b], M[b]))) < BLOCKED_SPLIT_MIN ** 2
 
     def _encroached_curve(self, q: np.ndarray, Mq: np.ndarray, cav: List[int],
-                          boundary) -> Optional[Tuple[int, int]]:
+                          boundary) -> Optional[Key]:
         """A curve edge near the cavity that a site at q would encroach, or None."""
         tri = self.tri
         for a, b, _, cflag in boundary:
@@ -517,7 +461,7 @@ class Refiner:
                     nb = tri.N[t]
                     if tri.alive[t] and tri.alive[nb[nb >= 0]].all():
                         n0 = tri.n
-                        progress += self.insert_violator(int(t), q, Mq)
+                        progress += self.insert_violator(int(t), q, Mq) is Outcome.DONE
                         if tri.n > n0:
                             cause = criteria.cause(int(tri.flags[t]))
                             self.stats["by_" + cause] = self.stats.get("by_" + cause, 0) + 1
