@@ -185,7 +185,6 @@ def generate(domain, metric, min_angle: float = 20.0, gradation: Optional[float]
         ref.seed()
         _notify(progress, 0.05, f"initial triangulation of {ref.tri.n} sites")
         ref.recover_curves()
-        ref.drop_outside()
         timings["initial_s"] = time.perf_counter() - t1
         _notify(progress, 0.1, "refining")
         t2 = time.perf_counter()

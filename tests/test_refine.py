@@ -10,7 +10,8 @@ from anisomesh import metric as am
 from anisomesh.geometry import Domain, Segment
 from anisomesh.metric import graded
 from anisomesh.verify import verify
-from anisomesh.voronoi.refine import RefineOptions, Refiner
+from anisomesh.voronoi import regions
+from anisomesh.voronoi.refine import Phase, RefineOptions, Refiner
 
 
 def test_refinement_does_not_stop_while_refused_violators_remain():
@@ -21,7 +22,6 @@ def test_refinement_does_not_stop_while_refused_violators_remain():
     ref = Refiner(domain, field, RefineOptions())
     ref.seed()
     ref.recover_curves()
-    ref.drop_outside()
     ref.evaluate_pending()
     live = ref.tri.live_ids()
     bad = live[ref.tri.flags[live] != 0]
@@ -63,14 +63,13 @@ def _square_with_hole_refiner():
     d = Domain(loop((0, 0), (1, 0), (1, 1), (0, 1)) + loop((0.4, 0.4), (0.6, 0.4), (0.6, 0.6), (0.4, 0.6)))
     ref = Refiner(d, am.constant(0.1, 0.1), RefineOptions())
     ref.seed()
-    ref.recover_curves()
+    ref._recover_edges()
     return ref
 
 
 def test_regions_label_the_domain_and_drop_the_hole_and_the_frame():
     """Flood fill: the frame's triangles and the hole's are outside (-1) and dropped; what is
     left is region 0, with the domain's area (Green's theorem)."""
-    from anisomesh.voronoi import regions
     ref = _square_with_hole_refiner()
     tri = ref.tri
     before = regions.classify(tri, ref.edges, ref.domain)
@@ -88,10 +87,24 @@ def test_regions_label_the_domain_and_drop_the_hole_and_the_frame():
     assert tri.alive[tri.vert_tri[np.unique(tri.T[live])]].all()
 
 
+def test_the_phases_run_once_each_in_order():
+    ref = Refiner(*examples.uniform_iso(scale=0.5), RefineOptions())
+    with pytest.raises(RuntimeError, match="needs phase SEEDED, not NEW"):
+        ref.recover_curves()
+    ref.seed()
+    with pytest.raises(RuntimeError, match="needs phase RECOVERED"):
+        ref.refine()
+    with pytest.raises(RuntimeError, match="needs phase NEW"):
+        ref.seed()
+    ref.recover_curves()
+    ref.refine()
+    assert ref.phase is Phase.REFINED and len(ref.result().triangles) > 0
+
+
 def _evaluated_refiner():
     """The square-with-hole refiner with the outside dropped and every triangle evaluated."""
     ref = _square_with_hole_refiner()
-    ref.drop_outside()
+    regions.drop_outside(ref.tri, ref.edges, ref.domain)
     ref.evaluate_pending()
     return ref
 

@@ -37,6 +37,16 @@ REPORT_EVERY = 256
 #: and again and the splits cascaded (the bench's tanh front at 1500 triangles: curve edges
 #: down to 0.008 metric units without the bound, 0.49 with it; at 6000, 8% fewer nodes)
 BLOCKED_SPLIT_MIN = 0.7
+class Phase(enum.Enum):
+    """Where a run is: the engine calls :meth:`Refiner.seed`, :meth:`Refiner.recover_curves`
+    and :meth:`Refiner.refine` once each, in this order, then :meth:`Refiner.result`."""
+
+    NEW = enum.auto()
+    SEEDED = enum.auto()        # sites, frame, initial dual, registered curve edges
+    RECOVERED = enum.auto()     # every curve edge in the dual and flagged; outside dropped
+    REFINED = enum.auto()       # no violator left
+
+
 class Outcome(enum.Enum):
     """What one attempt to insert a point (a violator's, or a curve split's) did."""
 
@@ -84,12 +94,18 @@ class RefineResult:
 
 
 class Refiner:
-    """One meshing run: seeding, the initial dual, refinement, classification."""
+    """One meshing run: :meth:`seed`, :meth:`recover_curves`, :meth:`refine`, then
+    :meth:`result` (also of a run stopped by an error, once seeded).
+
+    It keeps the dual (``tri``, with the per-triangle criteria), the curve-edge registry
+    (``edges``), each site's curve and parameter, and the violator loop's bookkeeping.
+    """
 
     def __init__(self, domain, metric, options: RefineOptions):
         self.domain = domain
         self.metric = metric
         self.opt = options
+        self.phase = Phase.NEW
         #: the dual; made by :meth:`seed`
         self.tri: Optional[DualTriangulation] = None
         self.theta = math.radians(options.min_angle)
@@ -106,6 +122,13 @@ class Refiner:
         self.edges = CurveEdgeRegistry(domain.curves, (a.vertex for a in small_input_angles(domain, metric, outside=True)))
 
     # ----------------------------------------------------------------- helpers
+    def _enter(self, before: Phase, after: Phase) -> None:
+        """Start the phase that follows ``before``: the phases run once each, in order."""
+        if self.phase is not before:
+            raise RuntimeError(f"the refiner's {after.name.lower()} phase needs phase {before.name}, "
+                               f"not {self.phase.name}")
+        self.phase = after
+
     def _metric(self, xy: np.ndarray) -> np.ndarray:
         return np.asarray(self.metric(np.atleast_2d(xy)), dtype=float)
 
@@ -126,6 +149,7 @@ class Refiner:
         metric units apart at exact parameters, interior sites (when ``seed_interior``), the
         frame, the initial Delaunay triangulation, the seed optimisation; registers the curve
         edges.  No seed encroaches a curve edge (the guard samples of the pending edges)."""
+        self._enter(Phase.NEW, Phase.SEEDED)
         d, opt = self.domain, self.opt
         P, self.site_curve, self.site_param, pending = initial.curve_sites(d, self.metric, opt.curve_length)
         n_fixed = len(P)
@@ -404,7 +428,14 @@ class Refiner:
 
     # ----------------------------------------------------------------- phases
     def recover_curves(self) -> None:
-        """Seed step 1: split curve pieces until each is an edge of the dual, then flag them."""
+        """Seed step 1: split curve pieces until each is an edge of the dual and flag them;
+        then remove the triangles outside the domain (:func:`.regions.drop_outside`)."""
+        self._enter(Phase.SEEDED, Phase.RECOVERED)
+        self._recover_edges()
+        regions.drop_outside(self.tri, self.edges, self.domain)
+
+    def _recover_edges(self) -> None:
+        """The recovery of :meth:`recover_curves`, without dropping the outside."""
         tri = self.tri
         for _ in range(200):
             self.flip_pass()
@@ -420,12 +451,9 @@ class Refiner:
                 raise SiteBudgetError(f"recovering the curves needed more than max_sites={self.opt.max_sites} sites")
         raise RefinementError("could not make every curve piece an edge of the triangulation")
 
-    def drop_outside(self) -> None:
-        """Remove the triangles outside the domain (:func:`.regions.drop_outside`)."""
-        regions.drop_outside(self.tri, self.edges, self.domain)
-
     def refine(self) -> None:
         """Seed step 2: insert violators (or split what they encroach) until none is left."""
+        self._enter(Phase.RECOVERED, Phase.REFINED)
         tri = self.tri
         while True:
             self.stats["rounds"] += 1
