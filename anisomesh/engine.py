@@ -15,6 +15,7 @@ from typing import Any, Callable, Optional, Tuple
 
 import numpy as np
 
+from .defaults import DEFAULT_GRADATION, MAX_SITES, MIN_ANGLE, SIZE_BOUND
 from .errors import AnisomeshError, Cancelled, MetricError, OptionError, SiteBudgetError
 from .mesh import Mesh
 from .voronoi.refine import RefineOptions, Refiner
@@ -111,20 +112,10 @@ def _clamped(metric, h_min: Optional[float], h_max: Optional[float]):
 #: somewhere (a size expression zero along a line, say) is refused, naming the point
 MIN_SIZE = 1e-9
 
-#: default gradation bound.  MMG's default; measured on the reference cases, 1.5 let sizes
-#: change too fast for angles measured by every vertex's metric, and refinement then made
-#: 1.9-2.4x the graded metric's expected count (shock, boundary_layer_hole), against
-#: 1.30-1.43x at 1.3 for about the same triangle count.
-DEFAULT_GRADATION = 1.3
-#: largest Voronoi radius of a triangle, in metric units.  An equilateral unit triangle has
-#: 1/sqrt(3) = 0.58; refinement stops short of the bound, so 0.9 is what centres the metric
-#: edge lengths on 1 (measured on the reference cases: mean 1.00-1.07, count 0.93-1.06x the
-#: expected; 0.72 gave means of 0.83-0.99 and up to 1.43x).
-SIZE_BOUND = 0.9
 
 
-def generate(domain, metric, min_angle: float = 20.0, gradation: Optional[float] = DEFAULT_GRADATION,
-             max_sites: int = 1_000_000, progress: Optional[ProgressCallback] = None, *,
+def generate(domain, metric, min_angle: float = MIN_ANGLE, gradation: Optional[float] = DEFAULT_GRADATION,
+             max_sites: int = MAX_SITES, progress: Optional[ProgressCallback] = None, *,
              h_min: Optional[float] = None, h_max: Optional[float] = None,
              seed: bool = True, size_bound: float = SIZE_BOUND) -> Mesh:
     """Mesh ``domain`` for ``metric`` by anisotropic Voronoi refinement.

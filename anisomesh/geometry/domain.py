@@ -52,6 +52,9 @@ from .ops import describe, green_area, project
 MAX_TURN = np.pi / 4
 #: default join tolerance relative to the bounding box diagonal
 REL_TOL = 1e-7
+#: an input angle below this (radians: 60 degrees, the seed paper's assumption) is a small
+#: input angle: the Domain lists the Euclidean ones, the refiner protects and exempts those
+#: small in the metric (voronoi/corners.py); the verifier keeps its own copy on purpose
 SMALL_ANGLE = np.pi / 3
 #: supported coordinates (absolute value) and smallest extent (bounding-box diagonal): metric
 #: tensors hold 1/h^2 and their products up to 1/h^8 (relative distortion), which stay within

@@ -23,7 +23,7 @@ from typing import Dict, List, Sequence, Tuple
 
 import numpy as np
 
-SMALL_ANGLE = math.radians(60.0)
+from ..geometry.domain import SMALL_ANGLE
 
 
 @dataclass(frozen=True)

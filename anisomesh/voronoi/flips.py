@@ -15,17 +15,6 @@ import numpy as np
 from .triangulation import DualTriangulation
 
 
-def sqrt_spd(M: np.ndarray) -> np.ndarray:
-    """Symmetric square roots of SPD 2x2 tensors (closed form)."""
-    det = np.sqrt(np.maximum(M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0], 0.0))
-    tr = M[:, 0, 0] + M[:, 1, 1]
-    s = np.sqrt(tr + 2.0 * det)
-    out = M.copy()
-    out[:, 0, 0] += det
-    out[:, 1, 1] += det
-    return out / s[:, None, None]
-
-
 def flip_candidates(tri: DualTriangulation, ids: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     """(triangles, edge indices) whose opposite site lies in the averaged-metric
     circumcircle, for the live triangles ``ids``; curve and hull edges are never candidates.

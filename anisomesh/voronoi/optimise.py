@@ -46,8 +46,8 @@ from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
 
-from ..metric.tensors import sqrt_abc
-from .flips import flip_rounds, sqrt_spd
+from ..metric.tensors import deformation, sqrt_abc
+from .flips import flip_rounds
 from .search import SiteIndex
 from .seeding import region_of
 from .triangulation import DualTriangulation, half_edge_twins, orient_rows
@@ -257,7 +257,7 @@ class SeedOptimiser:
         free = np.flatnonzero(free)
         target = odt_points(s.P, s.M, s.T)[free]
         step = target - s.P[free]
-        F = sqrt_spd(s.M[free])
+        F = deformation(s.M[free])
         mstep = np.hypot(F[:, 0, 0] * step[:, 0] + F[:, 0, 1] * step[:, 1],
                          F[:, 1, 0] * step[:, 0] + F[:, 1, 1] * step[:, 1])
         good = np.isfinite(mstep)

@@ -16,6 +16,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Set, Tuple
 
 import numpy as np
 
+from ..defaults import MAX_SITES, MIN_ANGLE, SIZE_BOUND
 from ..errors import Cancelled, RefinementError, SiteBudgetError
 from . import criteria, initial, regions
 from .conic import voronoi_vertices_all_roots_batch
@@ -68,11 +69,11 @@ RETRY = (Outcome.SPARED, Outcome.REFUSED)
 
 @dataclass
 class RefineOptions:
-    min_angle: float = 20.0            # degrees, measured by each vertex's metric
-    size_bound: float = 0.9            # max Voronoi radius r_t, in metric units
+    min_angle: float = MIN_ANGLE       # degrees, measured by each vertex's metric
+    size_bound: float = SIZE_BOUND     # max Voronoi radius r_t, in metric units
     curve_length: float = 1.0          # target metric length of curve edges at seeding
     seed_interior: bool = True         # pack interior sites before refining
-    max_sites: int = 2_000_000
+    max_sites: int = MAX_SITES
     max_rounds: int = 100_000
     flip_rounds: int = 30
     seed_cycles: int = 7               # cycles of metric-unit optimisation of the seeds
