@@ -1,4 +1,5 @@
-"""Progress safeguards of the refinement loop (voronoi/refine.py)."""
+"""The refiner (voronoi/refine.py): its phases, the insertion outcomes and policy, regions,
+and the progress safeguards of the refinement loop."""
 import math
 
 import numpy as np

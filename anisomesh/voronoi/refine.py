@@ -6,6 +6,10 @@ encroachment by the opposite site), flips locally non-dual edges, and inserts vi
 rounds.  A violator whose cell would reach a curve is not inserted; that curve edge is split
 on the exact curve instead.  When no local violator remains, sound global checks (k-d trees
 over all sites, radii from metric eigenvalue bounds) look for anything local tests missed.
+
+What is bad is :mod:`.criteria`; the curve edges and their splits are :mod:`.curve_edges`;
+the sites before refinement are :mod:`.initial`; regions are :mod:`.regions`.  Every insertion
+attempt ends in an :class:`Outcome`.
 """
 from __future__ import annotations
 
