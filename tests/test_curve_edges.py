@@ -82,3 +82,19 @@ def test_split_point_near_an_apex_is_on_a_power_of_two_shell():
     # metric length 12: 2^round(log2 6) = 8 is clamped to 2L/3 = 8, 8/12 of the way along
     t, z = reg.split_point(reg[(0, 1)], P, 9.0 * M)
     assert math.hypot(*z) == pytest.approx(4.0 * 8.0 / 12.0, abs=1e-12)
+
+
+def test_encroaches_is_closer_to_a_sample_than_its_nearer_end():
+    """Edge (0,0)-(4,0): a site 0.5 above the middle encroaches it, one 3 above does not; a
+    site exactly as far from the sample at the middle as the ends are (a tie) encroaches only
+    without the tie allowance."""
+    reg, P, M = _registry()
+    e = reg[(0, 1)]
+    I2 = np.eye(2)
+    assert reg.encroaches(e, np.array([2.0, 0.5]), I2, P, M)
+    assert not reg.encroaches(e, np.array([2.0, 3.0]), I2, P, M)
+    # the k/8 samples include the middle, 2 from both ends; a site 2 above it ties there,
+    # and every other sample is nearer an end than the site
+    on = np.array([2.0, 2.0 * (1.0 - 1e-12)])
+    assert reg.encroaches(e, on, I2, P, M)
+    assert not reg.encroaches(e, on, I2, P, M, tie=1e-9)

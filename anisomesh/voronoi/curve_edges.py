@@ -126,6 +126,14 @@ class CurveEdgeRegistry:
         own = np.minimum(dist2(z, P[e.a], M[e.a]), dist2(z, P[e.b], M[e.b]))
         return z, own
 
+    def encroaches(self, e: CurveEdge, q: np.ndarray, Mq: np.ndarray, P: np.ndarray, M: np.ndarray,
+                   tie: float = 0.0) -> bool:
+        """Would a site at q (tensor Mq) own part of the curve piece of e: is it closer than
+        an end of e, by ``1 - tie`` relatively, to one of the :meth:`samples`?  ``tie`` = 0
+        for a point about to be inserted, :data:`.criteria.TIE` for a site already there."""
+        z, own = self.samples(e, P, M)
+        return bool(np.any(dist2(z, q, Mq) < own * (1.0 - tie)))
+
     def guard_samples(self, edges: Sequence[CurveEdge], P: np.ndarray, M: np.ndarray
                       ) -> Tuple[np.ndarray, np.ndarray]:
         """:meth:`samples` of many edges, stacked curve by curve (vectorised per curve)."""

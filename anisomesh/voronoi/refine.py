@@ -229,7 +229,11 @@ class Refiner:
             for t_local, i in zip(tk, ik):
                 a, b = int(T[t_local, (i + 1) % 3]), int(T[t_local, (i + 2) % 3])
                 e = self.edges.get(key(a, b))
-                if e is not None and self._encroached_by(e, [int(T[t_local, i])]):
+                w = int(T[t_local, i])
+                # a site of the triangulation: a tie (a site on the cell boundary) is no
+                # encroachment
+                if e is not None and w not in (e.a, e.b) and self.edges.encroaches(
+                        e, tri.P[w], tri.M[w], tri.P, tri.M, tie=criteria.TIE):
                     self.edges.encroached.add(key(a, b))
         return ids
 
@@ -264,17 +268,6 @@ class Refiner:
     def _node_curves(self, T: np.ndarray) -> np.ndarray:
         """The input curve of each site of ``T`` (-1: none), shaped as ``T``."""
         return np.fromiter((self.site_curve[v] for v in T.ravel()), dtype=np.int64, count=T.size).reshape(T.shape)
-
-    def _encroached_by(self, e: CurveEdge, sites: Sequence[int]) -> bool:
-        """Does any of ``sites`` reach the curve piece of ``e`` in its Voronoi cell?"""
-        tri = self.tri
-        z, own = self.edges.samples(e, tri.P, tri.M)
-        for w in sites:
-            if w in (e.a, e.b):
-                continue
-            if np.any(dist2(z, tri.P[w], tri.M[w]) < own * (1.0 - 1e-9)):
-                return True
-        return False
 
     # ----------------------------------------------------------------- flips
     def flip_pass(self) -> None:
@@ -412,7 +405,7 @@ class Refiner:
         for a, b, _, cflag in boundary:
             if cflag:
                 e = self.edges.get(key(a, b))
-                if e is not None and self._cell_reaches(e, q, Mq):
+                if e is not None and self.edges.encroaches(e, q, Mq, tri.P, tri.M):
                     return key(a, b)
         for v in sorted({int(v) for tt in cav for v in tri.T[tt]}):
             if self.site_curve[v] < 0:
@@ -422,14 +415,9 @@ class Refiner:
                     if tri.C[u, i]:
                         k = key(int(tri.T[u, (i + 1) % 3]), int(tri.T[u, (i + 2) % 3]))
                         e = self.edges.get(k)
-                        if e is not None and self._cell_reaches(e, q, Mq):
+                        if e is not None and self.edges.encroaches(e, q, Mq, tri.P, tri.M):
                             return k
         return None
-
-    def _cell_reaches(self, e: CurveEdge, q: np.ndarray, Mq: np.ndarray) -> bool:
-        """Would a site at q (tensor Mq) own part of the curve piece of e?"""
-        z, own = self.edges.samples(e, self.tri.P, self.tri.M)
-        return bool(np.any(dist2(z, q, Mq) < own))
 
     # ----------------------------------------------------------------- phases
     def recover_curves(self) -> None:
