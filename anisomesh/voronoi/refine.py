@@ -22,13 +22,13 @@ import numpy as np
 
 from ..defaults import MAX_SITES, MIN_ANGLE, SIZE_BOUND
 from ..errors import Cancelled, RefinementError, SiteBudgetError
-from . import criteria, initial, regions
+from . import criteria, global_checks, initial, regions
 from .conic import voronoi_vertices_all_roots_batch
 from .corners import small_input_angles
 from .criteria import NONLOCAL, WEDGE
 from .curve_edges import CurveEdge, CurveEdgeRegistry, Key, key
 from .flips import flip_rounds
-from .predicates import dist2, voronoi_vertices_newton, wedge_bisector_points
+from .predicates import dist2, voronoi_vertices_newton
 from .search import SiteIndex
 from .seeding import interior_sites
 from .triangulation import Blocked, Deferred, DualTriangulation, Refused
@@ -507,36 +507,31 @@ class Refiner:
                                       f"e.g. a triangle at ({x:.6g}, {y:.6g}) ({', '.join(names)})")
 
     def global_checks(self) -> bool:
-        """Sound searches over all sites for missed intruders; returns True if any was found."""
+        """Sound searches over all sites (:mod:`.global_checks`) for what the local tests
+        missed: flags the triangles with an intruded vertex ``NONLOCAL``, marks the curve
+        edges a foreign site encroaches, stores where arcs leave their wedges (``WEDGE``).
+        Returns True if anything was found; 50 passes that all find something stop the run."""
         self.stats["global_passes"] += 1
         tri = self.tri
         index = SiteIndex(tri.P[: tri.n], tri.M[: tri.n])
-        live = tri.live_ids()
-        ok = tri.vstate[live] == 1
-        ids = live[ok]
         found = False
-        if len(ids):
-            hit = index.any_closer(tri.V[ids], tri.R2[ids], tri.T[ids])
-            if hit.any():
-                tri.flags[ids[hit]] |= NONLOCAL
-                found = True
-        # curve pieces: the sites owning each sample must be the piece's ends
-        keys = list(self.edges.keys())
-        if keys:
-            zs, r2s, owners = [], [], []
-            for k in keys:
-                e = self.edges[k]
-                z, own = self.edges.samples(e, tri.P, tri.M)
-                zs.append(z)
-                r2s.append(own)
-                owners.append(np.tile([e.a, e.b, e.b], (len(z), 1)))
-            hit = index.any_closer(np.vstack(zs), np.concatenate(r2s), np.vstack(owners))
-            per_edge = hit.reshape(len(keys), -1).any(axis=1)
-            for k, h in zip(keys, per_edge):
-                if h:
-                    self.edges.encroached.add(k)
-                    found = True
-        found |= self._arc_wedges(index)
+        hit = global_checks.intruded_vertices(tri, index)
+        if len(hit):
+            tri.flags[hit] |= NONLOCAL
+            found = True
+        for k in global_checks.encroached_edges(tri, self.edges, index):
+            self.edges.encroached.add(k)
+            found = True
+        points = global_checks.arc_wedge_points(tri, self.edges, index)
+        if points is not None:
+            new = False
+            for t, z in points:
+                if t not in self.wedge_points:
+                    self.wedge_points[t] = z
+                    tri.flags[t] |= WEDGE
+                    new = True
+            self.stats["arc_wedge_violators"] = self.stats.get("arc_wedge_violators", 0) + int(new)
+            found |= new
         if found and self.stats["global_passes"] > 50:
             raise RefinementError(self._stuck_message())
         return found
@@ -556,62 +551,6 @@ class Refiner:
         return (f"refinement cannot finish: {len(stuck)} curve edge(s) stay encroached (curves "
                 f"{', '.join(map(str, curves))}), e.g. on curve {e.curve} near ({x:.6g}, {y:.6g}), "
                 f"{float(np.linalg.norm(tri.P[e.a] - tri.P[e.b])):.3g} long; splitting it was refused: {why}")
-
-    def _arc_wedges(self, index: SiteIndex) -> bool:
-        """Voronoi arcs that leave their wedge between their ends; marks their triangles.
-
-        An arc of edge (a, b) runs between the vertices of its two triangles (for a curve
-        edge on the boundary: from the vertex to the point of the curve equidistant from a
-        and b).  Where a wedge boundary line meets the bisector between those ends, with no
-        site closer than a and b, the arc leaves the wedge: that point is a wedge violator,
-        inserted for the edge's triangle.
-        """
-        tri = self.tri
-        live = tri.live_ids()
-        live = live[tri.vstate[live] == 1]
-        tk, ik, e1, e2 = [], [], [], []
-        for i in range(3):
-            u = tri.N[live, i]
-            a, b = tri.T[live, (i + 1) % 3], tri.T[live, (i + 2) % 3]
-            inner = (u >= 0) & (live < u)
-            inner[inner] &= tri.vstate[u[inner]] == 1
-            tk.append(live[inner])
-            ik.append(np.full(int(inner.sum()), i))
-            e1.append(tri.V[live[inner]])
-            e2.append(tri.V[u[inner]])
-            outer = np.flatnonzero((u < 0) & tri.C[live, i])
-            found_edges = [(k, self.edges.get(key(int(a[k]), int(b[k])))) for k in outer]
-            keep = np.asarray([k for k, e in found_edges if e is not None], dtype=np.int64)
-            tk.append(live[keep])
-            ik.append(np.full(len(keep), i))
-            e1.append(tri.V[live[keep]])
-            e2.append(self.edges.equidistant_points([e for _, e in found_edges if e is not None], tri.P, tri.M))
-        tk, ik = np.concatenate(tk), np.concatenate(ik)
-        if not len(tk):
-            return False
-        e1, e2 = np.vstack(e1), np.vstack(e2)
-        a, b = tri.T[tk, (ik + 1) % 3], tri.T[tk, (ik + 2) % 3]
-        Z = wedge_bisector_points(tri.P[a], tri.M[a], tri.P[b], tri.M[b])
-        chord = e2 - e1
-        L2 = np.einsum("ki,ki->k", chord, chord)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            s = np.einsum("kmi,ki->km", Z - e1[:, None], chord) / L2[:, None]
-            between = np.isfinite(Z).all(axis=2) & (s > 1e-6) & (s < 1 - 1e-6)
-        kk, mm = np.nonzero(between)
-        if not len(kk):
-            return False
-        z = Z[kk, mm]
-        r2 = dist2(z, tri.P[a[kk]], tri.M[a[kk]])
-        on_arc = ~index.any_closer(z, r2, np.column_stack([a[kk], b[kk], b[kk]]))
-        found = False
-        for k, zz in zip(kk[on_arc], z[on_arc]):
-            t = int(tk[k])
-            if t not in self.wedge_points:
-                self.wedge_points[t] = zz
-                tri.flags[t] |= WEDGE
-                found = True
-        self.stats["arc_wedge_violators"] = self.stats.get("arc_wedge_violators", 0) + int(found)
-        return found
 
     # ----------------------------------------------------------------- result
     def result(self) -> RefineResult:
