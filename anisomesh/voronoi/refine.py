@@ -6,65 +6,78 @@ encroachment by the opposite site), flips locally non-dual edges, and inserts vi
 rounds.  A violator whose cell would reach a curve is not inserted; that curve edge is split
 on the exact curve instead.  When no local violator remains, sound global checks (k-d trees
 over all sites, radii from metric eigenvalue bounds) look for anything local tests missed.
+
+What is bad is :mod:`.criteria`; the curve edges and their splits are :mod:`.curve_edges`;
+the sites before refinement are :mod:`.initial`; regions are :mod:`.regions`.  Every insertion
+attempt ends in an :class:`Outcome`.
 """
 from __future__ import annotations
 
+import enum
 import math
-import time
 from dataclasses import dataclass, field
 from typing import Callable, Dict, List, Optional, Sequence, Set, Tuple
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import Delaunay
 
+from ..defaults import MAX_SITES, MIN_ANGLE, SIZE_BOUND
 from ..errors import Cancelled, RefinementError, SiteBudgetError
-from ..geometry import ops
+from . import criteria, global_checks, initial, regions
 from .conic import voronoi_vertices_all_roots_batch
-from .corners import exempt_triangles, small_input_angles
+from .corners import small_input_angles
+from .criteria import NONLOCAL, WEDGE
+from .curve_edges import CurveEdge, CurveEdgeRegistry, Key, key
 from .flips import flip_rounds
-from .optimise import FIXED, FRAME, SEED, SeedOptimiser, Sites
-from .predicates import dist2, in_wedge, metric_angles, voronoi_vertices_newton, wedge_bisector_points
+from .predicates import dist2, voronoi_vertices_newton
 from .search import SiteIndex
-from .seeding import interior_sites, region_of
-from .triangulation import Blocked, Deferred, DualTriangulation, Refused, canonical_rows, orient_rows
+from .seeding import interior_sites
+from .triangulation import Blocked, Deferred, DualTriangulation, Refused
 
 #: within a round of insertions, progress is reported (and cancellation honoured) after
 #: every this many violators
 REPORT_EVERY = 256
-# per-triangle violation bits
-NO_VERTEX, POOR, SIZE, WEDGE, NONLOCAL = 1, 2, 4, 8, 16
 #: a curve edge shorter than this (metric units, in both end metrics) is not split for a
 #: violator whose Voronoi vertex lies beyond it: its centroid is inserted instead.  Where a
 #: strongly anisotropic front meets a boundary obliquely, such vertices lie outside again
 #: and again and the splits cascaded (the bench's tanh front at 1500 triangles: curve edges
 #: down to 0.008 metric units without the bound, 0.49 with it; at 6000, 8% fewer nodes)
 BLOCKED_SPLIT_MIN = 0.7
-#: interior parameters (fractions) at which curve edges are tested for encroachment: the
-#: verifier's k/9 and the k/8 between them, so that what the engine accepts the verifier does
-CURVE_SAMPLES = np.unique(np.concatenate([np.arange(1, 9) / 9.0, np.arange(1, 8) / 8.0]))
+class Phase(enum.Enum):
+    """Where a run is: the engine calls :meth:`Refiner.seed`, :meth:`Refiner.recover_curves`
+    and :meth:`Refiner.refine` once each, in this order, then :meth:`Refiner.result`."""
+
+    NEW = enum.auto()
+    SEEDED = enum.auto()        # sites, frame, initial dual, registered curve edges
+    RECOVERED = enum.auto()     # every curve edge in the dual and flagged; outside dropped
+    REFINED = enum.auto()       # no violator left
 
 
-@dataclass
-class CurveEdge:
-    """A curve edge between sites ``a`` (at parameter ``ta``) and ``b`` (at ``tb > ta``)."""
+class Outcome(enum.Enum):
+    """What one attempt to insert a point (a violator's, or a curve split's) did."""
 
-    curve: int
-    piece: int
-    a: int
-    b: int
-    ta: float
-    tb: float
+    #: a site went in (or the curve edge the point encroaches, or lies behind, was split)
+    DONE = enum.auto()
+    #: its cavity reached a triangle made this round (no Voronoi vertex yet): next round
+    DEFERRED = enum.auto()
+    #: the point lies behind a curve edge whose split was not done
+    FAILED_SPLIT = enum.auto()
+    #: the point lies behind a curve edge too short to split (``BLOCKED_SPLIT_MIN``)
+    SPARED = enum.auto()
+    #: the point cannot go in (cavity not valid, too close to a site, edge not splittable)
+    REFUSED = enum.auto()
+
+
+#: outcomes after which a violator tries another point (its centroid)
+RETRY = (Outcome.SPARED, Outcome.REFUSED)
 
 
 @dataclass
 class RefineOptions:
-    min_angle: float = 20.0            # degrees, measured by each vertex's metric
-    size_bound: float = 0.9            # max Voronoi radius r_t, in metric units
+    min_angle: float = MIN_ANGLE       # degrees, measured by each vertex's metric
+    size_bound: float = SIZE_BOUND     # max Voronoi radius r_t, in metric units
     curve_length: float = 1.0          # target metric length of curve edges at seeding
     seed_interior: bool = True         # pack interior sites before refining
-    max_sites: int = 2_000_000
+    max_sites: int = MAX_SITES
     max_rounds: int = 100_000
     flip_rounds: int = 30
     seed_cycles: int = 7               # cycles of metric-unit optimisation of the seeds
@@ -76,7 +89,7 @@ class RefineOptions:
 @dataclass
 class RefineResult:
     tri: DualTriangulation
-    edges: Dict[Tuple[int, int], CurveEdge]
+    edges: Dict[Key, CurveEdge]
     site_curve: np.ndarray
     site_param: np.ndarray
     triangles: np.ndarray
@@ -86,39 +99,43 @@ class RefineResult:
 
 
 class Refiner:
-    """One meshing run: seeding, the initial dual, refinement, classification."""
+    """One meshing run: :meth:`seed`, :meth:`recover_curves`, :meth:`refine`, then
+    :meth:`result` (also of a run stopped by an error, once seeded).
+
+    It keeps the dual (``tri``, with the per-triangle criteria), the curve-edge registry
+    (``edges``), each site's curve and parameter, and the violator loop's bookkeeping.
+    """
 
     def __init__(self, domain, metric, options: RefineOptions):
         self.domain = domain
         self.metric = metric
         self.opt = options
-        self.cos_min = math.cos(math.radians(options.min_angle))
+        self.phase = Phase.NEW
+        #: the dual; made by :meth:`seed`
+        self.tri: Optional[DualTriangulation] = None
         self.theta = math.radians(options.min_angle)
-        self.edges: Dict[Tuple[int, int], CurveEdge] = {}
         self.site_curve: List[int] = []
         self.site_param: List[float] = []
         self.refused: Set[int] = set()
         self.wedge_points: Dict[int, np.ndarray] = {}
         self.blocked_once: Set[int] = set()
-        #: the short curve edge the last violator was not allowed to split (see insert_violator)
-        self.spared: Optional[Tuple[int, int]] = None
-        #: curve edge -> why its last split was refused (for the error when refinement is stuck)
-        self.split_refusals: Dict[Tuple[int, int], str] = {}
         self.stats: Dict[str, float] = {"inserted": 0, "curve_splits": 0, "flips": 0, "refused": 0,
                                         "deferred": 0, "global_passes": 0, "fallback_vertices": 0,
                                         "rounds": 0, "spared_splits": 0}
         self.small_angles = small_input_angles(domain, metric)         # exemptions
         # concentric shells also where the angle facing away from the domain is small
-        self.apexes = {a.vertex for a in small_input_angles(domain, metric, outside=True)}
-        self.t_start = time.perf_counter()
+        self.edges = CurveEdgeRegistry(domain.curves, (a.vertex for a in small_input_angles(domain, metric, outside=True)))
 
     # ----------------------------------------------------------------- helpers
+    def _enter(self, before: Phase, after: Phase) -> None:
+        """Start the phase that follows ``before``: the phases run once each, in order."""
+        if self.phase is not before:
+            raise RuntimeError(f"the refiner's {after.name.lower()} phase needs phase {before.name}, "
+                               f"not {self.phase.name}")
+        self.phase = after
+
     def _metric(self, xy: np.ndarray) -> np.ndarray:
         return np.asarray(self.metric(np.atleast_2d(xy)), dtype=float)
-
-    @staticmethod
-    def key(a: int, b: int) -> Tuple[int, int]:
-        return (a, b) if a < b else (b, a)
 
     def _report(self, message: str) -> None:
         cb = self.opt.progress
@@ -131,116 +148,48 @@ class Refiner:
         if cb(frac, message) is False:
             raise Cancelled("meshing cancelled by the caller", mesh=None)
 
-    # ----------------------------------------------------------------- seeding
+    # ----------------------------------------------------------------- initial phase
     def seed(self) -> None:
-        """Sites of the PRCG plus curve sites about one metric unit apart (exact parameters)."""
-        d = self.domain
-        pts = [np.asarray(d.vertices, dtype=float)]
-        self.site_curve = [int(c) for c in d.vertex_curve]
-        self.site_param = [float(t) for t in d.vertex_param]
-        n = len(d.vertices)
-        pending_edges = []
-        for k in range(len(d.piece_curve)):
-            c = int(d.piece_curve[k])
-            ta, tb = (float(x) for x in d.piece_t[k])
-            va, vb = (int(x) for x in d.piece_vertices[k])
-            curve = d.curves[c]
-            params = np.asarray(ops.split_by_metric_length(curve, self.metric, ta, tb, self.opt.curve_length))
-            inner = params[1:-1]
-            ids = [va]
-            if len(inner):
-                pts.append(np.asarray(curve.point(inner), dtype=float).reshape(-1, 2))
-                ids += list(range(n, n + len(inner)))
-                self.site_curve += [c] * len(inner)
-                self.site_param += [float(t) for t in inner]
-                n += len(inner)
-            ids.append(vb)
-            tp = [ta] + [float(t) for t in inner] + [tb]
-            for i in range(len(ids) - 1):
-                pending_edges.append(CurveEdge(c, k, ids[i], ids[i + 1], tp[i], tp[i + 1]))
-        P = np.vstack(pts)
+        """Seed steps 0-1 of docs/design.md section 3: curve sites about ``curve_length``
+        metric units apart at exact parameters, interior sites (when ``seed_interior``), the
+        frame, the initial Delaunay triangulation, the seed optimisation; registers the curve
+        edges.  No seed encroaches a curve edge (the guard samples of the pending edges)."""
+        self._enter(Phase.NEW, Phase.SEEDED)
+        d, opt = self.domain, self.opt
+        P, self.site_curve, self.site_param, pending = initial.curve_sites(d, self.metric, opt.curve_length)
+        n_fixed = len(P)
         M = self._metric(P)
         # no seed may encroach a curve edge: clearance from the curve sites alone let a
         # lattice point into the sliver between a circle and the polygon that samples it
         # (1e-6 inside a hole, halfway between two curve sites), where no split could clear it
-        guard = self._guard_samples(pending_edges, P, M) if self.opt.seed_interior else None
-        if self.opt.seed_interior:
+        guard = self.edges.guard_samples(pending, P, M) if opt.seed_interior else None
+        if opt.seed_interior:
             X = interior_sites(d, self.metric, P, M, guard=guard)
             if len(X):
                 P = np.vstack([P, X])
                 M = np.vstack([M, self._metric(X)])
-                self.site_curve += [-1] * len(X)
-                self.site_param += [float("nan")] * len(X)
+                self._add_free_sites(len(X))
         self.stats["seeded_sites"] = len(P)
-        # a frame of sites around the domain keeps every domain site off the convex hull,
-        # where collinear boundary sites would make flat hull triangles
-        x0, y0, x1, y1 = d.bbox
-        pad = 0.5 * max(x1 - x0, y1 - y0)
-        fx, fy = np.meshgrid([x0 - pad, 0.5 * (x0 + x1), x1 + pad], [y0 - pad, 0.5 * (y0 + y1), y1 + pad])
-        frame = np.column_stack([fx.ravel(), fy.ravel()])[[0, 1, 2, 3, 5, 6, 7, 8]]
-        from ..metric.tensors import exp_tensor, log_tensor
-        Mframe = np.repeat(exp_tensor(log_tensor(M).mean(axis=0, keepdims=True)), len(frame), axis=0)
+        frame, Mframe = initial.frame_sites(d.bbox, M)
         P, M = np.vstack([P, frame]), np.vstack([M, Mframe])
-        self.site_curve += [-1] * len(frame)
-        self.site_param += [float("nan")] * len(frame)
-        self.tri = self._initial_triangulation(P, M)
-        if self.opt.seed_interior and (self.opt.seed_cycles > 0 or self.opt.seed_settle > 0):
-            self._optimise_seeds(n, len(frame), guard)
-        for e in pending_edges:
-            self.edges[self.key(e.a, e.b)] = e
+        self._add_free_sites(len(frame))
+        self.tri = initial.initial_triangulation(P, M)
+        if opt.seed_interior and (opt.seed_cycles > 0 or opt.seed_settle > 0):
+            self.tri, seeds, seed_stats = initial.optimise_seeds(
+                self.tri, d, self._metric, n_fixed, len(frame), guard, opt.flip_rounds, opt.seed_cycles,
+                opt.seed_settle)
+            del self.site_curve[n_fixed:], self.site_param[n_fixed:]
+            self._add_free_sites(self.tri.n - n_fixed)
+            self.stats["seeded_sites"] = n_fixed + seeds
+            for k, v in seed_stats.items():
+                self.stats["seed_" + k] = v
+        for e in pending:
+            self.edges.add(e)
 
-    def _optimise_seeds(self, n_fixed: int, n_frame: int, guard: Tuple[np.ndarray, np.ndarray]) -> None:
-        """Metric-unit optimisation of the interior seeds (:mod:`.optimise`) on the initial
-        triangulation; the ``n_fixed`` curve and PRCG sites keep their ids, and no seed may
-        encroach a curve edge (come closer to a point of ``guard``, from
-        :meth:`_guard_samples`, than its radius)."""
-        tri = self.tri
-        P, M = tri.P[: tri.n].copy(), tri.M[: tri.n].copy()
-        kind = np.full(len(P), SEED, dtype=np.int8)
-        kind[:n_fixed] = FIXED
-        kind[len(P) - n_frame:] = FRAME
-        region = np.full(len(P), -1, dtype=np.int64)
-        region[kind == SEED] = region_of(self.domain, P[kind == SEED])
-        opt = SeedOptimiser(self.domain, self._metric, self.opt.flip_rounds, guard)
-        s = opt.run(Sites(P, M, kind, region, tri.T[tri.live_ids()]), self.opt.seed_cycles,
-                    self.opt.seed_settle)
-        seeds = int(np.count_nonzero(s.kind == SEED))
-        self.site_curve = self.site_curve[:n_fixed] + [-1] * (len(s.P) - n_fixed)
-        self.site_param = self.site_param[:n_fixed] + [float("nan")] * (len(s.P) - n_fixed)
-        self.stats["seeded_sites"] = n_fixed + seeds
-        for k, v in opt.stats.items():
-            self.stats["seed_" + k] = v
-        self.tri = DualTriangulation(s.P, s.M, s.T)
-
-    def _initial_triangulation(self, P: np.ndarray, M: np.ndarray) -> DualTriangulation:
-        """Delaunay triangulation in coordinates mapped by the log-mean metric of the seeds.
-
-        For a constant metric this already is the anisotropic Delaunay triangulation; for
-        others it is a good candidate that flips then repair.
-        """
-        from ..metric.tensors import deformation, exp_tensor, log_tensor
-        Mbar = exp_tensor(log_tensor(M).mean(axis=0, keepdims=True))
-        Q = P @ deformation(Mbar)[0].T
-        scale = max(np.ptp(Q[:, 0]), np.ptp(Q[:, 1]), 1e-300)
-        dl = Delaunay((Q - Q.mean(axis=0)) / scale)
-        tris = dl.simplices.astype(np.int64)
-        a, b, c = P[tris[:, 0]], P[tris[:, 1]], P[tris[:, 2]]
-        neg = orient_rows(a, b, c) < 0
-        tris[neg] = tris[neg][:, [0, 2, 1]]
-        # qhull's simplex order is no part of the triangulation: it moves when a coordinate
-        # moves by one ulp (the Part-backed and the numpy curves put 4 of the lines-and-arcs
-        # sketch's curve sites 1.8e-15 apart) and between qhull builds, and the seed
-        # optimisation that follows depends on the triangle order (split rows, collapse
-        # choices, summation order of the ODT points)
-        tri = DualTriangulation(P, M, canonical_rows(tris))
-        # Qhull merges sites closer than its precision allows (relative to the cloud: a 1e-7
-        # boundary layer in a unit square, whose sites are 5e-8 of the mapped cloud apart);
-        # they go in one by one, in site order, splitting the triangle or edge they lie in
-        # (flips follow)
-        dropped = dl.coplanar[:, [0, 2]]
-        for v, near in dropped[np.argsort(dropped[:, 0], kind="stable")].tolist():
-            tri.add_vertex(v, int(tri.vert_tri[near]))
-        return tri
+    def _add_free_sites(self, count: int) -> None:
+        """Record ``count`` new sites on no curve."""
+        self.site_curve += [-1] * count
+        self.site_param += [float("nan")] * count
 
     # ----------------------------------------------------------------- evaluation
     def evaluate_pending(self) -> np.ndarray:
@@ -251,7 +200,6 @@ class Refiner:
         tri.pending = []
         if not len(ids):
             return ids
-        self._grow_flags()
         self.stats["evaluated"] = self.stats.get("evaluated", 0) + len(ids)
         T = tri.T[ids]
         Pt, Mt = tri.P[T], tri.M[T]
@@ -269,53 +217,25 @@ class Refiner:
         tri.V[ids] = q
         tri.R2[ids] = r2
         tri.vstate[ids] = np.where(ok, 1, 2)
-        flags = np.where(ok, 0, NO_VERTEX).astype(np.int16)
-        # local Delaunay (dual) test against the three opposite sites
-        nonlocal_ = np.zeros((len(ids), 3), dtype=bool)
-        for i in range(3):
-            has = (opp[:, i] >= 0) & ok
-            w = opp[has, i]
-            dw = dist2(q[has], tri.P[w], tri.M[w])
-            nonlocal_[has, i] = dw < r2[has] * (1.0 - 1e-9)
-        self.nonlocal_[ids] = nonlocal_
-        flags |= np.where(nonlocal_.any(axis=1), NONLOCAL, 0).astype(np.int16)
-        # wedges at the vertex
-        wedged = np.ones(len(ids), dtype=bool)
-        for i, j in ((0, 1), (1, 2), (2, 0)):
-            wedged &= in_wedge(q, Pt[:, i], Mt[:, i], Pt[:, j], Mt[:, j])
-        flags |= np.where(ok & ~wedged, WEDGE, 0).astype(np.int16)
-        # quality in each vertex's metric
-        angles = metric_angles(Pt, Mt)                    # (k, 3 metrics, 3 vertices)
-        poor = angles.min(axis=2) < self.theta - 1e-12
-        exempt = self._exempt(T, ang_by_vertex=angles)
-        flags |= np.where(poor.any(axis=1) & ~exempt, POOR, 0).astype(np.int16)
-        flags |= np.where(ok & (r2 > self.opt.size_bound ** 2), SIZE, 0).astype(np.int16)
-        self.flags[ids] = flags
-        self.exempt_[ids] = exempt
+        nonlocal_ = criteria.nonlocal_edges(q, r2, ok, opp, tri.P, tri.M)
+        poor, exempt = criteria.quality(T, Pt, Mt, self.theta, self.small_angles, lambda: self._node_curves(T))
+        flags = criteria.flags(ok, nonlocal_, criteria.wedged(q, Pt, Mt), poor, exempt, r2, self.opt.size_bound)
+        tri.flags[ids] = flags
+        tri.exempt[ids] = exempt
         # curve edges of new triangles: encroached by the opposite site?
         cons = tri.C[ids]
         if cons.any():
             tk, ik = np.nonzero(cons)
             for t_local, i in zip(tk, ik):
                 a, b = int(T[t_local, (i + 1) % 3]), int(T[t_local, (i + 2) % 3])
-                e = self.edges.get(self.key(a, b))
-                if e is not None and self._encroached_by(e, [int(T[t_local, i])]):
-                    self.encroached.add(self.key(a, b))
+                e = self.edges.get(key(a, b))
+                w = int(T[t_local, i])
+                # a site of the triangulation: a tie (a site on the cell boundary) is no
+                # encroachment
+                if e is not None and w not in (e.a, e.b) and self.edges.encroaches(
+                        e, tri.P[w], tri.M[w], tri.P, tri.M, tie=criteria.TIE):
+                    self.edges.encroached.add(key(a, b))
         return ids
-
-    def _grow_flags(self) -> None:
-        cap = len(self.tri.T)
-        if getattr(self, "flags", None) is None:
-            self.flags = np.zeros(cap, dtype=np.int16)
-            self.nonlocal_ = np.zeros((cap, 3), dtype=bool)
-            self.exempt_ = np.zeros(cap, dtype=bool)
-            self.encroached: Set[Tuple[int, int]] = set()
-        if len(self.flags) < cap:
-            for name in ("flags", "nonlocal_", "exempt_"):
-                old = getattr(self, name)
-                new = np.zeros((cap,) + old.shape[1:], dtype=old.dtype)
-                new[: len(old)] = old
-                setattr(self, name, new)
 
     def _fallback_vertices(self, bad: np.ndarray, Pt, Mt, opp, q, r2, ok) -> None:
         """All real vertices of the failed triples; keep the one no opposite site is closer to.
@@ -335,57 +255,19 @@ class Refiner:
             has = w >= 0
             wj = np.maximum(w, 0)
             d = dist2(R, tri.P[wj][:, None], tri.M[wj][:, None])
-            intr += (has[:, None] & (d < rr * (1 - 1e-9))).astype(np.int64)
+            intr += (has[:, None] & (d < rr * (1 - criteria.TIE))).astype(np.int64)
         far = np.hypot(*(R - P3.mean(axis=1)[:, None]).transpose(2, 0, 1))
         # best root: fewest intruders, then nearest the sites (lexicographic, as a sort key)
-        key = np.where(finite, intr * (1.0 + far.max(initial=0.0) * 4.0 + 1.0) + far, np.inf)
-        pick = np.argmin(key, axis=1)
+        score = np.where(finite, intr * (1.0 + far.max(initial=0.0) * 4.0 + 1.0) + far, np.inf)
+        pick = np.argmin(score, axis=1)
         rows = np.arange(len(bad))
-        good = np.isfinite(key[rows, pick])
+        good = np.isfinite(score[rows, pick])
         k = bad[good]
         q[k], r2[k], ok[k] = R[rows, pick][good], rr[rows, pick][good], True
 
-    def _exempt(self, T: np.ndarray, ang_by_vertex: np.ndarray) -> np.ndarray:
-        """Triangles whose poor angles are forced by small input angles (see corners.py)."""
-        if not self.small_angles:
-            return np.zeros(len(T), dtype=bool)
-        node_curve = np.fromiter((self.site_curve[v] for v in T.ravel()), dtype=np.int64,
-                                 count=T.size).reshape(T.shape)
-        return exempt_triangles(T, ang_by_vertex, self.theta, self.small_angles, node_curve)
-
-    def _guard_samples(self, edges: Sequence[CurveEdge], P: Optional[np.ndarray] = None,
-                       M: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
-        """Points of the curve ``edges`` at ``CURVE_SAMPLES`` and the squared metric distance
-        of each to its edge's nearer end: a site closer than that to a point, in its own
-        metric, encroaches the edge.  The ends are sites of the triangulation, or rows of
-        ``P`` (tensors ``M``) before there is one.  Vectorised per curve."""
-        if P is None:
-            P, M = self.tri.P, self.tri.M
-        by_curve: Dict[int, List[CurveEdge]] = {}
-        for e in edges:
-            by_curve.setdefault(e.curve, []).append(e)
-        z, own = [np.zeros((0, 2))], [np.zeros(0)]
-        for c, mine in sorted(by_curve.items()):
-            ta = np.array([e.ta for e in mine])[:, None]
-            tb = np.array([e.tb for e in mine])[:, None]
-            zc = np.asarray(self.domain.curves[c].point((ta + (tb - ta) * CURVE_SAMPLES).ravel()),
-                            dtype=float).reshape(-1, 2)
-            a = np.repeat([e.a for e in mine], len(CURVE_SAMPLES))
-            b = np.repeat([e.b for e in mine], len(CURVE_SAMPLES))
-            z.append(zc)
-            own.append(np.minimum(dist2(zc, P[a], M[a]), dist2(zc, P[b], M[b])))
-        return np.vstack(z), np.concatenate(own)
-
-    def _encroached_by(self, e: CurveEdge, sites: Sequence[int]) -> bool:
-        """Does any of ``sites`` reach the curve piece of ``e`` in its Voronoi cell?"""
-        tri = self.tri
-        z, own = self._guard_samples([e])
-        for w in sites:
-            if w in (e.a, e.b):
-                continue
-            if np.any(dist2(z, tri.P[w], tri.M[w]) < own * (1.0 - 1e-9)):
-                return True
-        return False
+    def _node_curves(self, T: np.ndarray) -> np.ndarray:
+        """The input curve of each site of ``T`` (-1: none), shaped as ``T``."""
+        return np.fromiter((self.site_curve[v] for v in T.ravel()), dtype=np.int64, count=T.size).reshape(T.shape)
 
     # ----------------------------------------------------------------- flips
     def flip_pass(self) -> None:
@@ -401,38 +283,20 @@ class Refiner:
         self.stats["flips"] += flip_rounds(self.tri, self.tri.pending, self.opt.flip_rounds)
 
     # ----------------------------------------------------------------- insertion
-    def split_point_equidistant(self, e: CurveEdge) -> Tuple[float, np.ndarray]:
-        """The point of the exact curve piece of e equidistant (each in its own metric) from
-        its ends."""
-        tri = self.tri
-        curve = self.domain.curves[e.curve]
-        t = float(ops.equidistant_parameter(curve, e.ta, e.tb, tri.P[e.a], tri.M[e.a], tri.P[e.b], tri.M[e.b]))
-        if not (e.ta < t < e.tb):
-            t = 0.5 * (e.ta + e.tb)
-        return t, np.asarray(curve.point(t), dtype=float)
-
-    def split_point(self, e: CurveEdge) -> Tuple[float, np.ndarray]:
-        """Where to split curve edge e: on a concentric shell near a small-angle apex, else
-        at the point of the exact curve equidistant (each in its own metric) from both ends."""
-        t = self._shell_parameter(e)
-        if t is None:
-            return self.split_point_equidistant(e)
-        return t, np.asarray(self.domain.curves[e.curve].point(t), dtype=float)
-
-    def split_edges(self, keys: Sequence[Tuple[int, int]]) -> int:
-        """Split several curve edges (metric evaluated once for all split points)."""
+    def split_edges(self, keys: Sequence[Key]) -> int:
+        """Split several curve edges (metric evaluated once for all split points); returns
+        how many were split."""
         keys = [k for k in keys if k in self.edges]
         if not keys:
             return 0
-        pts = [self.split_point(self.edges[k]) for k in keys]
+        pts = [self.edges.split_point(self.edges[k], self.tri.P, self.tri.M) for k in keys]
         Mz = self._metric(np.asarray([z for _, z in pts]))
-        return sum(self._split(k, t, z, m) for k, (t, z), m in zip(keys, pts, Mz))
+        return sum(self._split(k, t, z, m) is Outcome.DONE for k, (t, z), m in zip(keys, pts, Mz))
 
-    def _split(self, key: Tuple[int, int], t: float, z: np.ndarray, Mz: np.ndarray) -> bool:
-        """Insert z = curve(t) (tensor Mz), splitting curve edge ``key``."""
-        e = self.edges.get(key)
-        if e is None:
-            return False
+    def _split(self, k: Key, t: float, z: np.ndarray, Mz: np.ndarray) -> Outcome:
+        """Insert z = curve(t) (tensor Mz), splitting curve edge ``k``: DONE, DEFERRED (its
+        cavity reached a triangle made this round) or REFUSED (why is kept by the registry)."""
+        e = self.edges[k]
         tri = self.tri
         seeds = tri.triangles_of_edge(e.a, e.b)
         present = bool(seeds)
@@ -445,47 +309,16 @@ class Refiner:
             s, _ = tri.insert(z, Mz, seeds, split_edge=(e.a, e.b) if present else None)
         except Deferred:
             self.stats["deferred"] += 1
-            return False
+            return Outcome.DEFERRED
         except (Blocked, Refused) as exc:
             self.stats["refused"] += 1
-            self.split_refusals[key] = str(exc) if isinstance(exc, Refused) else "blocked by a curve edge"
-            return False
+            self.edges.refused(k, str(exc) if isinstance(exc, Refused) else "blocked by a curve edge")
+            return Outcome.REFUSED
         self.site_curve.append(e.curve)
         self.site_param.append(t)
-        del self.edges[key]
-        self.encroached.discard(key)
-        self.edges[self.key(e.a, s)] = CurveEdge(e.curve, e.piece, e.a, s, e.ta, t)
-        self.edges[self.key(s, e.b)] = CurveEdge(e.curve, e.piece, s, e.b, t, e.tb)
+        self.edges.split(k, s, t)
         self.stats["curve_splits"] += 1
-        return True
-
-    def _shell_parameter(self, e: CurveEdge) -> Optional[float]:
-        """Split parameter on a concentric shell around a small-angle apex, or None.
-
-        Shell radii are powers of two in the apex metric, so the two curves of a small angle
-        are split at equal distances from the apex and the triangles between them stay good.
-        """
-        if e.a in self.apexes:
-            apex, other = e.a, e.b
-        elif e.b in self.apexes:
-            apex, other = e.b, e.a
-        else:
-            return None
-        tri = self.tri
-        p0, M0 = tri.P[apex], tri.M[apex]
-        L = math.sqrt(float(dist2(tri.P[other], p0, M0)))
-        r = 2.0 ** round(math.log2(L / 2.0))
-        r = min(max(r, L / 3.0), 2.0 * L / 3.0)
-        curve = self.domain.curves[e.curve]
-
-        def g(t: float) -> float:
-            return math.sqrt(float(dist2(np.asarray(curve.point(t), dtype=float), p0, M0))) - r
-
-        from scipy.optimize import brentq
-        ga, gb = g(e.ta), g(e.tb)
-        if ga * gb >= 0:
-            return None
-        return float(brentq(g, e.ta, e.tb, xtol=1e-14 * max(1.0, abs(e.tb - e.ta)), rtol=1e-15))
+        return Outcome.DONE
 
     def _edge_present(self, e: CurveEdge) -> bool:
         return bool(self.tri.triangles_of_edge(e.a, e.b))
@@ -498,34 +331,34 @@ class Refiner:
             return self.wedge_points[t].copy()
         return tri.V[t].copy() if tri.vstate[t] == 1 else tri.P[tri.T[t]].mean(axis=0)
 
-    def insert_violator(self, t: int, q: np.ndarray, Mq: np.ndarray) -> bool:
+    def insert_violator(self, t: int, q: np.ndarray, Mq: np.ndarray) -> Outcome:
         """Insert q (tensor Mq) for bad triangle t, or split the curve it would encroach.
 
-        If the anisotropic cavity of q cannot be made valid, the triangle's centroid is
-        inserted with the smallest cavity instead, so that every violator makes progress.
+        If q cannot go in (its anisotropic cavity cannot be made valid, or it lies behind a
+        curve edge too short to split), the triangle's centroid is inserted with the smallest
+        cavity instead; if that fails too, the short edge is split after all, so that every
+        violator makes progress.  A violator that none of this helps is ``refused``.
+        Returns DONE, DEFERRED, FAILED_SPLIT or REFUSED.
         """
-        self.spared = None
-        done = self._try_insert(t, q, Mq, home=None, grow=True)
-        if done is None:
+        first, spared = self._try_insert(t, q, Mq, home=None, grow=True)
+        outcome = first
+        if outcome in RETRY:
             tri = self.tri
             c = tri.P[tri.T[t]].mean(axis=0)
-            spared = self.spared
-            done = self._try_insert(t, c, self._metric(c)[0], home=int(t), grow=False)
-            if done is None and spared is not None:
-                # the centroid cannot go in either: split the short edge after all, so
-                # that the violator still makes progress
-                done = self.split_edges([spared]) > 0
+            outcome, _ = self._try_insert(t, c, self._metric(c)[0], home=int(t), grow=False)
+            if outcome in RETRY and first is Outcome.SPARED:
+                outcome = Outcome.DONE if self.split_edges([spared]) > 0 else Outcome.FAILED_SPLIT
                 self.stats["spared_splits"] += 1
-        if done is None:
+        if outcome in RETRY:
             self.refused.add(int(t))
             self.stats["refused"] += 1
-            return False
-        return done
+            return Outcome.REFUSED
+        return outcome
 
     def _try_insert(self, t: int, q: np.ndarray, Mq: np.ndarray, home: Optional[int], grow: bool
-                    ) -> Optional[bool]:
-        """One insertion attempt: True done, False deferred (or its curve split failed),
-        None refused (the caller may try another point)."""
+                    ) -> Tuple[Outcome, Optional[Key]]:
+        """One attempt to insert q for violator t, starting the cavity at ``home`` (located
+        from t when None); returns the outcome and, when SPARED, the short edge q lies behind."""
         tri = self.tri
         try:
             if home is None:
@@ -533,34 +366,32 @@ class Refiner:
             cav, boundary = tri.cavity(q, Mq, [home], grow=grow)
         except Deferred:
             self.stats["deferred"] += 1
-            return False
+            return Outcome.DEFERRED, None
         except Blocked as blk:
             # q lies beyond a curve edge: split it, once per triangle (a triangle whose
             # vertex is not its own, far behind the boundary, would otherwise split the same
             # edge again and again) and only if the edge is not already short; otherwise the
             # caller falls back to the centroid
-            k = self.key(*blk.edge)
+            k = key(*blk.edge)
             if k not in self.edges or t in self.blocked_once:
-                return None
+                return Outcome.REFUSED, None
             if self._short_curve_edge(*blk.edge):
-                self.spared = k
-                return None
+                return Outcome.SPARED, k
             self.blocked_once.add(int(t))
-            return self.split_edges([k]) > 0
+            return (Outcome.DONE if self.split_edges([k]) > 0 else Outcome.FAILED_SPLIT), None
         except Refused:
-            return None
+            return Outcome.REFUSED, None
         hit = self._encroached_curve(q, Mq, cav, boundary)
         if hit is not None:
             # when the edge cannot be split, the caller may try another point
-            return True if self.split_edges([hit]) > 0 else None
+            return (Outcome.DONE if self.split_edges([hit]) > 0 else Outcome.REFUSED), None
         try:
             tri.fill_cavity(q, Mq, cav, boundary)
         except Refused:
-            return None
-        self.site_curve.append(-1)
-        self.site_param.append(float("nan"))
+            return Outcome.REFUSED, None
+        self._add_free_sites(1)
         self.stats["inserted"] += 1
-        return True
+        return Outcome.DONE, None
 
     def _short_curve_edge(self, a: int, b: int) -> bool:
         """Is curve edge (a, b) shorter than ``BLOCKED_SPLIT_MIN`` in both end metrics?"""
@@ -568,37 +399,36 @@ class Refiner:
         return max(float(dist2(P[a], P[b], M[a])), float(dist2(P[a], P[b], M[b]))) < BLOCKED_SPLIT_MIN ** 2
 
     def _encroached_curve(self, q: np.ndarray, Mq: np.ndarray, cav: List[int],
-                          boundary) -> Optional[Tuple[int, int]]:
+                          boundary) -> Optional[Key]:
         """A curve edge near the cavity that a site at q would encroach, or None."""
         tri = self.tri
         for a, b, _, cflag in boundary:
             if cflag:
-                e = self.edges.get(self.key(a, b))
-                if e is not None and self._cell_reaches(e, q, Mq):
-                    return self.key(a, b)
+                e = self.edges.get(key(a, b))
+                if e is not None and self.edges.encroaches(e, q, Mq, tri.P, tri.M):
+                    return key(a, b)
         for v in sorted({int(v) for tt in cav for v in tri.T[tt]}):
             if self.site_curve[v] < 0:
                 continue
             for u in tri.star(v):
                 for i in range(3):
                     if tri.C[u, i]:
-                        k = self.key(int(tri.T[u, (i + 1) % 3]), int(tri.T[u, (i + 2) % 3]))
+                        k = key(int(tri.T[u, (i + 1) % 3]), int(tri.T[u, (i + 2) % 3]))
                         e = self.edges.get(k)
-                        if e is not None and self._cell_reaches(e, q, Mq):
+                        if e is not None and self.edges.encroaches(e, q, Mq, tri.P, tri.M):
                             return k
         return None
 
-    def _cell_reaches(self, e: CurveEdge, q: np.ndarray, Mq: np.ndarray) -> bool:
-        """Would a site at q (tensor Mq) own part of the curve piece of e?"""
-        tri = self.tri
-        curve = self.domain.curves[e.curve]
-        z = np.asarray(curve.point(e.ta + (e.tb - e.ta) * CURVE_SAMPLES), dtype=float)
-        own = np.minimum(dist2(z, tri.P[e.a], tri.M[e.a]), dist2(z, tri.P[e.b], tri.M[e.b]))
-        return bool(np.any(dist2(z, q, Mq) < own))
-
     # ----------------------------------------------------------------- phases
     def recover_curves(self) -> None:
-        """Seed step 1: split curve pieces until each is an edge of the dual, then flag them."""
+        """Seed step 1: split curve pieces until each is an edge of the dual and flag them;
+        then remove the triangles outside the domain (:func:`.regions.drop_outside`)."""
+        self._enter(Phase.SEEDED, Phase.RECOVERED)
+        self._recover_edges()
+        regions.drop_outside(self.tri, self.edges, self.domain)
+
+    def _recover_edges(self) -> None:
+        """The recovery of :meth:`recover_curves`, without dropping the outside."""
         tri = self.tri
         for _ in range(200):
             self.flip_pass()
@@ -614,76 +444,21 @@ class Refiner:
                 raise SiteBudgetError(f"recovering the curves needed more than max_sites={self.opt.max_sites} sites")
         raise RefinementError("could not make every curve piece an edge of the triangulation")
 
-    def classify(self) -> np.ndarray:
-        """Region of each live triangle by flood fill across non-curve edges (-1 = outside)."""
-        tri = self.tri
-        live = tri.live_ids()
-        index = np.full(tri.m, -1, dtype=np.int64)
-        index[live] = np.arange(len(live))
-        nb = tri.N[live]
-        open_ = (nb >= 0) & ~tri.C[live]
-        rows = np.repeat(np.arange(len(live)), 3)[open_.ravel()]
-        cols = index[nb[open_]]
-        graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(len(live), len(live)))
-        ncomp, label = connected_components(graph, directed=False)
-        comp_region = np.full(ncomp, -2, dtype=np.int64)
-        d = self.domain
-        tk, ik = np.nonzero(tri.C[live])
-        for tl, i in zip(tk, ik):
-            t = live[tl]
-            a, b = int(tri.T[t, (i + 1) % 3]), int(tri.T[t, (i + 2) % 3])
-            e = self.edges.get(self.key(a, b))
-            if e is None:
-                continue
-            # the triangle is to the left of a -> b (counter-clockwise)
-            left = (a == e.a)
-            reg = int(d.piece_left_region[e.piece] if left else d.piece_right_region[e.piece])
-            c = label[tl]
-            if comp_region[c] == -2:
-                comp_region[c] = reg
-            elif comp_region[c] != reg:
-                raise RefinementError(f"inconsistent region labels around curve {e.curve}")
-        comp_region[comp_region == -2] = -1
-        regions = np.full(tri.m, -1, dtype=np.int64)
-        regions[live] = comp_region[label]
-        return regions
-
-    def drop_outside(self) -> None:
-        """Remove triangles outside the domain (holes, the outside of the boundary)."""
-        tri = self.tri
-        regions = self.classify()
-        live = tri.live_ids()
-        out = live[regions[live] < 0]
-        tri.alive[out] = False
-        nb = tri.N[: tri.m]
-        dead = (nb >= 0) & ~tri.alive[np.maximum(nb, 0)]
-        tri.N[: tri.m][dead] = -1
-        # sites whose triangle went get the first live triangle around them (vectorised:
-        # assigning in reverse order makes the first occurrence win)
-        vt = tri.vert_tri[: tri.n]
-        gone = (vt >= 0) & ~tri.alive[np.maximum(vt, 0)]
-        vt[gone] = -1
-        live = tri.live_ids()
-        order = np.repeat(live, 3)[::-1]
-        verts = tri.T[live].ravel()[::-1]
-        first = np.full(tri.n, -1, dtype=np.int64)
-        first[verts] = order
-        vt[vt < 0] = first[vt < 0]
-
     def refine(self) -> None:
         """Seed step 2: insert violators (or split what they encroach) until none is left."""
+        self._enter(Phase.RECOVERED, Phase.REFINED)
         tri = self.tri
         while True:
             self.stats["rounds"] += 1
             if self.stats["rounds"] > self.opt.max_rounds:
                 raise RefinementError("refinement did not finish within max_rounds", mesh=None)
             self.flip_pass()
-            self.encroached = {k for k in self.encroached if k in self.edges}
+            self.edges.prune_encroached()
             live = tri.live_ids()
-            bad = live[(self.flags[live] != 0)]
+            bad = live[(tri.flags[live] != 0)]
             bad = np.asarray([t for t in bad if t not in self.refused], dtype=np.int64)
-            if not self.encroached and not len(bad):
-                if any(tri.alive[t] and self.flags[t] != 0 for t in self.refused):
+            if not self.edges.encroached and not len(bad):
+                if any(tri.alive[t] and tri.flags[t] != 0 for t in self.refused):
                     # violators refused earlier are still there: their surroundings have
                     # changed since, so each gets one more try (a round that makes no
                     # progress stops the run below)
@@ -692,7 +467,7 @@ class Refiner:
                 if self.global_checks():
                     continue
                 return
-            progress = self.split_edges(sorted(self.encroached))
+            progress = self.split_edges(sorted(self.edges.encroached))
             if len(bad):
                 # largest Voronoi radius first: refines big triangles before small ones
                 r2 = np.where(np.isfinite(tri.R2[bad]), tri.R2[bad], np.inf)
@@ -707,11 +482,9 @@ class Refiner:
                     nb = tri.N[t]
                     if tri.alive[t] and tri.alive[nb[nb >= 0]].all():
                         n0 = tri.n
-                        progress += self.insert_violator(int(t), q, Mq)
+                        progress += self.insert_violator(int(t), q, Mq) is Outcome.DONE
                         if tri.n > n0:
-                            f = int(self.flags[t])
-                            cause = ("no_vertex" if f & NO_VERTEX else "poor" if f & POOR else
-                                     "wedge" if f & WEDGE else "nonlocal" if f & NONLOCAL else "size")
+                            cause = criteria.cause(int(tri.flags[t]))
                             self.stats["by_" + cause] = self.stats.get("by_" + cause, 0) + 1
             if tri.n > self.opt.max_sites:
                 raise SiteBudgetError(f"refinement reached max_sites={self.opt.max_sites} sites "
@@ -721,51 +494,44 @@ class Refiner:
                 self.evaluate_pending()
                 if tri.pending:
                     continue
-                stuck = [int(t) for t in bad if tri.alive[t] and self.flags[t] != 0]
+                stuck = [int(t) for t in bad if tri.alive[t] and tri.flags[t] != 0]
                 if not stuck and self.global_checks():
                     continue
-                stuck += [t for t in self.refused if tri.alive[t] and self.flags[t] != 0]
+                stuck += [t for t in self.refused if tri.alive[t] and tri.flags[t] != 0]
                 if not stuck:
                     return
                 t = stuck[0]
-                names = [n for bit, n in ((NO_VERTEX, "no Voronoi vertex"), (POOR, "poor angle"), (SIZE, "too large"),
-                                          (WEDGE, "not wedged"), (NONLOCAL, "not Delaunay")) if self.flags[t] & bit]
+                names = criteria.describe(int(tri.flags[t]))
                 x, y = tri.P[tri.T[t]].mean(axis=0)
                 raise RefinementError(f"refinement stagnated: {len(set(stuck))} violator(s) cannot be removed, "
                                       f"e.g. a triangle at ({x:.6g}, {y:.6g}) ({', '.join(names)})")
 
     def global_checks(self) -> bool:
-        """Sound searches over all sites for missed intruders; returns True if any was found."""
+        """Sound searches over all sites (:mod:`.global_checks`) for what the local tests
+        missed: flags the triangles with an intruded vertex ``NONLOCAL``, marks the curve
+        edges a foreign site encroaches, stores where arcs leave their wedges (``WEDGE``).
+        Returns True if anything was found; 50 passes that all find something stop the run."""
         self.stats["global_passes"] += 1
         tri = self.tri
         index = SiteIndex(tri.P[: tri.n], tri.M[: tri.n])
-        live = tri.live_ids()
-        ok = tri.vstate[live] == 1
-        ids = live[ok]
         found = False
-        if len(ids):
-            hit = index.any_closer(tri.V[ids], tri.R2[ids], tri.T[ids])
-            if hit.any():
-                self.flags[ids[hit]] |= NONLOCAL
-                found = True
-        # curve pieces: the sites owning each sample must be the piece's ends
-        keys = list(self.edges.keys())
-        if keys:
-            zs, r2s, owners = [], [], []
-            for k in keys:
-                e = self.edges[k]
-                z = np.asarray(self.domain.curves[e.curve].point(e.ta + (e.tb - e.ta) * CURVE_SAMPLES), dtype=float)
-                own = np.minimum(dist2(z, tri.P[e.a], tri.M[e.a]), dist2(z, tri.P[e.b], tri.M[e.b]))
-                zs.append(z)
-                r2s.append(own)
-                owners.append(np.tile([e.a, e.b, e.b], (len(z), 1)))
-            hit = index.any_closer(np.vstack(zs), np.concatenate(r2s), np.vstack(owners))
-            per_edge = hit.reshape(len(keys), -1).any(axis=1)
-            for k, h in zip(keys, per_edge):
-                if h:
-                    self.encroached.add(k)
-                    found = True
-        found |= self._arc_wedges(index)
+        hit = global_checks.intruded_vertices(tri, index)
+        if len(hit):
+            tri.flags[hit] |= NONLOCAL
+            found = True
+        for k in global_checks.encroached_edges(tri, self.edges, index):
+            self.edges.encroached.add(k)
+            found = True
+        points = global_checks.arc_wedge_points(tri, self.edges, index)
+        if points is not None:
+            new = False
+            for t, z in points:
+                if t not in self.wedge_points:
+                    self.wedge_points[t] = z
+                    tri.flags[t] |= WEDGE
+                    new = True
+            self.stats["arc_wedge_violators"] = self.stats.get("arc_wedge_violators", 0) + int(new)
+            found |= new
         if found and self.stats["global_passes"] > 50:
             raise RefinementError(self._stuck_message())
         return found
@@ -773,107 +539,25 @@ class Refiner:
     def _stuck_message(self) -> str:
         """Why refinement cannot finish: the curve edges that stay encroached (where, on
         which curves, why their splits were refused), else the count of other violators."""
-        stuck = sorted(k for k in self.encroached if k in self.edges)
+        stuck = sorted(k for k in self.edges.encroached if k in self.edges)
         if not stuck:
             return "refinement cannot finish: the global checks keep finding violators"
         tri = self.tri
-        k = next((k for k in stuck if k in self.split_refusals), stuck[0])
+        k = next((k for k in stuck if k in self.edges.refusals), stuck[0])
         e = self.edges[k]
         x, y = np.asarray(self.domain.curves[e.curve].point(0.5 * (e.ta + e.tb)), dtype=float).reshape(2)
         curves = sorted({self.edges[j].curve for j in stuck})
-        why = self.split_refusals.get(k, "the edge is encroached again after every split")
+        why = self.edges.refusals.get(k, "the edge is encroached again after every split")
         return (f"refinement cannot finish: {len(stuck)} curve edge(s) stay encroached (curves "
                 f"{', '.join(map(str, curves))}), e.g. on curve {e.curve} near ({x:.6g}, {y:.6g}), "
                 f"{float(np.linalg.norm(tri.P[e.a] - tri.P[e.b])):.3g} long; splitting it was refused: {why}")
 
-    def _arc_wedges(self, index: SiteIndex) -> bool:
-        """Voronoi arcs that leave their wedge between their ends; marks their triangles.
-
-        An arc of edge (a, b) runs between the vertices of its two triangles (for a curve
-        edge on the boundary: from the vertex to the point of the curve equidistant from a
-        and b).  Where a wedge boundary line meets the bisector between those ends, with no
-        site closer than a and b, the arc leaves the wedge: that point is a wedge violator,
-        inserted for the edge's triangle.
-        """
-        tri = self.tri
-        live = tri.live_ids()
-        live = live[tri.vstate[live] == 1]
-        tk, ik, e1, e2 = [], [], [], []
-        for i in range(3):
-            u = tri.N[live, i]
-            a, b = tri.T[live, (i + 1) % 3], tri.T[live, (i + 2) % 3]
-            inner = (u >= 0) & (live < u)
-            inner[inner] &= tri.vstate[u[inner]] == 1
-            tk.append(live[inner])
-            ik.append(np.full(int(inner.sum()), i))
-            e1.append(tri.V[live[inner]])
-            e2.append(tri.V[u[inner]])
-            outer = np.flatnonzero((u < 0) & tri.C[live, i])
-            found_edges = [(k, self.edges.get(self.key(int(a[k]), int(b[k])))) for k in outer]
-            keep = np.asarray([k for k, e in found_edges if e is not None], dtype=np.int64)
-            tk.append(live[keep])
-            ik.append(np.full(len(keep), i))
-            e1.append(tri.V[live[keep]])
-            e2.append(self._equidistant_points([e for _, e in found_edges if e is not None]))
-        tk, ik = np.concatenate(tk), np.concatenate(ik)
-        if not len(tk):
-            return False
-        e1, e2 = np.vstack(e1), np.vstack(e2)
-        a, b = tri.T[tk, (ik + 1) % 3], tri.T[tk, (ik + 2) % 3]
-        Z = wedge_bisector_points(tri.P[a], tri.M[a], tri.P[b], tri.M[b])
-        chord = e2 - e1
-        L2 = np.einsum("ki,ki->k", chord, chord)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            s = np.einsum("kmi,ki->km", Z - e1[:, None], chord) / L2[:, None]
-            between = np.isfinite(Z).all(axis=2) & (s > 1e-6) & (s < 1 - 1e-6)
-        kk, mm = np.nonzero(between)
-        if not len(kk):
-            return False
-        z = Z[kk, mm]
-        r2 = dist2(z, tri.P[a[kk]], tri.M[a[kk]])
-        on_arc = ~index.any_closer(z, r2, np.column_stack([a[kk], b[kk], b[kk]]))
-        found = False
-        for k, zz in zip(kk[on_arc], z[on_arc]):
-            t = int(tk[k])
-            if t not in self.wedge_points:
-                self.wedge_points[t] = zz
-                self.flags[t] |= WEDGE
-                found = True
-        self.stats["arc_wedge_violators"] = self.stats.get("arc_wedge_violators", 0) + int(found)
-        return found
-
-    def _equidistant_points(self, edges: Sequence[CurveEdge]) -> np.ndarray:
-        """For many curve edges at once, the curve point equidistant from both ends (each in
-        its own metric): vectorised bisection on the parameter, curve by curve."""
-        tri = self.tri
-        out = np.zeros((len(edges), 2))
-        if not edges:
-            return out
-        cid = np.asarray([e.curve for e in edges])
-        A = np.asarray([e.a for e in edges])
-        B = np.asarray([e.b for e in edges])
-        lo0 = np.asarray([e.ta for e in edges], dtype=float)
-        hi0 = np.asarray([e.tb for e in edges], dtype=float)
-        for c in np.unique(cid):
-            sel = np.flatnonzero(cid == c)
-            curve = self.domain.curves[int(c)]
-            lo, hi = lo0[sel].copy(), hi0[sel].copy()
-            a, b = A[sel], B[sel]
-            for _ in range(60):
-                mid = 0.5 * (lo + hi)
-                z = np.asarray(curve.point(mid), dtype=float).reshape(-1, 2)
-                nearer_a = dist2(z, tri.P[a], tri.M[a]) < dist2(z, tri.P[b], tri.M[b])
-                lo, hi = np.where(nearer_a, mid, lo), np.where(nearer_a, hi, mid)
-            out[sel] = np.asarray(curve.point(0.5 * (lo + hi)), dtype=float).reshape(-1, 2)
-        return out
-
     # ----------------------------------------------------------------- result
     def result(self) -> RefineResult:
         tri = self.tri
-        self._grow_flags()  # a partial result (an error mid-run) may hold unevaluated slots
-        regions = self.classify()
+        labels = regions.classify(tri, self.edges, self.domain)
         live = tri.live_ids()
-        keep = live[regions[live] >= 0]
-        return RefineResult(tri=tri, edges=self.edges, site_curve=np.asarray(self.site_curve),
+        keep = live[labels[live] >= 0]
+        return RefineResult(tri=tri, edges=self.edges.edges, site_curve=np.asarray(self.site_curve),
                             site_param=np.asarray(self.site_param, dtype=float), triangles=tri.T[keep].copy(),
-                            regions=regions[keep], exempt=self.exempt_[keep].copy(), stats=dict(self.stats))
+                            regions=labels[keep], exempt=tri.exempt[keep].copy(), stats=dict(self.stats))
