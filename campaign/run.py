@@ -1,0 +1,258 @@
+"""Run campaign cases, each in its own capped process, classify them and write the report.
+
+A case runs in a child ``python3 -m campaign child SEED`` under ``RLIMIT_AS`` (6 GiB) and a
+wall-clock timeout (60 s), so that a hang, a memory blow-up or a crash in C code is recorded
+as that case's outcome instead of stopping the campaign.  The child prints one JSON line:
+what happened (mesh figures, or the exception's class, module and message), timings, peak
+RSS and a SHA-256 of the mesh arrays (for the determinism check).  :func:`classify` turns
+that into an outcome:
+
+- ``meshed``: a valid case gave a mesh that ``verify`` accepts, with at most 2x the expected
+  count (3x when the metric's anisotropy exceeds 100:1), in under 30 s and 2 GB;
+- ``expected_error``: an invalid case raised its expected :mod:`anisomesh.errors` class;
+- a failure kind otherwise (all WRONG): ``crash`` (an exception that is not an anisomesh
+  error), ``timeout``, ``verify_failed``, ``accepted_invalid``, ``wrong_error`` (an anisomesh
+  error of another class than expected), ``refused_valid`` (an anisomesh error on a valid
+  input), ``over_count``, ``over_time``, ``over_memory``.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+import traceback
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, Dict, Iterable, List, Optional
+
+import numpy as np
+
+TIMEOUT_S = 60.0
+MEMORY_CAP = 6 * 1024 ** 3
+TIME_LIMIT_S = 30.0
+RSS_LIMIT_MB = 2048.0
+COUNT_LIMIT, COUNT_LIMIT_ANISO, ANISO_THRESHOLD = 2.0, 3.0, 100.0
+
+FAILURES = ("crash", "timeout", "verify_failed", "accepted_invalid", "wrong_error", "refused_valid",
+            "over_count", "over_time", "over_memory")
+
+_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def mesh_digest(mesh) -> str:
+    """SHA-256 of the mesh's points, triangles, regions and curve edges (bit identity)."""
+    h = hashlib.sha256()
+    for a in (mesh.points, mesh.triangles, mesh.regions, mesh.edges, mesh.edge_params):
+        a = np.ascontiguousarray(a)
+        h.update(str(a.dtype).encode() + str(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def metric_ratio(metric, points: np.ndarray) -> float:
+    """Largest anisotropy ``h_max / h_min`` of ``metric`` over ``points``."""
+    from anisomesh.metric import tensor_to_sizes
+    h1, h2, _ = tensor_to_sizes(np.asarray(metric(points), dtype=float))
+    return float(np.max(h1 / h2))
+
+
+def execute(seed: int) -> Dict[str, Any]:
+    """Build, mesh and verify case ``seed`` in this process; never raises."""
+    from . import cases
+    out: Dict[str, Any] = {"seed": int(seed)}
+    t0 = time.perf_counter()
+    stage = "draw"
+    try:
+        case = cases.draw(seed)
+        out["case"] = case.describe()
+        stage = "build"
+        import anisomesh
+        domain, metric, options = cases.build(case)
+        stage = "generate"
+        t1 = time.perf_counter()
+        mesh = anisomesh.generate(domain, metric, **options)
+        out["mesh_s"] = time.perf_counter() - t1
+        out.update(triangles=int(mesh.n_triangles), expected=float(mesh.stats["expected_triangles"]),
+                   digest=mesh_digest(mesh), exempt=int(mesh.stats.get("exempt_triangles", 0)))
+        out["count_ratio"] = out["triangles"] / max(out["expected"], 1e-300)
+        out["metric_ratio"] = metric_ratio(metric, mesh.points)
+        stage = "verify"
+        t2 = time.perf_counter()
+        min_angle = float(options.get("min_angle", 20.0))
+        report = anisomesh.verify(mesh, domain, mesh.metric, min_angle=min_angle)
+        out["verify_s"] = time.perf_counter() - t2
+        out["verified"] = bool(report.ok)
+        if not report.ok:
+            out["verify_failures"] = [str(f)[:200] for f in report.failures][:5]
+        out["outcome_raw"] = "mesh"
+    except BaseException as exc:  # the campaign records every outcome, MemoryError included
+        from anisomesh.errors import AnisomeshError
+        out.update(outcome_raw="error", stage=stage, error=type(exc).__name__,
+                   error_module=type(exc).__module__, anisomesh_error=isinstance(exc, AnisomeshError),
+                   message=str(exc)[:300])
+        if not isinstance(exc, AnisomeshError):
+            out["traceback"] = traceback.format_exc(limit=6)[-1500:]
+    out["total_s"] = time.perf_counter() - t0
+    out["rss_mb"] = _peak_rss_mb()
+    return out
+
+
+def _limits() -> None:
+    """Child-process caps: address space 6 GiB, no core files."""
+    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_CAP, MEMORY_CAP))
+    resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+
+
+def run_isolated(seed: int, timeout: float = TIMEOUT_S) -> Dict[str, Any]:
+    """Run case ``seed`` in a capped child process and classify it."""
+    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1",
+               PYTHONPATH=_ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    t0 = time.perf_counter()
+    try:
+        proc = subprocess.run([sys.executable, "-m", "campaign", "child", str(seed)], cwd=_ROOT, env=env,
+                              capture_output=True, text=True, timeout=timeout, preexec_fn=_limits)
+    except subprocess.TimeoutExpired:
+        raw: Dict[str, Any] = {"seed": int(seed), "outcome_raw": "timeout", "total_s": time.perf_counter() - t0}
+    else:
+        lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
+        if lines:
+            raw = json.loads(lines[-1])
+        else:   # died without a word: a signal, or a MemoryError in the interpreter itself
+            raw = {"seed": int(seed), "outcome_raw": "error", "error": f"exit {proc.returncode}",
+                   "anisomesh_error": False, "message": proc.stderr[-500:], "total_s": time.perf_counter() - t0}
+    if "case" not in raw:
+        from . import cases
+        raw["case"] = cases.draw(seed).describe()
+    raw["outcome"] = classify(raw)
+    return raw
+
+
+def classify(r: Dict[str, Any]) -> str:
+    """The outcome of a raw child result (see the module docstring)."""
+    expect = r["case"]["expect"]
+    kind = r["outcome_raw"]
+    if kind == "timeout":
+        return "timeout"
+    if kind == "error":
+        if not r.get("anisomesh_error"):
+            return "crash"
+        if expect is None:
+            return "refused_valid"
+        import anisomesh.errors as errors
+        cls = getattr(errors, r["error"], None)
+        return "expected_error" if cls is not None and issubclass(cls, getattr(errors, expect)) else "wrong_error"
+    if expect is not None:
+        return "accepted_invalid"
+    if not r.get("verified"):
+        return "verify_failed"
+    limit = COUNT_LIMIT_ANISO if max(r.get("metric_ratio", 1.0), r["case"]["ratio"]) > ANISO_THRESHOLD else COUNT_LIMIT
+    r["count_limit"] = limit
+    if r["count_ratio"] > limit:
+        return "over_count"
+    if r.get("mesh_s", 0.0) > TIME_LIMIT_S:
+        return "over_time"
+    if r.get("rss_mb", 0.0) > RSS_LIMIT_MB:
+        return "over_memory"
+    return "meshed"
+
+
+def run_many(seeds: Iterable[int], jobs: int = 2, out_jsonl: Optional[str] = None,
+             echo: bool = True) -> List[Dict[str, Any]]:
+    """Run ``seeds`` with ``jobs`` concurrent children; append each result to ``out_jsonl``
+    as it finishes (a long campaign can be watched, and survives an interruption)."""
+    seeds = list(seeds)
+    results: List[Dict[str, Any]] = []
+    fh = open(out_jsonl, "w") if out_jsonl else None
+    try:
+        with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+            for r in pool.map(run_isolated, seeds):
+                results.append(r)
+                if fh:
+                    fh.write(json.dumps(r, default=float) + "\n")
+                    fh.flush()
+                if echo:
+                    print(_line(r), flush=True)
+    finally:
+        if fh:
+            fh.close()
+    return results
+
+
+def _line(r: Dict[str, Any]) -> str:
+    c = r["case"]
+    extra = (f"{r.get('triangles')} tri x{r.get('count_ratio', 0):.2f} {r.get('mesh_s', 0):.1f}s "
+             f"{r.get('rss_mb', 0):.0f}MB" if r["outcome_raw"] == "mesh"
+             else f"{r.get('error', r['outcome_raw'])}: {str(r.get('message', ''))[:80]}")
+    return f"{r['seed']:6d} {c['category']:15s} {r['outcome']:15s} {extra}"
+
+
+def check_determinism(results: List[Dict[str, Any]], n: int = 6) -> Dict[str, Any]:
+    """Rerun the ``n`` fastest meshed cases (spread over categories) in fresh processes and
+    compare their mesh digests: the same case must give a bit-identical mesh."""
+    meshed = sorted((r for r in results if r.get("digest")), key=lambda r: r.get("total_s", 0.0))
+    picked, cats = [], set()
+    for r in meshed:
+        if r["case"]["category"] not in cats:
+            picked.append(r)
+            cats.add(r["case"]["category"])
+        if len(picked) == n:
+            break
+    same = []
+    for r in picked:
+        again = run_isolated(r["seed"])
+        same.append({"seed": r["seed"], "identical": again.get("digest") == r["digest"]})
+    return {"checked": len(same), "identical": sum(s["identical"] for s in same), "cases": same}
+
+
+def table(results: List[Dict[str, Any]], determinism: Optional[Dict[str, Any]] = None) -> str:
+    """The Markdown summary: per category, cases, meshed, expected errors, failures by kind,
+    worst count ratio, worst meshing time and worst peak RSS (meshed and failed cases)."""
+    from .cases import CATEGORIES
+    rows = ["| category | cases | meshed | expected errors | failures (kind: n, smallest seed) "
+            "| worst count ratio | worst time (s) | worst RSS (MB) |",
+            "|---|---:|---:|---:|---|---:|---:|---:|"]
+
+    def row(name: str, rs: List[Dict[str, Any]]) -> str:
+        fails: Dict[str, List[int]] = {}
+        for r in rs:
+            if r["outcome"] in FAILURES:
+                fails.setdefault(r["outcome"], []).append(r["seed"])
+        ftxt = "; ".join(f"{k}: {len(v)} (seed {min(v)})" for k, v in sorted(fails.items())) or "none"
+        ratios = [r["count_ratio"] for r in rs if "count_ratio" in r]
+        times = [r.get("mesh_s", r.get("total_s", 0.0)) for r in rs]
+        rss = [r["rss_mb"] for r in rs if "rss_mb" in r]
+        n_ok = sum(r["outcome"] == "meshed" for r in rs)
+        n_err = sum(r["outcome"] == "expected_error" for r in rs)
+        fmt = lambda v, f: (f % max(v)) if v else "-"   # noqa: E731
+        timeouts = any(r["outcome"] == "timeout" for r in rs)
+        return (f"| {name} | {len(rs)} | {n_ok} | {n_err} | {ftxt} | {fmt(ratios, '%.2f')} | "
+                f"{'>60 (timeout)' if timeouts else fmt(times, '%.1f')} | {fmt(rss, '%.0f')} |")
+
+    for cat in CATEGORIES:
+        rs = [r for r in results if r["case"]["category"] == cat]
+        if rs:
+            rows.append(row(cat, rs))
+    rows.append(row("**all**", results))
+    text = "\n".join(rows) + "\n"
+    if determinism is not None:
+        text += (f"\nDeterminism: {determinism['identical']} of {determinism['checked']} cases rerun in a "
+                 f"fresh process gave a bit-identical mesh.\n")
+    return text
+
+
+def smallest_seeds(results: List[Dict[str, Any]]) -> Dict[str, Dict[str, Any]]:
+    """For each failure kind, its smallest seed with its category and what happened."""
+    out: Dict[str, Dict[str, Any]] = {}
+    for r in sorted(results, key=lambda r: r["seed"]):
+        k = r["outcome"]
+        if k in FAILURES and k not in out:
+            out[k] = {"seed": r["seed"], "category": r["case"]["category"], "note": r["case"].get("note", ""),
+                      "what": _line(r)}
+    return out
