@@ -1,0 +1,78 @@
+"""Fast, seeded subset of the reliability campaign (issue 12; ``campaign/``).
+
+The full campaign is ``python3 -m campaign run --cases 400 --seed 1 --out campaign/results``
+(README, "Reliability campaign").  Here: cases of every category that pass today (meshed and
+verified within the budgets, or refused with their expected error), the determinism of the
+generator and of the meshes, and the classification of the failure kinds.  A failure found
+by the full campaign is not listed here as passing: it stays in the README's table until it
+is fixed.
+"""
+from __future__ import annotations
+
+import os
+import sys
+
+import pytest
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from campaign import cases, run  # noqa: E402
+
+#: seeds of the full campaign (seed 1) that pass today in about a second or less each,
+#: at least one per category (category = CATEGORIES[seed % 16])
+SUBSET = (
+    64, 33, 34, 35, 68, 37, 54, 39, 40, 41, 58, 11, 43,   # valid: one or two per category
+    108, 92, 44,                                          # budgets (two errors, a huge max_sites)
+    61, 45, 46, 78, 47, 63,                               # bad metric, options, geometry
+)
+
+
+def test_subset_covers_every_category():
+    assert {cases.draw(s).category for s in SUBSET} == set(cases.CATEGORIES)
+
+
+@pytest.mark.parametrize("seed", SUBSET)
+def test_case_passes(seed):
+    """The case meshes and verifies within the budgets, or raises its expected error."""
+    r = run.execute(seed)
+    outcome = run.classify(r)
+    assert outcome in ("meshed", "expected_error"), run._line(dict(r, outcome=outcome))
+
+
+def test_draw_is_deterministic():
+    for seed in (5, 6, 12, 31):
+        a, b = cases.draw(seed), cases.draw(seed)
+        assert a.curves == b.curves and a.points == b.points and a.describe() == b.describe()
+
+
+def test_same_case_gives_a_bit_identical_mesh():
+    """In this process and in a fresh, capped one (the campaign's own path)."""
+    seed = 33
+    first = run.execute(seed)
+    assert first["digest"] == run.execute(seed)["digest"]
+    again = run.run_isolated(seed)
+    assert again["outcome"] == "meshed" and again["digest"] == first["digest"]
+
+
+def _record(expect=None, **kw):
+    r = {"case": {"expect": expect, "ratio": kw.pop("ratio", 1.0), "category": "polygon"}, "seed": 0}
+    r.update(kw)
+    return r
+
+
+@pytest.mark.parametrize("record, outcome", [
+    (_record(outcome_raw="timeout"), "timeout"),
+    (_record(outcome_raw="error", error="ValueError", anisomesh_error=False), "crash"),
+    (_record(outcome_raw="error", error="RefinementError", anisomesh_error=True), "refused_valid"),
+    (_record("MetricError", outcome_raw="error", error="MetricError", anisomesh_error=True), "expected_error"),
+    (_record("GeometryError", outcome_raw="error", error="IntersectionError", anisomesh_error=True), "expected_error"),
+    (_record("IntersectionError", outcome_raw="error", error="GeometryError", anisomesh_error=True), "wrong_error"),
+    (_record("OptionError", outcome_raw="mesh", verified=True, count_ratio=1.0), "accepted_invalid"),
+    (_record(outcome_raw="mesh", verified=False, count_ratio=1.0), "verify_failed"),
+    (_record(outcome_raw="mesh", verified=True, count_ratio=2.5, metric_ratio=50.0), "over_count"),
+    (_record(outcome_raw="mesh", verified=True, count_ratio=2.5, metric_ratio=500.0), "meshed"),
+    (_record(outcome_raw="mesh", verified=True, count_ratio=1.0, mesh_s=31.0), "over_time"),
+    (_record(outcome_raw="mesh", verified=True, count_ratio=1.0, rss_mb=2100.0), "over_memory"),
+])
+def test_classification(record, outcome):
+    assert run.classify(record) == outcome
