@@ -154,13 +154,11 @@ def classify(r: Dict[str, Any]) -> str:
         return "verify_failed"
     limit = COUNT_LIMIT_ANISO if max(r.get("metric_ratio", 1.0), r["case"]["ratio"]) > ANISO_THRESHOLD else COUNT_LIMIT
     r["count_limit"] = limit
-    if r["count_ratio"] > limit:
-        return "over_count"
-    if r.get("mesh_s", 0.0) > TIME_LIMIT_S:
-        return "over_time"
-    if r.get("rss_mb", 0.0) > RSS_LIMIT_MB:
-        return "over_memory"
-    return "meshed"
+    breaches = [kind for kind, over in (("over_count", r["count_ratio"] > limit),
+                                        ("over_time", r.get("mesh_s", 0.0) > TIME_LIMIT_S),
+                                        ("over_memory", r.get("rss_mb", 0.0) > RSS_LIMIT_MB)) if over]
+    r["breaches"] = breaches       # every budget exceeded; the outcome is the first
+    return breaches[0] if breaches else "meshed"
 
 
 def run_many(seeds: Iterable[int], jobs: int = 2, out_jsonl: Optional[str] = None,
@@ -225,6 +223,12 @@ def table(results: List[Dict[str, Any]], determinism: Optional[Dict[str, Any]] =
             if r["outcome"] in FAILURES:
                 fails.setdefault(r["outcome"], []).append(r["seed"])
         ftxt = "; ".join(f"{k}: {len(v)} (seed {min(v)})" for k, v in sorted(fails.items())) or "none"
+        also: Dict[str, int] = {}
+        for r in rs:          # budgets exceeded besides the one that names the outcome
+            for k in r.get("breaches", [])[1:]:
+                also[k] = also.get(k, 0) + 1
+        if also:
+            ftxt += " (of these also " + ", ".join(f"{k}: {n}" for k, n in sorted(also.items())) + ")"
         ratios = [r["count_ratio"] for r in rs if "count_ratio" in r]
         times = [r.get("mesh_s", r.get("total_s", 0.0)) for r in rs]
         rss = [r["rss_mb"] for r in rs if "rss_mb" in r]
