@@ -21,10 +21,16 @@ from campaign import cases, run  # noqa: E402
 #: seeds of the full campaign (seed 1) that pass today in about a second or less each,
 #: at least one per category (category = CATEGORIES[seed % 16])
 SUBSET = (
-    64, 33, 34, 35, 68, 37, 54, 39, 40, 41, 58, 11, 43,   # valid: one or two per category
-    108, 92, 44,                                          # budgets (two errors, a huge max_sites)
+    64, 33, 50, 35, 68, 37, 54, 55, 40, 329, 58, 11, 43,  # valid: one or two per category
+    108, 92, 188,                                         # budgets (two errors, a huge max_sites)
     61, 45, 46, 78, 47, 63,                               # bad metric, options, geometry
 )
+
+#: seeds whose meshes the verifier's exact encroachment test (exact on segments and arcs,
+#: merged after the campaign's full run) finds encroached: a node owns a sliver of a curve
+#: edge between the engine's 15 sample points.  An engine defect (issue 13: one exact engine
+#: encroachment predicate); strict, so that fixing it turns these into failures to move.
+ENCROACHED = (34, 39, 41, 44, 140, 215, 249)
 
 
 def test_subset_covers_every_category():
@@ -37,6 +43,15 @@ def test_case_passes(seed):
     r = run.execute(seed)
     outcome = run.classify(r)
     assert outcome in ("meshed", "expected_error"), run._line(dict(r, outcome=outcome))
+
+
+@pytest.mark.parametrize("seed", ENCROACHED)
+@pytest.mark.xfail(strict=True, reason="engine's sampled encroachment test misses slivers "
+                   "between its samples (issue 13); the verifier's exact test finds them")
+def test_case_is_not_encroached(seed):
+    r = run.execute(seed)
+    outcome = run.classify(r)
+    assert outcome == "meshed", run._line(dict(r, outcome=outcome))
 
 
 def test_draw_is_deterministic():

@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, List
 
+from .. import defaults
 from .. import metric as am
 from ..errors import MetricError
 
@@ -56,6 +57,8 @@ class MeshSettings:
         factor, ``bl_tangent`` the size along the curves (and the size the layer grows to).
     min_angle: degrees, measured in the metric; gradation: metric gradation bound (``0`` = off);
     order: 1 (tria3) or 2 (tria6, mid-side nodes on the exact curves); max_sites: site budget.
+    The quality defaults are the core's (:mod:`anisomesh.defaults`), so a sketch meshes as
+    ``anisomesh.generate`` would mesh it.
     """
 
     size_mode: str = "Constant"
@@ -69,10 +72,10 @@ class MeshSettings:
     bl_normal: float = 1.0
     bl_growth: float = 1.2
     bl_tangent: float = 5.0
-    min_angle: float = 20.0
-    gradation: float = 1.5
+    min_angle: float = defaults.MIN_ANGLE
+    gradation: float = defaults.DEFAULT_GRADATION
     order: int = 2
-    max_sites: int = 200000
+    max_sites: int = defaults.MAX_SITES
 
     def __post_init__(self) -> None:
         if self.size_mode not in SIZE_MODES:
