@@ -306,7 +306,7 @@ def graded(metric: MetricFn, beta: float, bounds: Bounds, max_nodes: int = 1_000
     of metric length (rate ``ln beta``; see the module docstring), on ``bounds`` =
     ``(xmin, ymin, xmax, ymax)`` or an object with ``.bbox`` (e.g. a Domain).
 
-    ``beta`` >= 1 (1.3 in MMG, 1.5 is anisomesh's default); ``max_nodes`` caps the
+    ``beta`` >= 1 (1.3 in MMG and anisomesh's default, `anisomesh.defaults.DEFAULT_GRADATION`); ``max_nodes`` caps the
     background grid, ``max_passes`` the sweeps.  Never coarser than ``metric`` at the grid nodes.
     ``keep_directions`` switches from the full intersection to the direction-preserving
     reduction (see the module docstring): less refinement where the metric turns, but the
