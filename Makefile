@@ -14,9 +14,8 @@ OUT ?= out
 DEPS = .deps
 APT_STAMP = $(DEPS)/apt.stamp
 VENV_STAMP = $(DEPS)/venv.stamp
-# Debian 12's CalculiX on Debian 13 (see tools/setup-debian.sh); first on PATH for the tests.
 # The FreeCAD tier ignores DeprecationWarnings: FreeCAD's PySide2 on Python 3.13 emits hundreds.
-FC_ENV = PATH="$(CURDIR)/$(DEPS)/calculix:$$PATH"
+# (Its ccx fixture finds Debian 12's CalculiX in .deps/calculix on Debian 13: tools/setup-debian.sh.)
 PYTEST_FLAGS ?= -q -rs
 
 .PHONY: deps deps-core example test test-core test-freecad bench clean
@@ -43,7 +42,7 @@ test-core: deps-core
 	$(PYTHON) -m pytest $(PYTEST_FLAGS) tests --ignore=tests/freecad
 
 test-freecad: $(APT_STAMP)
-	$(FC_ENV) $(SYS_PYTHON) -m pytest $(PYTEST_FLAGS) -W ignore::DeprecationWarning tests/freecad
+	$(SYS_PYTHON) -m pytest $(PYTEST_FLAGS) -W ignore::DeprecationWarning tests/freecad
 
 test: test-core test-freecad
 

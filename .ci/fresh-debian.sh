@@ -5,7 +5,7 @@
 #
 # A minimal Debian SUITE (bookworm = 12, FreeCAD 0.20; trixie = 13, FreeCAD 1.0; sid, FreeCAD
 # 1.1 at the time of writing) with nothing but
-# make, git and CA certificates is made once by debootstrap and kept in $ANISOMESH_CI_CACHE
+# make and git is made once by debootstrap and kept in $ANISOMESH_CI_CACHE
 # (default /var/cache/anisomesh-ci) between runs on the same machine.  Every run copies it to a
 # scratch root, clones the committed HEAD of this checkout into it (as the Addon Manager or a
 # user would clone), and runs `make TARGET...` there as root with a clean environment: every
@@ -19,7 +19,7 @@ shift
 repo=$(cd "$(dirname "$0")/.." && pwd)
 cache=${ANISOMESH_CI_CACHE:-/var/cache/anisomesh-ci}
 mirror=${ANISOMESH_CI_MIRROR:-http://deb.debian.org/debian}
-base="$cache/$suite-base"
+base="$cache/$suite-base-make-git"
 root="$cache/$suite-run"
 mkdir -p "$cache/$suite-debs" "$cache/$suite-pip"
 
@@ -29,7 +29,7 @@ fi
 if [ ! -f "$base/.complete" ]; then
     echo "== debootstrap $suite (minbase, make, git) into $base"
     rm -rf "$base"
-    debootstrap --variant=minbase --include=make,git,ca-certificates "$suite" "$base" "$mirror" \
+    debootstrap --variant=minbase --include=make,git "$suite" "$base" "$mirror" \
         > "$cache/$suite-debootstrap.log" 2>&1 || { tail -20 "$cache/$suite-debootstrap.log"; exit 1; }
     rm -f "$base"/var/cache/apt/archives/*.deb
     touch "$base/.complete"
@@ -57,6 +57,7 @@ cp -a "$base" "$root"
 cp /etc/resolv.conf "$root/etc/resolv.conf"
 # this machine's own network set-up (a CA bundle that may hold a proxy's certificate, proxies)
 # is handed on, so the chroot reaches the same package registries as the host
+mkdir -p "$root/etc/ssl"
 cp /etc/ssl/certs/ca-certificates.crt "$root/etc/ssl/host-ca-bundle.crt"
 ca=/etc/ssl/host-ca-bundle.crt
 net_env=(PIP_CERT=$ca SSL_CERT_FILE=$ca REQUESTS_CA_BUNDLE=$ca CURL_CA_BUNDLE=$ca GIT_SSL_CAINFO=$ca)

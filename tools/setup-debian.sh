@@ -13,7 +13,7 @@
 set -eu
 
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
-PACKAGES="python3 python3-venv freecad-python3 xvfb xauth python3-numpy python3-scipy python3-shapely
+PACKAGES="ca-certificates python3 python3-venv freecad-python3 xvfb xauth python3-numpy python3-scipy python3-shapely
 python3-matplotlib python3-pytest
 libglu1-mesa libxcursor1 libxfixes3 libxinerama1"
 # (the last line: libraries the benchmark's gmsh wheel links that FreeCAD's packages do not bring)

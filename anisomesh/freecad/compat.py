@@ -5,15 +5,7 @@ number, so that a point release that back-ports or renames something is still ha
 """
 from __future__ import annotations
 
-from typing import Tuple
-
 import FreeCAD
-
-
-def freecad_version() -> Tuple[int, int]:
-    """(major, minor) of the running FreeCAD, e.g. (0, 20) or (1, 0)."""
-    v = FreeCAD.Version()
-    return int(v[0]), int(v[1])
 
 
 def make_ccx_solver(doc, name: str = "CalculiXccxTools"):
