@@ -73,8 +73,9 @@ def user_home():
 
 @pytest.fixture(scope="session")
 def ccx_binary():
-    """The CalculiX executable: ``ccx`` on PATH (Debian 12's calculix-ccx; on Debian 13, where
-    Debian has none, ``make`` puts Debian 12's, unpacked into .deps/calculix, first on PATH).
+    """The CalculiX executable: ``ccx`` on PATH (Debian 12's calculix-ccx), else the wrapper of
+    Debian 12's CalculiX that ``tools/setup-debian.sh`` unpacks into .deps/calculix on Debian 13,
+    which has none.
 
     Without one the solver tests do not run, and say so in the test summary (``-rs``); with
     ``ANISOMESH_REQUIRE_CCX=1`` (CI) they fail instead.
