@@ -80,7 +80,12 @@ def ccx_binary():
     Without one the solver tests do not run, and say so in the test summary (``-rs``); with
     ``ANISOMESH_REQUIRE_CCX=1`` (CI) they fail instead.
     """
-    path = shutil.which("ccx") or shutil.which("ccx", path=os.path.join(REPO, ".deps", "calculix"))
+    path = shutil.which("ccx")
+    if path is None:
+        unpacked = os.path.join(REPO, ".deps", "calculix")
+        path = shutil.which("ccx", path=unpacked)
+        if path is not None:         # FEM's own lookups (ccx_run of 1.x) search PATH too
+            os.environ["PATH"] = unpacked + os.pathsep + os.environ.get("PATH", "")
     if path is None:
         msg = ("CalculiX (ccx) NOT FOUND: the FEM solver test did NOT run. Install Debian's "
                "calculix-ccx, or run `make test` as root, which on Debian 13 (no calculix-ccx) "
