@@ -18,7 +18,7 @@ VENV_STAMP = $(DEPS)/venv.stamp
 # (Its ccx fixture finds Debian 12's CalculiX in .deps/calculix on Debian 13: tools/setup-debian.sh.)
 PYTEST_FLAGS ?= -q -rs
 
-.PHONY: deps deps-core example test test-core test-freecad bench clean
+.PHONY: deps deps-core example lint test test-core test-freecad bench clean
 
 $(APT_STAMP): tools/setup-debian.sh
 	sh tools/setup-debian.sh
@@ -44,7 +44,11 @@ test-core: deps-core
 test-freecad: $(APT_STAMP)
 	$(SYS_PYTHON) -m pytest $(PYTEST_FLAGS) -W ignore::DeprecationWarning tests/freecad
 
-test: test-core test-freecad
+# ruff (pyproject.toml [tool.ruff]): pyflakes, pycodestyle and bugbear rules
+lint: deps-core
+	$(VENV)/bin/ruff check .
+
+test: lint test-core test-freecad
 
 bench: deps-core
 	$(PYTHON) -m bench run --out bench/results

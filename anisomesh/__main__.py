@@ -32,7 +32,7 @@ def _gradation(text: str) -> Optional[float]:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number >= 1 or 'none', got {text!r}")
+        raise argparse.ArgumentTypeError(f"must be a number >= 1 or 'none', got {text!r}") from None
     if not value >= 1.0:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
     return value
@@ -42,7 +42,7 @@ def _positive_int(text: str) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
     return value
@@ -52,7 +52,7 @@ def _min_angle(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number of degrees, got {text!r}")
+        raise argparse.ArgumentTypeError(f"must be a number of degrees, got {text!r}") from None
     if not 0.0 < value < 60.0:
         raise argparse.ArgumentTypeError(f"must be between 0 and 60 degrees, got {text}")
     return value
@@ -100,12 +100,12 @@ def _check_outputs(args: argparse.Namespace) -> None:
         try:
             import meshio  # noqa: F401
         except ImportError:
-            raise ValueError(f"writing {suffix} needs meshio (pip install meshio); .npz needs nothing")
+            raise ValueError(f"writing {suffix} needs meshio (pip install meshio); .npz needs nothing") from None
     if args.png:
         try:
             import matplotlib  # noqa: F401
         except ImportError:
-            raise ValueError("--png needs matplotlib (pip install matplotlib)")
+            raise ValueError("--png needs matplotlib (pip install matplotlib)") from None
 
 
 class Progress:

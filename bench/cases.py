@@ -1,7 +1,8 @@
 """The benchmark cases: the reference cases, ``shock_fine``, a scale series, the Hessian study.
 
 Every case is ``(domain, raw metric)``; the metric every mesher is measured against (and the
-peers are given) is the raw metric graded with ``beta = GRADATION`` (anisomesh's default, 1.3) (``anisomesh.metric.graded``),
+peers are given) is the raw metric graded with ``beta = GRADATION`` (anisomesh's default, 1.3)
+(``anisomesh.metric.graded``),
 the field ``anisomesh.generate(..., gradation=GRADATION)`` meshes; its expected count
 (``anisomesh.metric.expected_count``) is the count to compare with.
 

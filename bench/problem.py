@@ -159,7 +159,7 @@ def _chain(pieces: Sequence[Piece], members: List[int]) -> List[int]:
     first = left.pop(0)
     out, end, start = [first + 1], pieces[first].vb, pieces[first].va
     while left:
-        for i, k in enumerate(left):
+        for k in left:
             if pieces[k].va == end:
                 out.append(k + 1)
                 end = pieces[k].vb
@@ -170,7 +170,7 @@ def _chain(pieces: Sequence[Piece], members: List[int]) -> List[int]:
                 break
         else:
             raise ValueError(f"pieces {left} do not continue the loop at vertex {end}")
-        left.pop(i)
+        left.remove(k)
     if end != start:
         raise ValueError("region boundary pieces do not close a loop")
     return out

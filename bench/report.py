@@ -78,7 +78,8 @@ def markdown(records: List[Dict], meta: Dict) -> str:
     if scale:
         out += ["**Scale series** (`shock` with sizes divided; cost per n log n relative to the "
                 "mesher's smallest run)", "",
-                "| mesher | case | triangles | time s | tri/s | cost/(n log n) | peak MB |", "|---|---|---|---|---|---|---|"]
+                "| mesher | case | triangles | time s | tri/s | cost/(n log n) | peak MB |",
+                "|---|---|---|---|---|---|---|"]
         for mesher in dict.fromkeys(r["mesher"] for r in scale):
             rows = sorted((r for r in scale if r["mesher"] == mesher), key=lambda r: r["triangles"])
             base = rows[0]["time_s"] / (rows[0]["triangles"] * np.log(rows[0]["triangles"]))

@@ -23,7 +23,6 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 from shapely.geometry import LineString, Point, Polygon
-from shapely.ops import unary_union
 
 Spec = Tuple[Any, ...]
 TAU = 2.0 * math.pi
@@ -589,7 +588,8 @@ def _small_angle_geometry(rng: np.random.Generator) -> Geometry:
         psi = math.radians(_log_uniform(rng, 3.0, 30.0))
         start = B * float(rng.uniform(0.5, 0.8))
         end = start + 0.3 * np.array([math.cos(psi), math.sin(psi)])
-        if poly.buffer(-0.02).contains(Point(end)) and ring_polygon(specs).contains(LineString([start + 1e-3 * (end - start), end])):
+        inside = ring_polygon(specs).contains(LineString([start + 1e-3 * (end - start), end]))
+        if poly.buffer(-0.02).contains(Point(end)) and inside:
             curves += [("seg", _v(A), _v(start)), ("seg", _v(start), _v(B)), ("seg", _v(start), _v(end))]
             curves.remove(specs[0])
     return Geometry(curves, [], poly, specs)
@@ -608,7 +608,8 @@ def _sliver(rng: np.random.Generator, seed: int, category: str) -> Case:
         r, sweep = 1.0, float(rng.uniform(0.5, 2.0))
         curves = [("arc", [0.0, 0.0], r, 0.0, sweep), ("arc", [0.0, 0.0], r + t, 0.0, sweep),
                   ("seg", [r, 0.0], [r + t, 0.0]),
-                  ("seg", [r * math.cos(sweep), r * math.sin(sweep)], [(r + t) * math.cos(sweep), (r + t) * math.sin(sweep)])]
+                  ("seg", [r * math.cos(sweep), r * math.sin(sweep)],
+                   [(r + t) * math.cos(sweep), (r + t) * math.sin(sweep)])]
         region = ring_polygon([curves[0], curves[3], curves[1], curves[2]])
         angle_along = None
     k = float(rng.uniform(2.0, 6.0))              # triangles across the thickness
@@ -666,7 +667,8 @@ def _budget(rng: np.random.Generator, seed: int, category: str) -> Case:
     if pick == 1:
         target = _target(rng, 1000, 3000)
         metric = constant_for(rng, geo.region.area, _log_uniform(rng, 1, 10), target)
-        return Case(seed, category, geo.curves, geo.points, metric, options={"max_sites": int(rng.integers(1, target / 8))},
+        return Case(seed, category, geo.curves, geo.points, metric,
+                    options={"max_sites": int(rng.integers(1, target / 8))},
                     expect="SiteBudgetError", note="max_sites below the expected count")
     if pick == 2:
         h = _log_uniform(rng, 1e-5, 1e-4)
@@ -676,7 +678,8 @@ def _budget(rng: np.random.Generator, seed: int, category: str) -> Case:
                     note="boundary layer asking for far more than max_sites")
     ratio = _log_uniform(rng, 1, 10)
     metric = constant_for(rng, geo.region.area, ratio, _target(rng))
-    return _valid(seed, category, geo, metric, ratio, options={"max_sites": int(rng.choice([10 ** 9, 10 ** 12, 2 ** 62]))},
+    return _valid(seed, category, geo, metric, ratio,
+                  options={"max_sites": int(rng.choice([10 ** 9, 10 ** 12, 2 ** 62]))},
                   note="huge max_sites")
 
 
@@ -723,12 +726,17 @@ def _bad_metric(rng: np.random.Generator, seed: int, category: str) -> Case:
         ("MetricError", {"kind": "not_callable"}, "not callable"),
         ("MetricError", {"kind": "nan_patch", "h": h, "at": at, "r": 0.05}, "NaN in a patch"),
         ("MetricError", {"kind": "negative", "h": h, "at": at}, "size changes sign"),
-        ("MetricError", {"kind": "tiny_patch", "h": h, "tiny": 1e-12, "at": at, "r": 0.05}, "size 1e-12 in a patch"),
-        ("MetricError", {"kind": "expressions", "h1": f"abs(x - ({at[0]:.9f}))", "h2": f"{h:.6g}"}, "vanishes on a line"),
-        ("MetricError", {"kind": "expressions", "h1": f"{h:.6g}", "h2": f"{h:.6g} + 0*log(x - ({at[0]:.6g}))"}, "log of a negative"),
+        ("MetricError", {"kind": "tiny_patch", "h": h, "tiny": 1e-12, "at": at, "r": 0.05},
+         "size 1e-12 in a patch"),
+        ("MetricError", {"kind": "expressions", "h1": f"abs(x - ({at[0]:.9f}))", "h2": f"{h:.6g}"},
+         "vanishes on a line"),
+        ("MetricError", {"kind": "expressions", "h1": f"{h:.6g}", "h2": f"{h:.6g} + 0*log(x - ({at[0]:.6g}))"},
+         "log of a negative"),
         ("MetricError", {"kind": "expressions", "h1": f"{h:.6g}/(x - x)", "h2": f"{h:.6g}"}, "division by zero"),
-        ("MetricError", {"kind": "boundary_layer", "curves": [0], "h_normal": -1.0, "h_tangent": h, "growth": 1.2}, "negative h_normal"),
-        ("MetricError", {"kind": "boundary_layer", "curves": [0], "h_normal": h / 10, "h_tangent": h, "growth": 0.5}, "growth < 1"),
+        ("MetricError", {"kind": "boundary_layer", "curves": [0], "h_normal": -1.0, "h_tangent": h, "growth": 1.2},
+         "negative h_normal"),
+        ("MetricError", {"kind": "boundary_layer", "curves": [0], "h_normal": h / 10, "h_tangent": h, "growth": 0.5},
+         "growth < 1"),
         ("ExpressionError", {"kind": "expressions", "h1": "0.1 +", "h2": "0.1"}, "syntax error"),
         ("ExpressionError", {"kind": "expressions", "h1": "__import__('os')", "h2": "0.1"}, "forbidden call"),
         ("ExpressionError", {"kind": "expressions", "h1": "x.real", "h2": "0.1"}, "attribute"),

@@ -21,8 +21,8 @@ def _grid(n):
     g = np.linspace(0.0, 1.0, n + 1)
     X, Y = np.meshgrid(g, g)
     P = np.stack([X.ravel(), Y.ravel()], axis=1)
-    I, J = np.meshgrid(np.arange(n), np.arange(n))
-    a = (J * (n + 1) + I).ravel()
+    col, row = np.meshgrid(np.arange(n), np.arange(n))
+    a = (row * (n + 1) + col).ravel()
     T = np.vstack([np.stack([a, a + 1, a + n + 2], 1), np.stack([a, a + n + 2, a + n + 1], 1)])
     return P, T
 
@@ -98,7 +98,8 @@ def test_accuracy_figures_are_medians_over_runs_and_ratios_use_the_better_peer()
     assert geometric_mean([0.5, 2.0]) == pytest.approx(1.0)
 
 
-@pytest.mark.skipif(not {"bamg", "mmg2d"} <= set(PEERS), reason="needs the anisotropic peers (pip install -r bench/requirements.txt)")
+@pytest.mark.skipif(not {"bamg", "mmg2d"} <= set(PEERS),
+                    reason="needs the anisotropic peers (pip install -r bench/requirements.txt)")
 def test_accuracy_study_runs_on_a_small_count(tmp_path):
     from bench.accuracy import run_study
 

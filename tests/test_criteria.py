@@ -50,7 +50,8 @@ def test_nonlocal_edges_flag_only_an_opposite_site_inside_the_circle():
     # a site on the circle (a tie) is not an intruder; no vertex means no test
     on = np.array([[0.5 + math.sqrt(0.5), 0.5]])
     P2 = np.vstack([P, on])
-    assert not criteria.nonlocal_edges(q, r2, np.array([True]), np.array([[5, -1, -1]]), P2, np.tile(I2, (6, 1, 1))).any()
+    assert not criteria.nonlocal_edges(q, r2, np.array([True]), np.array([[5, -1, -1]]), P2,
+                                       np.tile(I2, (6, 1, 1))).any()
     assert not criteria.nonlocal_edges(q, r2, np.array([False]), opp, P, M).any()
 
 

@@ -227,7 +227,8 @@ def aniso(points):
 
 def test_metric_length():
     s = Segment((0, 0), (1, 1))
-    const = lambda p: np.broadcast_to(np.diag([100.0, 1.0]), (len(p), 2, 2))
+    def const(p):
+        return np.broadcast_to(np.diag([100.0, 1.0]), (len(p), 2, 2))
     assert ops.metric_length(s, const) == pytest.approx(np.sqrt(101), rel=1e-13)
     b = Bezier([(0, 0), (0.4, 1), (0.7, -0.5), (1, 0.2)])
 

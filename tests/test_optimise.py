@@ -195,7 +195,7 @@ def test_odt_points_measure_each_triangle_in_its_own_metric():
     T = _ccw(P, Delaunay(P).simplices)
     h = 0.02 + 0.2 * P[:, 0]                                   # a graded, turning field
     M = np.zeros((len(P), 2, 2))
-    for i, (x, y) in enumerate(P):
+    for i, (_, y) in enumerate(P):
         c, s_ = math.cos(3 * y), math.sin(3 * y)
         R = np.array([[c, -s_], [s_, c]])
         M[i] = R @ np.diag([1 / h[i] ** 2, 4 / h[i] ** 2]) @ R.T

@@ -7,9 +7,9 @@ is a case name and the SHA-256 of its mesh's points, triangles, regions, curve e
 hashed as stored (float64 / int64, C order), so a one-ulp change shows.
 
 The cases are the six reference cases of :mod:`anisomesh.examples` (``shock_fine``, the
-slowest, takes about 8 s; all of them about 35 s on one core) and a few domains of the test suite that take other paths through
-the refiner: small-angle wedges (exemptions and shells), a slot whose corners are small
-through the hole, a disk with a hole, an internal chain and an isolated point, and a bare
+slowest, takes about 8 s; all of them about 35 s on one core) and a few domains of the test
+suite that take other paths through the refiner: small-angle wedges (exemptions and shells),
+a slot whose corners are small through the hole, a disk with a hole, an internal chain and an isolated point, and a bare
 start (``seed=False``).
 """
 from __future__ import annotations

@@ -17,7 +17,7 @@ def make_ccx_solver(doc, name: str = "CalculiXccxTools"):
     import ObjectsFem
 
     make = (getattr(ObjectsFem, "makeSolverCalculiXCcxTools", None)
-            or getattr(ObjectsFem, "makeSolverCalculixCcxTools"))
+            or ObjectsFem.makeSolverCalculixCcxTools)
     return make(doc, name)
 
 

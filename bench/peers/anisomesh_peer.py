@@ -13,7 +13,8 @@ import numpy as np
 from ..cases import GRADATION
 
 
-def run_anisomesh(prob, metric, raw_metric=None, domain=None, expected: float = 0.0) -> Tuple[np.ndarray, np.ndarray, Dict]:
+def run_anisomesh(prob, metric, raw_metric=None, domain=None,
+                  expected: float = 0.0) -> Tuple[np.ndarray, np.ndarray, Dict]:
     """``anisomesh.generate(domain, raw_metric, min_angle=20, gradation=GRADATION)``."""
     import anisomesh
 

@@ -96,7 +96,8 @@ def _run(prob: Problem, metric, anisotropic: bool) -> Tuple[np.ndarray, np.ndarr
     _start(gmsh, "bamg" if anisotropic else "frontal")
     try:
         _geometry(gmsh, prob)
-        h = lambda xy: BG_FACTOR * smallest_size(metric, xy)
+        def h(xy):
+            return BG_FACTOR * smallest_size(metric, xy)
         bp, bt = background_mesh(prob.bbox, h)
         view = gmsh.view.add("metric")
         if anisotropic:

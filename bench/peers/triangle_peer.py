@@ -18,7 +18,8 @@ from ..sizing import refine_to_size
 
 def run_triangle(prob: Problem, metric, raw_metric=None, domain=None) -> Tuple[np.ndarray, np.ndarray, Dict]:
     """Triangle ``-pq20 -a`` (iterated ``-r``) at the smallest size of ``metric``."""
-    h = lambda xy: smallest_size(metric, xy)
+    def h(xy):
+        return smallest_size(metric, xy)
     t0 = time.perf_counter()
     verts, segs, _ = prob.pslg(h)
     pslg = {"vertices": verts, "segments": segs}

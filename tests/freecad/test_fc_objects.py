@@ -43,4 +43,5 @@ def test_factory_is_the_public_entry_point_and_proxies_keep_their_stored_paths(d
     assert fc.make_mesh_object is objects.make_mesh_object
     obj = fc.make_mesh_object(lines_arcs_sketch(doc), h1=4.0, h2=4.0, analysis=None)
     assert (type(obj.Proxy).__module__, type(obj.Proxy).__name__) == ("anisomesh.freecad.feature", "AnisoMesh")
-    assert (type(obj.Shape.Proxy).__module__, type(obj.Shape.Proxy).__name__) == ("anisomesh.freecad.face", "SketchFace")
+    proxy = type(obj.Shape.Proxy)
+    assert (proxy.__module__, proxy.__name__) == ("anisomesh.freecad.face", "SketchFace")
