@@ -9,6 +9,9 @@ A metric is any callable ``(N, 2) points -> (N, 2, 2)`` symmetric positive defin
 - :func:`boundary_layer` (thin cells along curves)
 - :func:`graded` (Borouchaki-Hecht-Frey gradation control on a background grid)
 - :func:`expected_count` (the number of unit triangles a metric asks for over a domain)
+- :func:`from_field` (the adapted metric of nodal solution fields on a mesh, for a target
+  triangle count: Hessian recovery by :func:`recover_hessian`, Lp normalisation), returning
+  a :class:`NodalMetric` (nodal tensors interpolated anywhere; ``to_dict``/``from_dict``)
 
 Tensor algebra (vectorised, closed form) is in :mod:`anisomesh.metric.tensors`.
 """
@@ -18,6 +21,9 @@ from .count import expected_count
 from .fields import (Constant, FromSizes, Intersection, Metric, as_metric, constant,
                      from_expressions, from_sizes, intersect)
 from .gradation import Graded, graded
+from .nodal import NodalMetric
+from .recovery import recover_hessian
+from .solution import from_field
 from .tensors import (deformation, eig_bounds, exp_tensor, intersect_tensors, log_tensor,
                       sizes_to_tensor, tensor_to_sizes)
 
@@ -27,4 +33,5 @@ __all__ = [
     "graded", "expected_count", "check_metric", "check_vanishing",
     "sizes_to_tensor", "tensor_to_sizes", "deformation", "eig_bounds", "intersect_tensors",
     "log_tensor", "exp_tensor",
+    "from_field", "NodalMetric", "recover_hessian",
 ]
