@@ -9,6 +9,7 @@ is fixed.
 """
 from __future__ import annotations
 
+import functools
 import os
 import sys
 
@@ -27,10 +28,24 @@ SUBSET = (
 )
 
 #: seeds whose meshes the verifier's exact encroachment test (exact on segments and arcs,
-#: merged after the campaign's full run) finds encroached: a node owns a sliver of a curve
-#: edge between the engine's 15 sample points.  An engine defect (issue 13: one exact engine
-#: encroachment predicate); strict, so that fixing it turns these into failures to move.
+#: merged after the campaign's full run) found encroached while the engine tested 15 sample
+#: points per curve edge: a node owned a sliver of a curve edge between the samples.  The
+#: engine's exact predicate (voronoi/encroachment.py, issue 13) fixed them all.
 ENCROACHED = (34, 39, 41, 44, 140, 215, 249)
+#: of those, the seeds whose meshes now fail the small-corner floor instead: exempt triangles
+#: below asin((sqrt 3 / 2) sin(phi / 2)), which the engine does not enforce (docs/design.md
+#: section 7.3; input angles 46 and 38 degrees in the metric)
+BELOW_FLOOR = (140, 215)
+
+
+@functools.lru_cache(maxsize=None)
+def _report(seed: int):
+    """The verifier's report on the engine's mesh of campaign case ``seed``."""
+    import anisomesh
+    case = cases.draw(seed)
+    domain, metric, options = cases.build(case)
+    mesh = anisomesh.generate(domain, metric, **options)
+    return anisomesh.verify(mesh, domain, mesh.metric, min_angle=float(options.get("min_angle", 20.0)))
 
 
 def test_subset_covers_every_category():
@@ -46,12 +61,19 @@ def test_case_passes(seed):
 
 
 @pytest.mark.parametrize("seed", ENCROACHED)
-@pytest.mark.xfail(strict=True, reason="engine's sampled encroachment test misses slivers "
-                   "between its samples (issue 13); the verifier's exact test finds them")
-def test_case_is_not_encroached(seed):
-    r = run.execute(seed)
-    outcome = run.classify(r)
-    assert outcome == "meshed", run._line(dict(r, outcome=outcome))
+def test_formerly_encroached_case_is_not_encroached(seed):
+    """No node owns part of a curve edge; but for the floor defect below, the mesh passes."""
+    report = _report(seed)
+    assert "curves.encroached" not in report.counts, str(report)
+    allowed = {"quality.floor"} if seed in BELOW_FLOOR else set()
+    assert set(report.counts) <= allowed, str(report)
+
+
+@pytest.mark.parametrize("seed", BELOW_FLOOR)
+@pytest.mark.xfail(strict=True, reason="engine defect: exempt triangles below the small-corner "
+                   "floor, which the engine does not enforce (docs/design.md section 7.3)")
+def test_case_meets_the_small_corner_floor(seed):
+    assert _report(seed).ok, str(_report(seed))
 
 
 def test_draw_is_deterministic():

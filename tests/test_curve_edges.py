@@ -1,4 +1,5 @@
-"""The curve-edge registry (voronoi/curve_edges.py): split bookkeeping, samples, split points."""
+"""The curve-edge registry (voronoi/curve_edges.py): split bookkeeping, guard samples, the
+encroachment test it delegates, split points."""
 import math
 
 import numpy as np
@@ -45,15 +46,12 @@ def test_split_replaces_the_edge_by_its_halves_and_clears_its_encroachment():
     assert reg.refusals == {(1, 7): "cavity not star-shaped"}
 
 
-def test_samples_and_their_radii():
+def test_guard_samples_and_their_radii():
     reg, P, M = _registry()
-    z, own = reg.samples(reg[(0, 1)], P, M)
+    z, own = reg.guard_samples(list(reg.values()), P, M)
     assert len(z) == len(CURVE_SAMPLES) == 15
     assert np.allclose(z[:, 0], 4.0 * CURVE_SAMPLES) and np.allclose(z[:, 1], 0.0)
     assert np.allclose(own, np.minimum(z[:, 0], 4.0 - z[:, 0]) ** 2)
-    # the batch form gives the same points and radii
-    zb, ownb = reg.guard_samples(list(reg.values()), P, M)
-    assert np.array_equal(zb, z) and np.array_equal(ownb, own)
     assert reg.guard_samples([], P, M)[0].shape == (0, 2)
 
 
@@ -84,17 +82,36 @@ def test_split_point_near_an_apex_is_on_a_power_of_two_shell():
     assert math.hypot(*z) == pytest.approx(4.0 * 8.0 / 12.0, abs=1e-12)
 
 
-def test_encroaches_is_closer_to_a_sample_than_its_nearer_end():
-    """Edge (0,0)-(4,0): a site 0.5 above the middle encroaches it, one 3 above does not; a
-    site exactly as far from the sample at the middle as the ends are (a tie) encroaches only
-    without the tie allowance."""
+def test_encroaches_is_the_exact_predicate_with_one_tie_rule():
+    """Edge (0,0)-(4,0): a site 0.5 above the middle encroaches it, one 3 above does not.  A
+    site 2 above the middle is exactly as far from the middle as the ends are (a tie, no
+    encroachment); 1e-7 closer it owns a sliver around the middle and encroaches, whether it
+    is a site already or a point about to be inserted (one rule)."""
     reg, P, M = _registry()
     e = reg[(0, 1)]
     I2 = np.eye(2)
     assert reg.encroaches(e, np.array([2.0, 0.5]), I2, P, M)
     assert not reg.encroaches(e, np.array([2.0, 3.0]), I2, P, M)
-    # the k/8 samples include the middle, 2 from both ends; a site 2 above it ties there,
-    # and every other sample is nearer an end than the site
-    on = np.array([2.0, 2.0 * (1.0 - 1e-12)])
-    assert reg.encroaches(e, on, I2, P, M)
-    assert not reg.encroaches(e, on, I2, P, M, tie=1e-9)
+    assert not reg.encroaches(e, np.array([2.0, 2.0]), I2, P, M)
+    assert reg.encroaches(e, np.array([2.0, 2.0 - 1e-7]), I2, P, M)
+    # the batch form answers the same, edge by edge
+    q = np.array([[2.0, 0.5], [2.0, 3.0], [2.0, 2.0], [2.0, 2.0 - 1e-7]])
+    hit = reg.encroached_by([e] * 4, q, np.tile(I2, (4, 1, 1)), P, M)
+    assert hit.tolist() == [True, False, False, True]
+
+
+def test_split_point_of_an_arc_edge_is_on_the_exact_curve_and_equidistant():
+    """On a circular arc with a finer metric at one end, the split point lies on the circle
+    (to rounding) and at equal metric distance from the ends, each in its own metric."""
+    from anisomesh.geometry import CircularArc
+
+    arc = CircularArc((1.0, -2.0), 3.0, 0.0, math.pi)
+    reg = CurveEdgeRegistry([arc])
+    reg.add(CurveEdge(0, 0, 0, 1, 0.2, 1.1))
+    P = np.asarray(arc.point(np.array([0.2, 1.1])), dtype=float)
+    M = np.stack([np.diag([1.0, 4.0]), np.diag([9.0, 2.0])])
+    t, z = reg.split_point(reg[(0, 1)], P, M)
+    assert 0.2 < t < 1.1
+    assert np.hypot(*(z - arc.center)) == pytest.approx(3.0, rel=1e-15, abs=1e-14)
+    d = [float((z - P[i]) @ M[i] @ (z - P[i])) for i in (0, 1)]
+    assert d[0] == pytest.approx(d[1], rel=1e-9)

@@ -35,6 +35,32 @@ def test_a_refined_mesh_passes_and_a_stray_site_is_found():
     assert t in global_checks.intruded_vertices(tri, _index(tri, tri.V[t][None]))
     # a site on the middle of a curve edge encroaches it (and only edges next to it)
     k, e = next(iter(ref.edges.items()))
-    z, _ = ref.edges.samples(e, tri.P, tri.M)
-    hit = global_checks.encroached_edges(tri, ref.edges, _index(tri, z[len(z) // 2][None]))
+    z = np.asarray(ref.domain.curves[e.curve].point(0.5 * (e.ta + e.tb)), dtype=float).reshape(1, 2)
+    hit = global_checks.encroached_edges(tri, ref.edges, _index(tri, z))
     assert k in hit and len(hit) <= 3
+
+
+def test_the_global_pass_finds_a_site_owning_a_sliver_between_fixed_samples():
+    """A stray site just outside the disk, above the fraction 0.526 of an arc edge, with a
+    tensor ten times finer along the arc, owns only a sliver of it (no point among the 15 the
+    engine used to sample); the global pass, by its padded search and the exact predicate,
+    finds that edge."""
+    ref = _refined()
+    tri = ref.tri
+    k, e = next((k, e) for k, e in ref.edges.items() if ref.domain.curves[e.curve].__class__.__name__ == "CircularArc")
+    curve = ref.domain.curves[e.curve]
+    u = 0.526
+    z = np.asarray(curve.point(e.ta + u * (e.tb - e.ta)), dtype=float).reshape(2)
+    own = min(float(np.sqrt((z - tri.P[x]) @ tri.M[x] @ (z - tri.P[x]))) for x in (e.a, e.b))
+    normal = (z - curve.center) / np.linalg.norm(z - curve.center)
+    tangent = np.array([-normal[1], normal[0]])
+    m = float(tri.M[e.a][0, 0])                        # the disk's metric is isotropic
+    Me = m * (100.0 * np.outer(tangent, tangent) + np.outer(normal, normal))
+    w = z + normal * own * np.sqrt(1 - 5e-4) / np.sqrt(m)
+    old = np.unique(np.r_[np.arange(1, 9) / 9.0, np.arange(1, 8) / 8.0])
+    zs = np.asarray(curve.point(e.ta + old * (e.tb - e.ta)), dtype=float)
+    d_w = np.einsum("ki,ij,kj->k", zs - w, Me, zs - w)
+    d_own = np.minimum(*(np.einsum("ki,ij,kj->k", zs - tri.P[x], tri.M[x], zs - tri.P[x]) for x in (e.a, e.b)))
+    assert (d_w >= d_own).all()                     # no old sample is owned
+    index = SiteIndex(np.vstack([tri.P[: tri.n], w]), np.vstack([tri.M[: tri.n], Me[None]]))
+    assert k in global_checks.encroached_edges(tri, ref.edges, index)

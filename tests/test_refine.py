@@ -54,22 +54,20 @@ def turning_meshes():
 @pytest.mark.slow
 def test_a_short_curve_edge_spared_by_a_violator_is_split_when_its_centroid_fails_too(turning_meshes):
     """Some violators lie beyond curve edges already too short to split, and their centroids
-    cannot go in either; the edge is split after all, and the meshes pass the verifier (but
-    for encroachment, an engine defect: the xfail test below).  Which violators meet that is
-    chaotic, so three scales are run and the path must be taken in at least one."""
+    cannot go in either; the edge is split after all, and the meshes pass the verifier
+    (encroachment too: the test below).  Which violators meet that is chaotic, so three
+    scales are run and the path must be taken in at least one."""
     for _, report in turning_meshes:
-        assert set(report.counts) <= {"curves.encroached"}, str(report)
+        assert report.ok, str(report)
     assert sum(spared for spared, _ in turning_meshes) > 0
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "engine defect, to be fixed separately (issue 13: one exact engine predicate): the engine "
-    "tests encroachment on 15 samples per curve edge; on these meshes nodes own 0.5-3.4% of "
-    "7 curve edges (1, 5 and 1 at the three scales) between the samples, relative excess "
-    "down to -5.5%; confirmed by 2e6-point brute force"))
 def test_turning_metric_meshes_are_not_encroached(turning_meshes):
-    """The exact encroachment test on the three meshes of the turning metric."""
+    """The exact encroachment test on the three meshes of the turning metric.  With 15
+    sample points per curve edge, nodes owned 0.5-3.4% of 7 curve edges between the samples
+    (relative excess down to -5.5%, confirmed by 2e6-point brute force); the engine's exact
+    predicate (issue 13) leaves none."""
     for _, report in turning_meshes:
         assert "curves.encroached" not in report.counts, str(report)
 

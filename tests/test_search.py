@@ -106,3 +106,25 @@ def test_non_finite_radii_are_refused():
     index = SiteIndex(P, np.tile(np.eye(2), (50, 1, 1)))
     with pytest.raises(ValueError):
         index.pairs_within(P[:3], np.array([1.0, np.inf, 1.0]))
+
+
+def test_padded_pairs_include_every_site_close_to_a_point_near_the_query():
+    """With ``pad``, every site closer than sqrt(r2) to some point within pad of a query is
+    returned (probed at points on the circle of radius pad about each query), and every pair
+    returned is within sqrt(r2) + sqrt(largest eigenvalue of any tensor) pad of the query."""
+    rng = np.random.default_rng(7)
+    P = rng.random((1500, 2))
+    M = _rotating_metrics(P, 8.0)
+    index = SiteIndex(P, M)
+    q = rng.uniform(0, 1, (300, 2))
+    r2 = rng.uniform(0.5, 4.0, 300)
+    pad = rng.uniform(0.0, 0.02, 300)
+    got = {(int(i), int(j)) for i, j in zip(*index.pairs_within(q, r2, pad=pad))}
+    for phi in np.linspace(0, 2 * np.pi, 24, endpoint=False):
+        probe = q + pad[:, None] * np.array([np.cos(phi), np.sin(phi)])
+        assert _brute(probe, r2, P, M) <= got
+    lmax = np.linalg.eigvalsh(M)[:, 1]
+    qi, w = (np.asarray(x) for x in zip(*sorted(got)))
+    d2 = dist2(q[qi], P[w], M[w])
+    bound = np.sqrt(r2[qi]) + np.sqrt(lmax.max()) * pad[qi]
+    assert (np.sqrt(d2) < bound * (1 + 1e-9)).all()

@@ -393,9 +393,9 @@ def bridged_disk():
 def test_region_areas_allow_the_chord_error_of_interior_curves(bridged_disk):
     """With long edges along the arc the straight triangles miss the arc's segments, on both
     sides of it: the areas still pass.  Mislabelled regions are still caught.  (The mesh's
-    encroachment, an engine defect, is the xfail test below.)"""
+    encroachment is tested below.)"""
     domain, mesh, report = bridged_disk
-    assert set(report.counts) <= {"curves.encroached"}, str(report)
+    assert report.ok, str(report)
     import dataclasses
     disk = int(np.argmin([r.area for r in domain.regions]))
     wrong = mesh.regions.copy()
@@ -404,13 +404,11 @@ def test_region_areas_allow_the_chord_error_of_interior_curves(bridged_disk):
     assert "triangulation.regions" in {f.check for f in verify(bad, domain, mesh.metric).failures}
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "engine defect, to be fixed separately (issue 13: one exact engine predicate): the engine "
-    "tests encroachment on 15 samples per curve edge; here arc node 1796 owns 2.3% of curve "
-    "edge (1800, 1801) around the fraction 0.526, between the samples 1/2 and 5/9 (the mirror "
-    "image on edge (1930, 1931)); confirmed by 2e6-point brute force"))
 def test_engine_mesh_of_the_bridged_disk_is_not_encroached(bridged_disk):
-    """The exact encroachment test on the engine's mesh of the bridged disk."""
+    """The exact encroachment test on the engine's mesh of the bridged disk.  When the engine
+    sampled 15 points per curve edge, arc node 1796 owned 2.3% of curve edge (1800, 1801)
+    between the samples 1/2 and 5/9 (confirmed by 2e6-point brute force); the engine's exact
+    predicate (issue 13) leaves no such sliver."""
     assert "curves.encroached" not in bridged_disk[2].counts, str(bridged_disk[2])
 
 

@@ -28,12 +28,14 @@ import numpy as np
 from scipy.optimize import brentq
 
 from ..geometry import ops
+from .encroachment import encroached
 from .predicates import dist2
 
 Key = Tuple[int, int]
 
-#: interior parameters (fractions) at which curve edges are tested for encroachment: the
-#: verifier's k/9 and the k/8 between them, so that what the engine accepts the verifier does
+#: interior parameters (fractions) of the seeding guard (:meth:`CurveEdgeRegistry.guard_samples`):
+#: points of the curve edges no seed may come closer to than their nearer end.  Seeds are a
+#: start only; refinement tests encroachment with the exact predicate of :mod:`.encroachment`
 CURVE_SAMPLES = np.unique(np.concatenate([np.arange(1, 9) / 9.0, np.arange(1, 8) / 8.0]))
 #: bisection steps of :meth:`CurveEdgeRegistry.equidistant_points`
 BISECTIONS = 60
@@ -118,25 +120,34 @@ class CurveEdgeRegistry:
         """Forget encroached keys that are no longer edges."""
         self.encroached = {k for k in self.encroached if k in self.edges}
 
-    # ---------------------------------------------------------------- samples
-    def samples(self, e: CurveEdge, P: np.ndarray, M: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-        """The points of e at ``CURVE_SAMPLES`` and the squared metric distance of each to the
-        nearer end of e, in that end's metric: a site closer than that encroaches e."""
-        z = np.asarray(self.curves[e.curve].point(e.ta + (e.tb - e.ta) * CURVE_SAMPLES), dtype=float)
-        own = np.minimum(dist2(z, P[e.a], M[e.a]), dist2(z, P[e.b], M[e.b]))
-        return z, own
+    # ---------------------------------------------------------------- encroachment
+    def encroaches(self, e: CurveEdge, q: np.ndarray, Mq: np.ndarray, P: np.ndarray, M: np.ndarray) -> bool:
+        """Would a site at q (tensor Mq) own part of the curve piece of e?  The one predicate
+        of :mod:`.encroachment` (exact on segments and arcs), for a site of the triangulation
+        and a point about to be inserted alike."""
+        return bool(self.encroached_by([e], q[None], Mq[None], P, M)[0])
 
-    def encroaches(self, e: CurveEdge, q: np.ndarray, Mq: np.ndarray, P: np.ndarray, M: np.ndarray,
-                   tie: float = 0.0) -> bool:
-        """Would a site at q (tensor Mq) own part of the curve piece of e: is it closer than
-        an end of e, by ``1 - tie`` relatively, to one of the :meth:`samples`?  ``tie`` = 0
-        for a point about to be inserted, :data:`.criteria.TIE` for a site already there."""
-        z, own = self.samples(e, P, M)
-        return bool(np.any(dist2(z, q, Mq) < own * (1.0 - tie)))
+    def encroached_by(self, edges: Sequence[CurveEdge], q: np.ndarray, Mq: np.ndarray, P: np.ndarray,
+                      M: np.ndarray) -> np.ndarray:
+        """(k,) bool: does the site at ``q[k]`` (tensor ``Mq[k]``) encroach ``edges[k]``?
+        :func:`.encroachment.encroached`, vectorised curve by curve; ``P``, ``M`` are the
+        positions and tensors of all sites."""
+        out = np.zeros(len(edges), dtype=bool)
+        ends = np.asarray([(e.a, e.b) for e in edges], dtype=np.int64).reshape(-1, 2)
+        curve_of = np.asarray([e.curve for e in edges], dtype=np.int64)
+        t = np.asarray([(e.ta, e.tb) for e in edges], dtype=float).reshape(-1, 2)
+        for c in np.unique(curve_of):
+            k = np.flatnonzero(curve_of == c)
+            a, b = ends[k, 0], ends[k, 1]
+            out[k] = encroached(self.curves[int(c)], t[k, 0], t[k, 1], P[a], M[a], P[b], M[b], q[k], Mq[k])
+        return out
 
+    # ---------------------------------------------------------------- seeding guard
     def guard_samples(self, edges: Sequence[CurveEdge], P: np.ndarray, M: np.ndarray
                       ) -> Tuple[np.ndarray, np.ndarray]:
-        """:meth:`samples` of many edges, stacked curve by curve (vectorised per curve)."""
+        """The ``CURVE_SAMPLES`` points of many edges, stacked curve by curve (vectorised per
+        curve), with the squared metric distance of each to the nearer end of its edge, in
+        that end's metric: a seed closer than that encroaches the edge."""
         by_curve: Dict[int, List[CurveEdge]] = {}
         for e in edges:
             by_curve.setdefault(e.curve, []).append(e)

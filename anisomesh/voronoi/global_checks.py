@@ -13,6 +13,7 @@ from typing import List, Optional, Tuple
 import numpy as np
 
 from .curve_edges import CurveEdgeRegistry, Key, key
+from .encroachment import root_eigenvalues, speed_bound
 from .predicates import dist2, wedge_bisector_points
 from .search import SiteIndex
 from .triangulation import DualTriangulation
@@ -20,6 +21,8 @@ from .triangulation import DualTriangulation
 #: an arc's wedge point must lie strictly inside the chord between the arc's ends, by this
 #: fraction of it
 ARC_MARGIN = 1e-6
+#: pieces per curve edge of the candidate search for encroaching sites
+COVER_INTERVALS = 16
 
 
 def intruded_vertices(tri: DualTriangulation, index: SiteIndex) -> np.ndarray:
@@ -33,21 +36,48 @@ def intruded_vertices(tri: DualTriangulation, index: SiteIndex) -> np.ndarray:
 
 
 def encroached_edges(tri: DualTriangulation, edges: CurveEdgeRegistry, index: SiteIndex) -> List[Key]:
-    """The curve edges with a sample (:meth:`.CurveEdgeRegistry.samples`) that a site other
-    than the edge's ends is closer to than the ends are, in registry order."""
+    """The curve edges that a site other than their ends encroaches (the exact predicate of
+    :mod:`.encroachment`), in registry order.
+
+    Candidates by a sound search: each edge is cut into ``COVER_INTERVALS`` pieces of
+    parameter, so that every point z of it lies within ``delta`` (half a piece's arc length
+    bound) of one of the cut points z_j.  ``min(d_a, d_b)`` grows by at most
+    ``max(sqrt(lmax(M_a)), sqrt(lmax(M_b))) delta`` from z_j to z, and a site w closer than
+    it at z is within ``sqrt(lmax(M_w)) delta`` more of z_j: :meth:`.SiteIndex.pairs_within`
+    with that padding misses none.
+    """
     keys = list(edges.keys())
     if not keys:
         return []
-    zs, r2s, owners = [], [], []
-    for k in keys:
-        e = edges[k]
-        z, own = edges.samples(e, tri.P, tri.M)
-        zs.append(z)
-        r2s.append(own)
-        owners.append(np.tile([e.a, e.b, e.b], (len(z), 1)))
-    hit = index.any_closer(np.vstack(zs), np.concatenate(r2s), np.vstack(owners))
-    per_edge = hit.reshape(len(keys), -1).any(axis=1)
-    return [k for k, h in zip(keys, per_edge) if h]
+    es = [edges[k] for k in keys]
+    ends = np.asarray([(e.a, e.b) for e in es], dtype=np.int64)
+    curve_of = np.asarray([e.curve for e in es], dtype=np.int64)
+    ta = np.asarray([e.ta for e in es], dtype=float)
+    tb = np.asarray([e.tb for e in es], dtype=float)
+    u = np.linspace(0.0, 1.0, COVER_INTERVALS + 1)
+    z = np.zeros((len(es), len(u), 2))
+    delta = np.zeros(len(es))
+    for c in np.unique(curve_of):
+        k = np.flatnonzero(curve_of == c)
+        curve = edges.curves[int(c)]
+        t = ta[k, None] + (tb - ta)[k, None] * u
+        z[k] = np.asarray(curve.point(t.ravel()), dtype=float).reshape(len(k), len(u), 2)
+        delta[k] = 0.5 * speed_bound(curve, ta[k], tb[k]) * (tb - ta)[k] / COVER_INTERVALS * (1 + 1e-9)
+    P, M = tri.P, tri.M
+    a, b = ends[:, 0], ends[:, 1]
+    own = np.sqrt(np.minimum(dist2(z, P[a][:, None], M[a][:, None]), dist2(z, P[b][:, None], M[b][:, None])))
+    grow = np.maximum(root_eigenvalues(M[a])[0], root_eigenvalues(M[b])[0]) * delta
+    qi, w = index.pairs_within(z.reshape(-1, 2), ((own + grow[:, None]) ** 2).ravel(),
+                               pad=np.repeat(delta, len(u)))
+    edge = qi // len(u)
+    pair = np.unique(np.column_stack([edge, w]), axis=0).reshape(-1, 2)
+    pair = pair[(pair[:, 1] != a[pair[:, 0]]) & (pair[:, 1] != b[pair[:, 0]])]
+    hit = np.zeros(len(es), dtype=bool)
+    if len(pair):
+        e_ids, w_ids = pair[:, 0], pair[:, 1]
+        found = edges.encroached_by([es[i] for i in e_ids], P[w_ids], M[w_ids], P, M)
+        hit[e_ids[found]] = True
+    return [k for k, h in zip(keys, hit) if h]
 
 
 def arc_wedge_points(tri: DualTriangulation, edges: CurveEdgeRegistry, index: SiteIndex

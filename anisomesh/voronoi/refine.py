@@ -223,19 +223,24 @@ class Refiner:
         tri.flags[ids] = flags
         tri.exempt[ids] = exempt
         # curve edges of new triangles: encroached by the opposite site?
-        cons = tri.C[ids]
-        if cons.any():
-            tk, ik = np.nonzero(cons)
-            for t_local, i in zip(tk, ik):
-                a, b = int(T[t_local, (i + 1) % 3]), int(T[t_local, (i + 2) % 3])
-                e = self.edges.get(key(a, b))
-                w = int(T[t_local, i])
-                # a site of the triangulation: a tie (a site on the cell boundary) is no
-                # encroachment
-                if e is not None and w not in (e.a, e.b) and self.edges.encroaches(
-                        e, tri.P[w], tri.M[w], tri.P, tri.M, tie=criteria.TIE):
-                    self.edges.encroached.add(key(a, b))
+        if tri.C[ids].any():
+            self._mark_encroached(T, tri.C[ids])
         return ids
+
+    def _mark_encroached(self, T: np.ndarray, curve_sides: np.ndarray) -> None:
+        """Add to the registry's encroached set the curve edges of the triangles ``T`` (k, 3)
+        (where ``curve_sides`` (k, 3) is True) that the triangle's opposite site encroaches."""
+        tri = self.tri
+        tk, ik = np.nonzero(curve_sides)
+        found = [(self.edges.get(key(int(T[t, (i + 1) % 3]), int(T[t, (i + 2) % 3]))), int(T[t, i]))
+                 for t, i in zip(tk, ik)]
+        found = [(e, w) for e, w in found if e is not None and w not in (e.a, e.b)]
+        if not found:
+            return
+        es = [e for e, _ in found]
+        w = np.asarray([w for _, w in found], dtype=np.int64)
+        hit = self.edges.encroached_by(es, tri.P[w], tri.M[w], tri.P, tri.M)
+        self.edges.encroached.update(key(e.a, e.b) for e, h in zip(es, hit) if h)
 
     def _fallback_vertices(self, bad: np.ndarray, Pt, Mt, opp, q, r2, ok) -> None:
         """All real vertices of the failed triples; keep the one no opposite site is closer to.
@@ -400,13 +405,16 @@ class Refiner:
 
     def _encroached_curve(self, q: np.ndarray, Mq: np.ndarray, cav: List[int],
                           boundary) -> Optional[Key]:
-        """A curve edge near the cavity that a site at q would encroach, or None."""
+        """A curve edge near the cavity that a site at q would encroach, or None: the first,
+        in the order of the cavity's boundary, then of the stars of its curve sites (sorted),
+        of the curve edges there (tested together, :meth:`.CurveEdgeRegistry.encroached_by`)."""
         tri = self.tri
+        near: Dict[Key, CurveEdge] = {}
         for a, b, _, cflag in boundary:
             if cflag:
-                e = self.edges.get(key(a, b))
-                if e is not None and self.edges.encroaches(e, q, Mq, tri.P, tri.M):
-                    return key(a, b)
+                k = key(a, b)
+                if k in self.edges:
+                    near.setdefault(k, self.edges[k])
         for v in sorted({int(v) for tt in cav for v in tri.T[tt]}):
             if self.site_curve[v] < 0:
                 continue
@@ -414,10 +422,13 @@ class Refiner:
                 for i in range(3):
                     if tri.C[u, i]:
                         k = key(int(tri.T[u, (i + 1) % 3]), int(tri.T[u, (i + 2) % 3]))
-                        e = self.edges.get(k)
-                        if e is not None and self.edges.encroaches(e, q, Mq, tri.P, tri.M):
-                            return k
-        return None
+                        if k in self.edges:
+                            near.setdefault(k, self.edges[k])
+        if not near:
+            return None
+        hit = self.edges.encroached_by(list(near.values()), np.broadcast_to(q, (len(near), 2)),
+                                       np.broadcast_to(Mq, (len(near), 2, 2)), tri.P, tri.M)
+        return next((k for k, h in zip(near, hit) if h), None)
 
     # ----------------------------------------------------------------- phases
     def recover_curves(self) -> None:

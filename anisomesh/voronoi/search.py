@@ -95,8 +95,10 @@ class SiteIndex:
     def __init__(self, P: np.ndarray, M: np.ndarray):
         self.P, self.M = P, M
         self._tree: Optional[cKDTree] = None    # Euclidean k-d tree of all sites, on demand
-        #: (site ids, F_B, c_B, k-d tree of F_B-mapped sites, box lo, box hi, reach per unit)
-        self.buckets: List[Tuple[np.ndarray, np.ndarray, float, cKDTree, np.ndarray, np.ndarray, float]] = []
+        #: (site ids, F_B, c_B, k-d tree of F_B-mapped sites, box lo, box hi, reach per unit,
+        #: sqrt of the largest eigenvalue of the bucket's tensors)
+        self.buckets: List[Tuple[np.ndarray, np.ndarray, float, cKDTree, np.ndarray, np.ndarray, float,
+                                 float]] = []
         if not len(P):
             return
         la, lb, lc = spectral_abc(M[:, 0, 0], 0.5 * (M[:, 0, 1] + M[:, 1, 0]), M[:, 1, 1], np.log)
@@ -118,6 +120,7 @@ class SiteIndex:
         r0, r1 = f0 * a + f1 * b, f0 * b + f1 * c
         r2, r3 = f1 * a + f2 * b, f1 * b + f2 * c
         lam = eig_abc(r0 * f0 + r1 * f1, r0 * f1 + r1 * f2, r2 * f1 + r3 * f2)[1]
+        lam_max = eig_abc(a, b, c)[0]
         order = np.argsort(label, kind="stable")
         first = np.flatnonzero(np.r_[True, np.diff(label[order]) != 0])
         lo = np.minimum.reduceat(P[order], first, axis=0)
@@ -127,6 +130,7 @@ class SiteIndex:
         # generous multiple so that the bound stays a bound for very anisotropic classes
         cond = np.exp(log_lmax - log_lmin)[k]
         cb = np.minimum.reduceat(lam[order], first) * np.maximum(0.5, 1.0 - 64.0 * EPS * cond)
+        root_lmax = np.sqrt(np.maximum.reduceat(lam_max[order], first)) * (1 + 1e-12)
         # sites mapped by F_B relative to their bucket's corner (small coordinates: rounding
         # of the k-d distances stays relative to the bucket's size, not to |P|)
         g0, g1, g2 = fa[cls], fb[cls], fc[cls]
@@ -136,13 +140,19 @@ class SiteIndex:
         stretch = np.exp(-0.5 * log_lmin[k]) / np.sqrt(cb) * (1 + 1e-12)
         FB = np.stack([np.stack([fa, fb], -1), np.stack([fb, fc], -1)], -2)
         for j, ids in enumerate(np.split(order, first[1:])):
-            self.buckets.append((ids, FB[k[j]], float(cb[j]), cKDTree(Q[ids]), lo[j], hi[j], float(stretch[j])))
+            self.buckets.append((ids, FB[k[j]], float(cb[j]), cKDTree(Q[ids]), lo[j], hi[j], float(stretch[j]),
+                                 float(root_lmax[j])))
 
-    def pairs_within(self, q: np.ndarray, r2: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    def pairs_within(self, q: np.ndarray, r2: np.ndarray, pad: Optional[np.ndarray] = None
+                     ) -> Tuple[np.ndarray, np.ndarray]:
         """All (query index, site id) with ``d_site(q)^2 < r2[query]`` (site's own metric).
 
-        Each bucket gathers the queries of its neighbourhood from a grid of the queries,
-        so its cost follows its neighbourhood, not the whole query set.
+        With ``pad`` (Euclidean, per query) the radius of a site w is ``sqrt(r2) +
+        sqrt(lmax(M_w)) pad`` instead, bounded per bucket by its largest eigenvalue: then no
+        site that is closer than ``sqrt(r2)`` to some point within ``pad`` of the query is
+        missed (a few more pairs come back).  Each bucket gathers the queries of its
+        neighbourhood from a grid of the queries, so its cost follows its neighbourhood, not
+        the whole query set.
         """
         out_q, out_w = [], []
         r2 = np.maximum(np.asarray(r2, dtype=float), 0.0)
@@ -151,8 +161,11 @@ class SiteIndex:
         if not len(q) or not self.buckets:
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
         grid = _QueryGrid(q)
-        r_max = float(np.sqrt(r2.max()))
-        for ids, FB, c, tree, lo, hi, stretch in self.buckets:
+        r_max, all_r2 = float(np.sqrt(r2.max())), r2
+        for ids, FB, c, tree, lo, hi, stretch, root_lmax in self.buckets:
+            if pad is not None:
+                r2 = (np.sqrt(all_r2) + root_lmax * pad) ** 2
+                r_max = float(np.sqrt(r2.max()))
             near = grid.in_rect(lo - r_max * stretch, hi + r_max * stretch)
             if not len(near):
                 continue
