@@ -7,7 +7,7 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
-__all__ = ["Domain", "Mesh", "generate", "verify", "geometry", "metric", "errors"]
+__all__ = ["Domain", "Mesh", "generate", "verify", "adapt", "geometry", "metric", "errors"]
 
 # bound eagerly: a lazy attribute would be shadowed by the submodule of the same name as soon
 # as anything imports ``anisomesh.verify`` (the module), and ``anisomesh.verify(...)`` would
@@ -25,6 +25,9 @@ def __getattr__(name):  # PEP 562 lazy re-exports
     if name == "generate":
         from .engine import generate
         return generate
+    if name == "adapt":
+        from .adaptive import adapt  # not adapt.py: the submodule would shadow the function
+        return adapt
     if name in ("geometry", "metric", "errors", "examples"):
         import importlib
         return importlib.import_module(f".{name}", __name__)

@@ -90,3 +90,13 @@ class Cancelled(AnisomeshError):
     def __init__(self, message: str = "meshing cancelled", mesh: Any = None):
         super().__init__(message)
         self.mesh = mesh
+
+
+class VerificationError(AnisomeshError):
+    """A mesh made inside a multi-step run (:func:`anisomesh.adapt`) failed
+    :func:`anisomesh.verify`; ``mesh`` is that mesh and ``report`` the verifier's report."""
+
+    def __init__(self, message: str, mesh: Any = None, report: Any = None):
+        super().__init__(message)
+        self.mesh = mesh
+        self.report = report

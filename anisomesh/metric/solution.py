@@ -59,7 +59,9 @@ COUNT_RTOL = 0.02
 #: at most this many gradations (each costs a background grid) while matching the count
 MAX_COUNT_STEPS = 5
 #: background grid nodes of the gradations that estimate the count
-COUNT_GRID_NODES = 40_000
+COUNT_GRID_NODES = 10_000
+#: and at most this many sweep passes (the count settles long before the sweeps stop changing)
+COUNT_GRADE_PASSES = 3
 
 
 def _abs_hessian(H: np.ndarray, span: float, diameter: float):
@@ -178,7 +180,8 @@ def from_field(points: ArrayLike, triangles: ArrayLike, values: ArrayLike, *, ta
                            label=f"from_field p={p:g} target={target:g}")
 
     def graded_count(metric: NodalMetric) -> float:
-        return float(expected_count(graded(metric, DEFAULT_GRADATION, bounds, max_nodes=COUNT_GRID_NODES), polygons))
+        return float(expected_count(graded(metric, DEFAULT_GRADATION, bounds, max_nodes=COUNT_GRID_NODES,
+                                           max_passes=COUNT_GRADE_PASSES), polygons))
 
     # the ungraded count, on the source mesh, by bisection in log D (cheap: nodal arrays only)
     base = _mesh_count(join(*abc), corners, areas)
