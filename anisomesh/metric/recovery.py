@@ -3,14 +3,16 @@
 Method: at every node ``i`` the values at the nodes of a patch around it are fitted, in the
 least-squares sense, by a quadratic in local coordinates
 
-    u(x) ~ a0 + a1 X + a2 Y + a3 X^2 + a4 X Y + a5 Y^2,   (X, Y) = (x - x_i) / s_i,
+    u(x) ~ a0 + a1 X + a2 Y + a3 X^2 + a4 X Y + a5 Y^2,   (X, Y) = W (x - x_i),
 
-and the recovered Hessian is ``[[2 a3, a4], [a4, 2 a5]] / s_i^2``.  The patch starts as the
+and the recovered Hessian is ``W [[2 a3, a4], [a4, 2 a5]] W``.  The patch starts as the
 nodes of the elements that contain ``i`` (for tria6 the mid-side nodes count too) and grows
 by one ring of elements at a time, for those nodes only, while it has fewer than
 ``MIN_PATCH_POINTS`` nodes or its fit is ill-conditioned (boundary nodes, low valence), up
-to ``MAX_RINGS`` rings.  ``s_i`` (the largest distance from ``i`` to its patch) makes the
-monomials of order one, so the conditioning test is scale-free.
+to ``MAX_RINGS`` rings.  ``W`` whitens the patch: it is the inverse square root of the
+second moment of the offsets ``x - x_i``, so the monomials are of order one in every
+direction, the conditioning test is scale-free, and stretched (anisotropic) patches are
+as well posed as isotropic ones.
 
 Properties: a quadratic is reproduced exactly (up to rounding) at every node whose patch
 fit is well posed, interior and boundary alike, since the fit has the quadratic itself as a
@@ -94,21 +96,45 @@ def _adjacency(n: int, tri: np.ndarray) -> sp.csr_matrix:
 _PAIRS = [(r, c) for r in range(6) for c in range(r, 6)]
 
 
+def _whitening(d: np.ndarray, owner: np.ndarray, n: int) -> np.ndarray:
+    """Per patch the symmetric ``W = C^(-1/2)`` of its offsets' second moment ``C`` (n, 2, 2).
+
+    In ``X = W (x - x_i)`` every patch is spread alike in all directions, so the fit's
+    conditioning does not depend on how stretched the mesh is (a patch of 100:1 elements
+    is as well posed as an isotropic one).  Collinear patches get ``W = 0`` (degenerate).
+    """
+    cnt = np.maximum(np.bincount(owner, minlength=n), 1)
+    cxx = np.bincount(owner, weights=d[:, 0] * d[:, 0], minlength=n) / cnt
+    cxy = np.bincount(owner, weights=d[:, 0] * d[:, 1], minlength=n) / cnt
+    cyy = np.bincount(owner, weights=d[:, 1] * d[:, 1], minlength=n) / cnt
+    det = cxx * cyy - cxy * cxy
+    ok = det > 1e-24 * np.maximum(cxx + cyy, 1e-300) ** 2
+    s = np.sqrt(np.where(ok, det, 1.0))
+    t = np.sqrt(np.where(ok, cxx + cyy + 2.0 * s, 1.0))
+    ra, rb, rc = (cxx + s) / t, cxy / t, (cyy + s) / t          # C^(1/2)
+    rdet = np.where(ok, ra * rc - rb * rb, 1.0)
+    W = np.zeros((n, 2, 2))
+    W[:, 0, 0], W[:, 0, 1], W[:, 1, 0], W[:, 1, 1] = rc / rdet, -rb / rdet, -rb / rdet, ra / rdet
+    W[~ok] = 0.0
+    return W
+
+
 def _fit(pts: np.ndarray, vals: np.ndarray, patch: sp.csr_matrix,
          nodes: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Quadratic fits at ``nodes`` over the rows of ``patch`` (CSR, one row per node).
 
     Returns ``(hessians (n,k,2,2), rcond (n,), count (n,))``: the recovered Hessians of the
-    ``k`` fields, the conditioning of each scaled normal matrix and each patch's size.
+    ``k`` fields, the conditioning of each normal matrix (in whitened coordinates, see
+    :func:`_whitening`) and each patch's size.
     """
     n = len(nodes)
     counts = np.diff(patch.indptr)
     owner = np.repeat(np.arange(n), counts)
     d = pts[patch.indices] - pts[nodes][owner]
-    scale = np.zeros(n)
-    np.maximum.at(scale, owner, np.hypot(d[:, 0], d[:, 1]))
-    scale = np.where(scale > 0.0, scale, 1.0)
-    X, Y = d[:, 0] / scale[owner], d[:, 1] / scale[owner]
+    W = _whitening(d, owner, n)
+    Wo = W[owner]
+    X = Wo[:, 0, 0] * d[:, 0] + Wo[:, 0, 1] * d[:, 1]
+    Y = Wo[:, 1, 0] * d[:, 0] + Wo[:, 1, 1] * d[:, 1]
     phi = np.stack([np.ones_like(X), X, Y, X * X, X * Y, Y * Y], axis=1)
     G = np.empty((n, 6, 6))
     for r, c in _PAIRS:
@@ -122,11 +148,12 @@ def _fit(pts: np.ndarray, vals: np.ndarray, patch: sp.csr_matrix,
     coef = np.zeros((n, 6, u.shape[1]))
     if ok.any():
         coef[ok] = np.linalg.solve(G[ok], rhs[ok])
-    s2 = (scale * scale)[:, None]
-    H = np.empty((n, u.shape[1], 2, 2))
-    H[..., 0, 0] = 2.0 * coef[:, 3] / s2
-    H[..., 0, 1] = H[..., 1, 0] = coef[:, 4] / s2
-    H[..., 1, 1] = 2.0 * coef[:, 5] / s2
+    HX = np.empty((n, u.shape[1], 2, 2))
+    HX[..., 0, 0] = 2.0 * coef[:, 3]
+    HX[..., 0, 1] = HX[..., 1, 0] = coef[:, 4]
+    HX[..., 1, 1] = 2.0 * coef[:, 5]
+    # u = q(W d): the Hessian in x is W^T H_X W (W symmetric)
+    H = np.einsum("nab,nkbc,ncd->nkad", W, HX, W)
     return H, rcond, counts
 
 
@@ -138,11 +165,12 @@ def recover_hessian(points: ArrayLike, triangles: ArrayLike, values: ArrayLike) 
     last three does not matter here); ``values`` (N,) or (N, k).  Returns the symmetric
     Hessians, (N, 2, 2) for (N,) values and (N, k, 2, 2) for (N, k), in value units per
     length unit squared.  Exact on quadratics; see the module docstring for the method.
-    Nodes that no element uses get the Hessian of their nearest used node.
+    Nodes that no element uses, and the rare nodes whose patch stays degenerate after
+    ``MAX_RINGS`` rings (all its nodes nearly on one conic), get the Hessian of their
+    nearest fitted node.
 
-    Raises :class:`MetricError` for bad input (see :func:`check_mesh`) and when some node's
-    patch stays degenerate after ``MAX_RINGS`` rings (all its nodes nearly on one conic:
-    a mesh of a single strip, say).
+    Raises :class:`MetricError` for bad input (see :func:`check_mesh`) and when no node's
+    patch fits (a mesh of a single strip, say).
     """
     pts, tri, vals = check_mesh(points, triangles, values, "recover_hessian")
     n = len(pts)
@@ -161,14 +189,16 @@ def recover_hessian(points: ArrayLike, triangles: ArrayLike, values: ArrayLike) 
         if not len(todo):
             break
         patch = ((patch.astype(np.int32) @ ring_step) > 0).tocsr()
-    if len(todo):
+    fitted = used.copy()
+    fitted[todo] = False
+    if not fitted.any():
         i = int(todo[0])
-        raise MetricError(f"recover_hessian: the patch of node {i} stays degenerate after "
-                          f"{MAX_RINGS} rings ({len(todo)} such node(s)); the mesh is too small "
-                          f"or too thin to fit quadratics", point=tuple(pts[i]))
-    if not used.all():
+        raise MetricError(f"recover_hessian: no node's patch fits a quadratic, even after "
+                          f"{MAX_RINGS} rings (node {i}, say); the mesh is too small or too thin",
+                          point=tuple(pts[i]))
+    if not fitted.all():
         from scipy.spatial import cKDTree
-        idx = np.flatnonzero(used)
-        _, near = cKDTree(pts[idx]).query(pts[~used])
-        H[~used] = H[idx[near]]
+        idx = np.flatnonzero(fitted)
+        _, near = cKDTree(pts[idx]).query(pts[~fitted])
+        H[~fitted] = H[idx[near]]
     return H[:, 0] if np.asarray(values).ndim == 1 else H
