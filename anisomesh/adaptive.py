@@ -3,7 +3,8 @@
 The loop of the continuous-mesh method: mesh, sample the field at the nodes, recover its
 Hessians, build the Lp metric for ``target`` triangles (:func:`anisomesh.metric.from_field`),
 remesh; repeat.  Every mesh is checked by :func:`anisomesh.verify` against the metric it was
-made for (``mesh.metric``) and a failure raises :class:`~anisomesh.errors.VerificationError`.
+made for (``mesh.metric``); a step whose mesh fails is redone for a slightly smaller target
+(``RETRIES``), and when that fails too :class:`~anisomesh.errors.VerificationError` is raised.
 """
 from __future__ import annotations
 
@@ -23,13 +24,20 @@ ProgressCallback = Callable[[float, str], Optional[bool]]
 
 #: the uniform starting mesh asks for this share of ``target`` triangles
 INITIAL_SHARE = 0.25
+#: a step whose mesh fails ``verify`` is redone this many times, each time for a target
+#: ``RETRY_SHRINK`` smaller (a slightly different metric, hence a different mesh): a
+#: workaround for the engine's rare encroached curve edges (issue 13), recorded per step
+#: as ``retries`` in the history; the returned meshes are verified either way
+RETRIES, RETRY_SHRINK = 2, 0.01
 
 
 @dataclass
 class AdaptResult:
     """The last mesh, the metric it was made for (before gradation: ``mesh.metric`` is the
     graded one) and per step ``history`` entries ``{"step", "triangles", "nodes",
-    "seconds", "error"}`` (``error`` only when an indicator was given; step 0 is the start)."""
+    "seconds", "retries", "error"}`` (``error`` only when an indicator was given; step 0 is
+    the start; ``retries``: attempts redone because the mesh failed ``verify``, see
+    ``RETRIES``)."""
 
     mesh: Any
     metric: Any
@@ -84,7 +92,7 @@ def adapt(domain, f: FieldFn, target: float, iterations: int = 3, *, norm: float
                           "progress", progress)
     min_angle = generate_options.get("min_angle", MIN_ANGLE)
     steps = int(iterations) + 1
-    result = AdaptResult(mesh=None, metric=initial if initial is not None else _uniform(domain, INITIAL_SHARE * target))
+    result = AdaptResult(mesh=None, metric=None)
     for step in range(steps):
         t0 = time.perf_counter()
 
@@ -93,24 +101,33 @@ def adapt(domain, f: FieldFn, target: float, iterations: int = 3, *, norm: float
                 return None
             return progress((step + fraction) / steps, f"adapt step {step}/{steps - 1}: {message}")
 
-        if step:
-            if report(0.0, "recovering the metric") is False:
-                raise Cancelled("adaptation cancelled by the caller", mesh=result.mesh)
-            prev = result.mesh
-            result.metric = from_field(prev.points, prev.triangles, _sample(f, prev.points), target=target,
-                                       norm=norm, h_min=h_min, h_max=h_max, max_ratio=max_ratio)
-        try:
-            mesh = generate(domain, result.metric, progress=report if progress is not None else None,
-                            **generate_options)
-        except Cancelled as exc:
-            raise Cancelled("adaptation cancelled by the caller", mesh=exc.mesh or result.mesh) from exc
-        check = verify(mesh, domain, mesh.metric, min_angle=min_angle)
-        if not check.ok:
-            raise VerificationError(f"adapt step {step}: the mesh failed verification: "
-                                    f"{'; '.join(map(str, check.failures))}", mesh=mesh, report=check)
+        if step and report(0.0, "recovering the metric") is False:
+            raise Cancelled("adaptation cancelled by the caller", mesh=result.mesh)
+        attempts = 1 if not step and initial is not None else RETRIES + 1  # a given start is kept
+        for attempt in range(attempts):
+            goal = target * (1.0 - RETRY_SHRINK * attempt)
+            if step:
+                prev = result.mesh
+                metric = from_field(prev.points, prev.triangles, _sample(f, prev.points), target=goal,
+                                    norm=norm, h_min=h_min, h_max=h_max, max_ratio=max_ratio)
+            else:
+                metric = initial if initial is not None else _uniform(domain, INITIAL_SHARE * goal)
+            try:
+                mesh = generate(domain, metric, progress=report if progress is not None else None,
+                                **generate_options)
+            except Cancelled as exc:
+                raise Cancelled("adaptation cancelled by the caller", mesh=exc.mesh or result.mesh) from exc
+            check = verify(mesh, domain, mesh.metric, min_angle=min_angle)
+            if check.ok:
+                break
+            if attempt == attempts - 1:
+                raise VerificationError(f"adapt step {step}: the mesh failed verification "
+                                        f"({attempt + 1} attempts): {'; '.join(map(str, check.failures))}",
+                                        mesh=mesh, report=check)
+        result.metric = metric
         result.mesh = mesh
         entry = {"step": step, "triangles": int(mesh.n_triangles), "nodes": int(len(mesh.points)),
-                 "seconds": time.perf_counter() - t0}
+                 "seconds": time.perf_counter() - t0, "retries": attempt}
         if error is not None:
             entry["error"] = float(error(mesh))
         result.history.append(entry)
