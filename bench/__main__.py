@@ -34,6 +34,12 @@ def main(argv=None) -> int:
     acc.add_argument("--counts", default="3000,6000,12000", help="comma-separated expected counts")
     acc.add_argument("--functions", help="comma-separated functions of bench.interp (default: all)")
     acc.add_argument("--reps", type=int, default=3, help="runs per mesher and case (default 3)")
+    acc.add_argument("--meshers", help="comma-separated meshers (default: anisomesh, bamg, mmg2d, "
+                                       "anisomesh-adaptive)")
+    acc.add_argument("--merge", action="store_true",
+                     help="keep earlier results in --out for the runs not redone")
+    acc.add_argument("--report-only", action="store_true",
+                     help="run nothing: write the tables from --out's results.json")
     p = sub.add_parser("profile", help="profile anisomesh.generate on one case")
     p.add_argument("case")
     p.add_argument("--out", default=None, help="write the profile text here")
@@ -53,7 +59,9 @@ def main(argv=None) -> int:
         from .accuracy import run_study
 
         run_study(a.out, counts=[int(c) for c in a.counts.split(",")],
-                  functions=a.functions.split(",") if a.functions else None, reps=a.reps)
+                  functions=a.functions.split(",") if a.functions else None, reps=a.reps,
+                  meshers=a.meshers.split(",") if a.meshers else None, merge=a.merge,
+                  report_only=a.report_only)
         return 0
     from .profile import profile_case
 

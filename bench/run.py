@@ -19,17 +19,18 @@ from typing import Dict, List, Optional
 import numpy as np
 
 from .cases import REFERENCE, Case, build, case_list
-from .peers import ANISOTROPIC, MESHERS
+from .peers import ADAPTIVE, ANISOTROPIC, MESHERS
 from .problem import Problem
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def meshers_for(case: str, chosen: List[str]) -> List[str]:
-    """Meshers that run on ``case`` (isotropic peers only on the reference cases)."""
+    """Meshers that run on ``case`` (isotropic peers only on the reference cases, adaptive
+    ones only on the Hessian cases, which have an analytic function)."""
     if case in REFERENCE:
-        return list(chosen)
-    return [m for m in chosen if m in ANISOTROPIC]
+        return [m for m in chosen if m not in ADAPTIVE]
+    return [m for m in chosen if m in ANISOTROPIC or (m in ADAPTIVE and case.startswith("interp_"))]
 
 
 def run_worker(case: str, mesher: str, reps: int, quick: bool, out_stem: str, timeout: float,
@@ -128,7 +129,7 @@ def run_suite(out: str, quick: bool = False, scale: bool = False, cases: Optiona
     work = os.path.join(out, "runs")
     os.makedirs(work, exist_ok=True)
     reps = reps if reps is not None else (1 if quick else 3)
-    chosen = meshers or list(MESHERS)
+    chosen = meshers or [m for m in MESHERS if m not in ADAPTIVE]
     records = []
     for name in cases or case_list(quick, scale):
         case = build(name, quick=quick)

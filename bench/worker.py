@@ -56,7 +56,7 @@ def run(spec: dict) -> dict:
     case = build(spec["case"], quick=bool(spec.get("quick")), scale=spec.get("scale"))
     prob = Problem.from_domain(case.domain)
     fn = MESHERS[spec["mesher"]]
-    kwargs = {"expected": case.expected} if spec["mesher"] == "anisomesh" else {}
+    kwargs = {"expected": case.expected} if spec["mesher"].startswith("anisomesh") else {}
     rss0 = _reset_peak()
     times, setups, info = [], [], {}
     interp = case.name.startswith("interp_")

@@ -96,6 +96,12 @@ def test_accuracy_figures_are_medians_over_runs_and_ratios_use_the_better_peer()
     assert r["L2xN_ratio"] == pytest.approx(0.9) and r["L2xN_best_peer"] == "bamg"
     assert r["H1xsqrtN_ratio"] == pytest.approx(1.25) and r["H1xsqrtN_best_peer"] == "bamg"
     assert geometric_mean([0.5, 2.0]) == pytest.approx(1.0)
+    # the adaptive row is compared with the same peer and with one-shot anisomesh, never a peer itself
+    (r,) = ratios([rec("anisomesh", 0.9, 10.0), rec("bamg", 1.0, 8.0), rec("anisomesh-adaptive", 0.5, 4.0)])
+    assert r["L2xN_ratio"] == pytest.approx(0.9) and r["L2xN_best_peer"] == "bamg"
+    mine = r["adaptive"]["anisomesh-adaptive"]
+    assert mine["L2xN_ratio"] == pytest.approx(0.5) and mine["H1xsqrtN_ratio"] == pytest.approx(0.5)
+    assert mine["L2xN_vs_oneshot"] == pytest.approx(0.5 / 0.9)
 
 
 @pytest.mark.skipif(not {"bamg", "mmg2d"} <= set(PEERS), reason="needs the anisotropic peers (pip install -r bench/requirements.txt)")
@@ -104,12 +110,15 @@ def test_accuracy_study_runs_on_a_small_count(tmp_path):
 
     rows = run_study(str(tmp_path), counts=[800], functions=["exp_layer"], reps=2, log=lambda s: None)
     (r,) = rows
-    assert set(r["figures"]) == {"anisomesh", "bamg", "mmg2d"}
+    assert set(r["figures"]) == {"anisomesh", "bamg", "mmg2d", "anisomesh-adaptive", "anisomesh-adaptive-inf"}
     for e in r["figures"].values():
         lo, hi = e["H1xsqrtN_range"]
         assert 0 < lo <= e["H1xsqrtN"] <= hi and e["nodes"] > 100
     assert 0.5 < r["H1xsqrtN_ratio"] < 2.0 and 0.5 < r["L2xN_ratio"] < 2.0
     md = (tmp_path / "accuracy.md").read_text(encoding="utf-8")
-    assert "| exp_layer | 800 |" in md and "Geometric means" in md
+    assert "| exp_layer | 800 |" in md and "Geometric means" in md and "adaptive L2" in md
+    assert 0.5 < r["adaptive"]["anisomesh-adaptive"]["L2xN_vs_oneshot"] < 2.0
     data = json.loads((tmp_path / "results.json").read_text(encoding="utf-8"))
-    assert all(len(rec["interp_reps"]) == 2 for rec in data["records"])   # every run measured
+    # every run measured: two of each one-shot mesher, one of the (deterministic) adaptive loop
+    assert all(len(rec["interp_reps"]) == (1 if rec["mesher"].startswith("anisomesh-adaptive") else 2)
+               for rec in data["records"])

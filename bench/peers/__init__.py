@@ -6,7 +6,7 @@ timed part; imports of the peer package happen inside, so a missing peer only lo
 """
 from __future__ import annotations
 
-from .anisomesh_peer import run_anisomesh
+from .anisomesh_peer import run_anisomesh, run_anisomesh_adaptive, run_anisomesh_adaptive_inf
 from .gmsh_peers import run_bamg, run_gmsh_default
 from .mmg2d_peer import run_mmg2d
 from .triangle_peer import run_triangle
@@ -17,5 +17,9 @@ MESHERS = {
     "mmg2d": run_mmg2d,
     "gmsh-default": run_gmsh_default,
     "triangle": run_triangle,
+    "anisomesh-adaptive": run_anisomesh_adaptive,
+    "anisomesh-adaptive-inf": run_anisomesh_adaptive_inf,
 }
 ANISOTROPIC = ("anisomesh", "bamg", "mmg2d")
+#: meshers that adapt to an analytic function (the Hessian cases only; not run by default)
+ADAPTIVE = ("anisomesh-adaptive", "anisomesh-adaptive-inf")
