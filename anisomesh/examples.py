@@ -52,7 +52,8 @@ def boundary_layer_hole(scale: float = 1.0) -> Case:
     normal size ``0.01 + 0.2 dist`` capped at the tangential size 0.1 (all divided by ``scale``)."""
     circle = CircularArc((1.0, 1.0), 0.5, 0.0, 2.0 * np.pi)
     curves = _polyline((0.0, 0.0), (4.0, 0.0), (4.0, 2.0), (0.0, 2.0)) + [circle]
-    metric = am.boundary_layer([circle], h_normal=0.01 / scale, h_tangent=0.1 / scale, growth=1.2)
+    metric = am.intersect(am.constant(0.1 / scale, 0.1 / scale),
+                          am.boundary_layer([circle], h_normal=0.01 / scale, h_tangent=0.1 / scale, growth=1.2))
     return Domain(curves), metric
 
 
@@ -84,7 +85,8 @@ def plate_with_hole(scale: float = 1.0) -> Case:
     tangential and far-field size 4 (all divided by ``scale``)."""
     hole = CircularArc((100.0, 50.0), 25.0, 0.0, 2.0 * np.pi)
     curves = _polyline((0.0, 0.0), (200.0, 0.0), (200.0, 100.0), (0.0, 100.0)) + [hole]
-    metric = am.boundary_layer([hole], h_normal=0.2 / scale, h_tangent=4.0 / scale, growth=1.15)
+    metric = am.intersect(am.constant(4.0 / scale, 4.0 / scale),
+                          am.boundary_layer([hole], h_normal=0.2 / scale, h_tangent=4.0 / scale, growth=1.15))
     return Domain(curves), metric
 
 

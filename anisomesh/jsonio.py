@@ -194,7 +194,7 @@ def _curves(specs: Any) -> Tuple[List, Dict[str, int]]:
 _METRIC_KEYS = {
     "constant": ("type", "h1", "h2", "angle", "units"),
     "sizes": ("type", "h1", "h2", "angle", "units"),
-    "boundary_layer": ("type", "curves", "h_normal", "h_tangent", "growth"),
+    "boundary_layer": ("type", "curves", "h_normal", "h_tangent", "growth", "thickness"),
     "intersect": ("type", "metrics"),
 }
 
@@ -241,7 +241,8 @@ def _metric(spec: Any, path: str, curves: List, ids: Dict[str, int]) -> am.Metri
                 raise CaseError(where, f"must be a curve index 0..{len(curves) - 1} or an id, got {json.dumps(ref)}")
         return am.boundary_layer(chosen, _num(spec, "h_normal", path, positive=True),
                                  _num(spec, "h_tangent", path, positive=True),
-                                 _num(spec, "growth", path, 1.2, minimum=1.0))
+                                 _num(spec, "growth", path, 1.2, minimum=1.0),
+                                 thickness=_num(spec, "thickness", path, minimum=0.0) if "thickness" in spec else None)
     parts = _get(spec, "metrics", path)
     if not isinstance(parts, (list, tuple)) or len(parts) < 2:
         raise CaseError(f"{path}.metrics", "must be a list of at least two metric objects")

@@ -158,13 +158,20 @@ class Circle:
 def test_boundary_layer_sizes_and_directions():
     circ = Circle((1.0, 1.0), 0.5)
     m = am.boundary_layer([circ], h_normal=0.01, h_tangent=0.1, growth=1.2)
+    assert np.isclose(m.thickness, (0.1 - 0.01) / 0.2)
     ang = RNG.uniform(0, 2 * np.pi, 400)
     dist = RNG.uniform(0, 1.0, 400)
     pts = 1.0 + (0.5 + dist)[:, None] * np.column_stack([np.cos(ang), np.sin(ang)])
     h1, h2, a = T.tensor_to_sizes(m(pts))
-    hn = np.minimum(0.01 + 0.2 * dist, 0.1)
-    assert np.allclose(np.minimum(h1, h2), hn, rtol=1e-10)
-    assert np.allclose(np.maximum(h1, h2), 0.1)
+    inside = dist <= m.thickness
+    # in the layer: geometric layers across, the tangential size along
+    hn = 0.01 + 0.2 * dist
+    assert np.allclose(np.minimum(h1, h2)[inside], hn[inside], rtol=1e-10)
+    assert np.allclose(np.maximum(h1, h2)[inside], 0.1)
+    # beyond it: isotropic, growing at the default gradation bound's rate ln(1.3) per length
+    far = 0.1 + np.log(1.3) * (dist - m.thickness)
+    assert np.allclose(h1[~inside], far[~inside], rtol=1e-10)
+    assert np.allclose(h2[~inside], far[~inside], rtol=1e-10)
     layered = hn < 0.099
     # the small size is radial: the tensor measures the radial unit vector as 1/hn
     radial = np.column_stack([np.cos(ang), np.sin(ang)])
@@ -178,15 +185,15 @@ def test_boundary_layer_sizes_and_directions():
 
 
 def test_boundary_layer_with_geometry_segment():
-    geometry = pytest.importorskip("anisomesh.geometry")
-    if not hasattr(geometry, "Segment"):
-        pytest.skip("anisomesh.geometry.Segment not available yet")
-    seg = geometry.Segment((0.0, 0.0), (2.0, 0.0))
+    from anisomesh.geometry import Segment
+    seg = Segment((0.0, 0.0), (2.0, 0.0))
     m = am.boundary_layer([seg], 0.001, 0.05, 1.1)
     pts = np.array([[1.0, 0.1], [3.0, 0.0], [-1.0, 1.0]])
     h1, h2, _ = T.tensor_to_sizes(m(pts))
     d = np.array([0.1, 1.0, np.sqrt(2)])
-    assert np.allclose(np.minimum(h1, h2), np.minimum(0.001 + 0.1 * d, 0.05))
+    hn = np.minimum(0.001 + 0.1 * d, 0.05)
+    expected = np.where(d <= m.thickness, hn, 0.05 + np.log(1.3) * (d - m.thickness))
+    assert np.allclose(np.minimum(h1, h2), expected)
 
 
 # ----------------------------------------------------------------------------- gradation

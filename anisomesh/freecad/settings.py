@@ -37,6 +37,9 @@ SETTING_PROPERTIES = (
     ("App::PropertyLength", "BoundaryLayerNormal", "Boundary layer", "Thickness of the first layer", "bl_normal"),
     ("App::PropertyFloat", "BoundaryLayerGrowth", "Boundary layer", "Growth factor from one layer to the next (>= 1)", "bl_growth"),
     ("App::PropertyLength", "BoundaryLayerTangent", "Boundary layer", "Element size along the layer's curves", "bl_tangent"),
+    ("App::PropertyLength", "BoundaryLayerThickness", "Boundary layer",
+     "Thickness of the layer; beyond it the sizes grow to the base size by the gradation bound "
+     "(0: where the layers have grown to the size along the curves)", "bl_thickness"),
     ("App::PropertyAngle", "MinAngle", "Quality", "Smallest triangle angle, measured in the metric", "min_angle"),
     ("App::PropertyFloat", "Gradation", "Quality", "Metric gradation bound (0 switches grading off)", "gradation"),
     ("App::PropertyInteger", "MaxSites", "Quality", "Site budget: meshing stops with an error beyond it", "max_sites"),
@@ -54,7 +57,10 @@ class MeshSettings:
         across it.
     bl_geometry: sketch geometry indices of the curves a boundary layer grows from (empty: no
         layer); ``bl_normal`` is the first layer's thickness, ``bl_growth`` the layer growth
-        factor, ``bl_tangent`` the size along the curves (and the size the layer grows to).
+        factor, ``bl_tangent`` the size along the curves (and the size the layer grows to),
+        ``bl_thickness`` the layer's thickness (``0``: where the layers reach ``bl_tangent``);
+        beyond the layer the base metric rules, reached by the gradation bound's growth
+        (:func:`anisomesh.metric.boundary_layer`).
     min_angle: degrees, measured in the metric; gradation: metric gradation bound (``0`` = off);
     order: 1 (tria3) or 2 (tria6, mid-side nodes on the exact curves); max_sites: site budget.
     The quality defaults are the core's (:mod:`anisomesh.defaults`), so a sketch meshes as
@@ -72,6 +78,7 @@ class MeshSettings:
     bl_normal: float = 1.0
     bl_growth: float = 1.2
     bl_tangent: float = 5.0
+    bl_thickness: float = 0.0
     min_angle: float = defaults.MIN_ANGLE
     gradation: float = defaults.DEFAULT_GRADATION
     order: int = 2
@@ -96,7 +103,8 @@ class MeshSettings:
         if not self.bl_geometry:
             return base
         curves = [sketch_geometry.curve_of_geometry(g) for g in self.bl_geometry]
-        return am.intersect(base, am.boundary_layer(curves, self.bl_normal, self.bl_tangent, self.bl_growth))
+        return am.intersect(base, am.boundary_layer(curves, self.bl_normal, self.bl_tangent, self.bl_growth,
+                                                    thickness=self.bl_thickness or None))
 
     @property
     def gradation_arg(self):
