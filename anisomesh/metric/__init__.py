@@ -6,7 +6,9 @@ A metric is any callable ``(N, 2) points -> (N, 2, 2)`` symmetric positive defin
 ``describe()`` and ``h_min``/``h_max`` estimates:
 
 - :func:`constant`, :func:`from_sizes`, :func:`from_expressions`, :func:`intersect`
-- :func:`boundary_layer` (thin cells along curves)
+- :func:`boundary_layer` (thin cells along curves, graded growth beyond the layer)
+- :func:`curvature` (elements per turn of curved curves), :func:`region` (a finer size on
+  chosen curves and points), both graded back by the gradation bound's growth
 - :func:`graded` (Borouchaki-Hecht-Frey gradation control on a background grid)
 - :func:`expected_count` (the number of unit triangles a metric asks for over a domain)
 
@@ -15,9 +17,11 @@ Tensor algebra (vectorised, closed form) is in :mod:`anisomesh.metric.tensors`.
 from .boundary import BoundaryLayer, boundary_layer
 from .check import check_metric, check_vanishing
 from .count import expected_count
+from .curvature import Curvature, curvature
 from .fields import (Constant, FromSizes, Intersection, Metric, as_metric, constant,
                      from_expressions, from_sizes, intersect)
 from .gradation import Graded, graded
+from .region import Region, region
 from .tensors import (deformation, eig_bounds, exp_tensor, intersect_tensors, log_tensor,
                       sizes_to_tensor, tensor_to_sizes)
 
@@ -27,4 +31,5 @@ __all__ = [
     "graded", "expected_count", "check_metric", "check_vanishing",
     "sizes_to_tensor", "tensor_to_sizes", "deformation", "eig_bounds", "intersect_tensors",
     "log_tensor", "exp_tensor",
+    "Curvature", "curvature", "Region", "region",
 ]

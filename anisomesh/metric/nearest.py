@@ -25,6 +25,19 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]
 
 
+def second_derivative(curve, t: np.ndarray) -> np.ndarray:
+    """``curve``'s second derivative at parameters ``t`` as ``(N, 2)``: its own
+    ``second_derivative`` when it has one, else central differences of ``derivative``."""
+    t = np.asarray(t, float).reshape(-1)
+    second = getattr(curve, "second_derivative", None)
+    if second is not None:
+        return np.asarray(second(t), float).reshape(-1, 2)
+    eps = 1e-6 * (float(curve.t1) - float(curve.t0))
+    ta, tb = np.maximum(t - eps, curve.t0), np.minimum(t + eps, curve.t1)
+    return (np.asarray(curve.derivative(tb), float).reshape(-1, 2)
+            - np.asarray(curve.derivative(ta), float).reshape(-1, 2)) / (tb - ta)[:, None]
+
+
 class CurveProjector:
     """Projection of points onto the nearest of ``curves``.
 
@@ -65,6 +78,11 @@ class CurveProjector:
         ``foot`` is the nearest curve point ``(N, 2)``, ``tangent`` the curve derivative there
         (not normalised), ``curve`` the index of the nearest curve.
         """
+        return self.locate(points)[:4]
+
+    def locate(self, points: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`project`'s ``(distance, foot, tangent, curve)`` and the foot's parameter on
+        its curve, ``(N,)``."""
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
         _, i = self._tree.query(pts)
         t, lo, hi = self._polyline_guess(pts, i)
@@ -76,8 +94,8 @@ class CurveProjector:
         else:
             groups = [(int(k), np.flatnonzero(cid == k)) for k in np.unique(cid)]
         for k, sel in groups:
-            foot[sel], tan[sel] = self._newton(self.curves[k], pts[sel], t[sel], lo[sel], hi[sel])
-        return np.hypot(*(foot - pts).T), foot, tan, cid
+            foot[sel], tan[sel], t[sel] = self._newton(self.curves[k], pts[sel], t[sel], lo[sel], hi[sel])
+        return np.hypot(*(foot - pts).T), foot, tan, cid, t
 
     def _polyline_guess(self, pts: np.ndarray, i: np.ndarray):
         """Parameter of the nearest point on the two polyline segments around sample ``i``,
@@ -98,19 +116,13 @@ class CurveProjector:
         return best_t, self._t[a], self._t[b]
 
     def _newton(self, c, p: np.ndarray, t: np.ndarray, lo: np.ndarray, hi: np.ndarray):
-        """Newton on |c(t) - p|^2 from ``t``, clamped to ``[lo, hi]``; returns foot, tangent."""
-        second = getattr(c, "second_derivative", None)
-        eps = 1e-6 * (float(c.t1) - float(c.t0))
+        """Newton on |c(t) - p|^2 from ``t``, clamped to ``[lo, hi]``; returns foot, tangent,
+        parameter."""
         xy = np.asarray(c.point(t), float).reshape(-1, 2)
         for _ in range(self.newton_steps):
             r = xy - p
             dv = np.asarray(c.derivative(t), float).reshape(-1, 2)
-            if second is not None:
-                d2 = np.asarray(second(t), float).reshape(-1, 2)
-            else:
-                ta, tb = np.maximum(t - eps, c.t0), np.minimum(t + eps, c.t1)
-                d2 = (np.asarray(c.derivative(tb), float).reshape(-1, 2)
-                      - np.asarray(c.derivative(ta), float).reshape(-1, 2)) / (tb - ta)[:, None]
+            d2 = second_derivative(c, t)
             gn = _dot(dv, dv)
             hh = gn + _dot(d2, r)
             hh = np.where(hh > 0.0, hh, gn)  # Gauss-Newton where Newton's is not convex
@@ -123,4 +135,4 @@ class CurveProjector:
             if not better.any():
                 break
         tan = np.asarray(c.derivative(t), float).reshape(-1, 2)
-        return xy, tan
+        return xy, tan, t
