@@ -106,3 +106,17 @@ def test_plate_hole_gets_its_elements_per_turn_and_the_rest_the_base_size():
     assert on_hole.sum() > 2 * np.sum(np.abs(np.hypot(plain.points[:, 0] - 50.0,
                                                       plain.points[:, 1] - 25.0) - 5.0) < 1e-9)
     assert mesh.n_triangles < 4 * plain.n_triangles      # graded: not the fine size everywhere
+
+
+@pytest.mark.xfail(strict=True, reason="engine's sampled encroachment test misses a sliver of the "
+                   "hole's curve edge (issue 13); the verifier's exact test finds it")
+def test_plate_hole_at_twelve_per_turn_is_not_encroached():
+    """A 200 x 100 plate, hole radius 10, base 10, 12 per turn (FreeCAD's default): the mesh's
+    hole edge (10, 11) is encroached by node 226 (radii 12 and 15 likewise; 8 passes)."""
+    hole = CircularArc((100.0, 50.0), 10.0, 0.0, 2 * math.pi)
+    outer = [Segment((0, 0), (200, 0)), Segment((200, 0), (200, 100)), Segment((200, 100), (0, 100)),
+             Segment((0, 100), (0, 0))]
+    domain = anisomesh.Domain(outer + [hole])
+    mesh = anisomesh.generate(domain, am.intersect(am.constant(10.0, 10.0), am.curvature([hole])))
+    report = anisomesh.verify(mesh, domain, mesh.metric)
+    assert report.ok, report.failures

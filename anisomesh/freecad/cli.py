@@ -31,7 +31,9 @@ from .locate import ensure_freecad
 _OPTIONS = {"size_mode": str, "h1": float, "h2": float, "angle": float, "h1_expr": str,
             "h2_expr": str, "angle_expr": str, "bl_normal": float, "bl_growth": float,
             "bl_tangent": float, "min_angle": float, "gradation": float, "order": int,
-            "max_sites": int}
+            "max_sites": int, "bl_thickness": float, "curvature_per_turn": int, "region_size": float}
+#: option name -> MeshSettings field of comma-separated sketch geometry indices
+_GEOMETRY_OPTIONS = ("bl_geometry", "region_geometry")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -46,7 +48,8 @@ def _parser() -> argparse.ArgumentParser:
     for name, typ in _OPTIONS.items():
         m.add_argument("--" + name.replace("_", "-"), type=typ, dest=name,
                        help=f"MeshSettings.{name}")
-    m.add_argument("--bl-geometry", dest="bl_geometry", help="comma-separated sketch geometry indices")
+    for name in _GEOMETRY_OPTIONS:
+        m.add_argument("--" + name.replace("_", "-"), dest=name, help="comma-separated sketch geometry indices")
     e = sub.add_parser("example", help="mesh the built-in example sketch")
     e.add_argument("--out", default="out/freecad", help="output folder")
     return p
@@ -107,8 +110,9 @@ def main(argv: Optional[List[str]] = None) -> int:
             doc = FreeCAD.openDocument(os.path.abspath(args.document))
             obj = _mesh_object_of(_find_sketch(doc, args.sketch))
             given = {k: getattr(args, k) for k in _OPTIONS if getattr(args, k) is not None}
-            if args.bl_geometry is not None:
-                given["bl_geometry"] = [int(t) for t in args.bl_geometry.split(",") if t.strip()]
+            for name in _GEOMETRY_OPTIONS:
+                if getattr(args, name) is not None:
+                    given[name] = [int(t) for t in getattr(args, name).split(",") if t.strip()]
             apply_settings(obj, replace(settings_from(obj), **given))
             _mesh(obj, args.output)
             doc.recompute()

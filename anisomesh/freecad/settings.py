@@ -20,6 +20,8 @@ from ..errors import MetricError
 
 #: Size modes of the base metric.
 SIZE_MODES = ("Constant", "Expressions")
+#: Size modes in which curvature sizes refine the base (FEM's Gmsh object does so by default).
+CURVATURE_MODES = ("Constant", "Expressions")
 #: ``ElementOrder`` values of the document object, as FEM's Gmsh object spells them.
 ELEMENT_ORDERS = ("1st", "2nd")
 
@@ -32,6 +34,12 @@ SETTING_PROPERTIES = (
     ("App::PropertyString", "H1Expression", "Metric", "Size along the direction, expression in x, y (sketch mm)", "h1_expr"),
     ("App::PropertyString", "H2Expression", "Metric", "Size across the direction, expression in x, y (sketch mm)", "h2_expr"),
     ("App::PropertyString", "AngleExpression", "Metric", "Direction of H1 in radians, expression in x, y", "angle_expr"),
+    ("App::PropertyInteger", "CurvatureElementsPerTurn", "Metric",
+     "Elements per full turn of curved sketch edges, graded back to the base size (0: off)", "curvature_per_turn"),
+    ("App::PropertyIntegerList", "RegionGeometry", "Mesh region",
+     "Sketch geometry indices (curves or points) that get the finer size RegionSize; empty: none", "region_geometry"),
+    ("App::PropertyLength", "RegionSize", "Mesh region",
+     "Element size on the region's geometry, graded back to the base size by the gradation bound", "region_size"),
     ("App::PropertyIntegerList", "BoundaryLayerGeometry", "Boundary layer",
      "Sketch geometry indices (Edge n = index n-1) the boundary layer grows from; empty: none", "bl_geometry"),
     ("App::PropertyLength", "BoundaryLayerNormal", "Boundary layer", "Thickness of the first layer", "bl_normal"),
@@ -55,6 +63,11 @@ class MeshSettings:
         ``h2_expr``, ``angle_expr`` in ``x``, ``y``: sketch coordinates).
     h1, h2: sizes along the direction at ``angle`` (degrees, CCW from the sketch x axis) and
         across it.
+    curvature_per_turn: elements per full turn of the curved sketch curves
+        (:func:`anisomesh.metric.curvature`; ``0``: off), in the Constant and Expressions
+        modes; 12 by default, as FEM's Gmsh mesh object sizes curves.
+    region_geometry: sketch geometry indices (curves or points) of a mesh region of size
+        ``region_size`` (:func:`anisomesh.metric.region`, graded back by ``gradation``).
     bl_geometry: sketch geometry indices of the curves a boundary layer grows from (empty: no
         layer); ``bl_normal`` is the first layer's thickness, ``bl_growth`` the layer growth
         factor, ``bl_tangent`` the size along the curves (and the size the layer grows to),
@@ -74,6 +87,9 @@ class MeshSettings:
     h1_expr: str = "10"
     h2_expr: str = "10"
     angle_expr: str = "0"
+    curvature_per_turn: int = 12
+    region_geometry: List[int] = field(default_factory=list)
+    region_size: float = 1.0
     bl_geometry: List[int] = field(default_factory=list)
     bl_normal: float = 1.0
     bl_growth: float = 1.2
@@ -90,6 +106,9 @@ class MeshSettings:
         if self.order not in (1, 2):
             raise ValueError(f"element order must be 1 or 2, not {self.order!r}")
         self.bl_geometry = [int(g) for g in self.bl_geometry]
+        self.region_geometry = [int(g) for g in self.region_geometry]
+        if self.curvature_per_turn < 0:
+            raise MetricError(f"curvature elements per turn must be >= 0 (0: off), not {self.curvature_per_turn!r}")
 
     def base_metric(self):
         """The metric without the boundary layer."""
@@ -98,18 +117,47 @@ class MeshSettings:
         return am.from_expressions(self.h1_expr, self.h2_expr, self.angle_expr)
 
     def metric(self, sketch_geometry):
-        """The full metric for a :class:`~anisomesh.freecad.sketch.SketchGeometry`."""
+        """The full metric for a :class:`~anisomesh.freecad.sketch.SketchGeometry`: the base
+        intersected with the local sizes (:meth:`local_metrics`)."""
         base = self.base_metric()
-        if not self.bl_geometry:
-            return base
-        curves = [sketch_geometry.curve_of_geometry(g) for g in self.bl_geometry]
-        return am.intersect(base, am.boundary_layer(curves, self.bl_normal, self.bl_tangent, self.bl_growth,
-                                                    thickness=self.bl_thickness or None))
+        local = self.local_metrics(sketch_geometry)
+        return am.intersect(base, *local) if local else base
+
+    def local_metrics(self, sketch_geometry) -> list:
+        """Curvature sizes, the mesh region and the boundary layer, as far as they are set."""
+        out = []
+        if self.curvature_per_turn and self.size_mode in CURVATURE_MODES:
+            out.append(am.curvature(sketch_geometry.curves, self.curvature_per_turn,
+                                    gradation=self.local_growth))
+        if self.region_geometry:
+            curves, points = region_sources(sketch_geometry, self.region_geometry)
+            out.append(am.region(curves, self.region_size, self.local_growth, points=points))
+        if self.bl_geometry:
+            curves = [sketch_geometry.curve_of_geometry(g) for g in self.bl_geometry]
+            out.append(am.boundary_layer(curves, self.bl_normal, self.bl_tangent, self.bl_growth,
+                                         thickness=self.bl_thickness or None, gradation=self.local_growth))
+        return out
+
+    @property
+    def local_growth(self) -> float:
+        """Growth factor of the local sizes away from their curves: ``gradation`` when it lets
+        sizes grow (> 1), else the core's default (grading off or 1 still needs the local
+        sizes to end somewhere)."""
+        return float(self.gradation) if self.gradation and self.gradation > 1.0 else defaults.DEFAULT_GRADATION
 
     @property
     def gradation_arg(self):
         """``gradation`` as ``anisomesh.generate`` takes it (None switches grading off)."""
         return None if not self.gradation else float(self.gradation)
+
+
+def region_sources(sketch_geometry, geometry: List[int]):
+    """The curves and the ``(k, 2)`` points of the sketch geometry indices ``geometry``
+    (SketchError naming an index that is neither a curve nor a point)."""
+    points = [sketch_geometry.points[sketch_geometry.point_geo.index(g)]
+              for g in geometry if g in sketch_geometry.point_geo]
+    curves = [sketch_geometry.curve_of_geometry(g) for g in geometry if g not in sketch_geometry.point_geo]
+    return curves, points
 
 
 def settings_from(obj: Any) -> "MeshSettings":
@@ -119,7 +167,7 @@ def settings_from(obj: Any) -> "MeshSettings":
         v = getattr(obj, name)
         if key == "order":
             v = ELEMENT_ORDERS.index(v) + 1
-        elif key == "bl_geometry":
+        elif key in ("bl_geometry", "region_geometry"):
             v = list(v)
         elif hasattr(v, "Value"):          # a FreeCAD quantity (length, angle)
             v = float(v.Value)

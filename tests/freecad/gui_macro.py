@@ -105,6 +105,13 @@ try:
     step("selected_bl_geometry", tp.form.blGeometry.text())
     tp.form.blGeometry.setText("")
     FreeCADGui.Selection.clearSelection()
+    # local sizes: curvature, a mesh region on the bottom edge (geometry 0), a layer thickness
+    tp.form.curvaturePerTurn.setValue(16)
+    tp.form.regionGeometry.setText("0")
+    tp.form.regionSize.setValue(1.0)
+    tp.form.blThickness.setValue(2.5)
+    s = tp.settings()
+    step("panel_local_sizes", [s.curvature_per_turn, s.region_geometry, s.region_size, s.bl_thickness])
     if mesh_too:
         step("mesh_started", tp.mesh())
         step("mesh_events", run_events(tp))
@@ -113,6 +120,8 @@ try:
         step("panel_results", tp.form.results.text())
         step("node_count", int(obj.NodeCount))
         step("femmesh_nodes", int(obj.FemMesh.NodeCount))
+        step("object_local_sizes", [int(obj.CurvatureElementsPerTurn), list(obj.RegionGeometry),
+                                    float(obj.RegionSize.Value)])
         # Cancel during a finer meshing: the previous mesh stays, the panel says why
         from PySide import QtCore
         tp.form.h1.setValue(0.6)

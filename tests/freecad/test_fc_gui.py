@@ -36,6 +36,8 @@ def test_workbench_command_and_mesh_in_gui(out_dir, user_home, tmp_path):
     assert r["node_count"] > 50 and r["femmesh_nodes"] == r["node_count"]
     assert r["panel_results"].startswith("OK")
     assert r["selected_bl_geometry"] == "4"
+    assert r["panel_local_sizes"] == [16, [0], 1.0, 2.5]           # curvature, region, thickness
+    assert r["object_local_sizes"] == [16, [0], 1.0]               # written into the object
     assert "cancel" in r["cancel_error"].lower() and r["cancel_status"].startswith("Failed")
     assert r["nodes_after_cancel"] == r["node_count"]
     assert r["screenshot"] and os.path.getsize(shot) > 10000

@@ -30,6 +30,16 @@ from .overlay import MetricOverlay
 POLL_MS = 50
 
 
+def geometry_list(text: str, what: str) -> list:
+    """Sketch geometry indices typed as ``"4, 5"`` (``;`` works too); ValueError naming
+    ``what`` for anything else."""
+    text = text.replace(";", ",")
+    try:
+        return [int(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise ValueError(f"{what} geometry must be integers separated by commas, got {text!r}")
+
+
 class TaskPanel:
     """Edits one mesh object; ``form`` is loaded from ``resources/ui/taskpanel.ui``."""
 
@@ -55,9 +65,10 @@ class TaskPanel:
         f.sizeMode.currentIndexChanged.connect(self.update_enabled)
         f.showEllipses.toggled.connect(self.update_overlay)
         f.blUseSelected.clicked.connect(self.use_selected_edges)
-        for w in (f.h1, f.h2, f.angle, f.blNormal, f.blGrowth, f.blTangent):
+        for w in (f.h1, f.h2, f.angle, f.blNormal, f.blGrowth, f.blTangent, f.blThickness,
+                  f.curvaturePerTurn, f.regionSize):
             w.valueChanged.connect(self.update_overlay)
-        for w in (f.h1Expr, f.h2Expr, f.angleExpr, f.blGeometry):
+        for w in (f.h1Expr, f.h2Expr, f.angleExpr, f.blGeometry, f.regionGeometry):
             w.editingFinished.connect(self.update_overlay)
         self.update_enabled()
 
@@ -75,6 +86,10 @@ class TaskPanel:
         f.blNormal.setValue(s.bl_normal)
         f.blGrowth.setValue(s.bl_growth)
         f.blTangent.setValue(s.bl_tangent)
+        f.blThickness.setValue(s.bl_thickness)
+        f.curvaturePerTurn.setValue(int(s.curvature_per_turn))
+        f.regionGeometry.setText(", ".join(str(g) for g in s.region_geometry))
+        f.regionSize.setValue(s.region_size)
         f.minAngle.setValue(s.min_angle)
         f.gradation.setValue(s.gradation)
         f.maxSites.setValue(int(s.max_sites))
@@ -83,12 +98,11 @@ class TaskPanel:
     def settings(self) -> MeshSettings:
         """The settings shown in the panel (ValueError for an unreadable geometry list)."""
         f = self.form
-        text = f.blGeometry.text().replace(";", ",")
-        try:
-            bl = [int(t) for t in text.split(",") if t.strip()]
-        except ValueError:
-            raise ValueError(f"boundary layer geometry must be integers separated by commas, got {text!r}")
-        return MeshSettings(size_mode=SIZE_MODES[f.sizeMode.currentIndex()], h1=f.h1.value(),
+        bl = geometry_list(f.blGeometry.text(), "boundary layer")
+        region = geometry_list(f.regionGeometry.text(), "mesh region")
+        return MeshSettings(curvature_per_turn=f.curvaturePerTurn.value(), region_geometry=region,
+                            region_size=f.regionSize.value(), bl_thickness=f.blThickness.value(),
+                            size_mode=SIZE_MODES[f.sizeMode.currentIndex()], h1=f.h1.value(),
                             h2=f.h2.value(), angle=f.angle.value(), h1_expr=f.h1Expr.text(),
                             h2_expr=f.h2Expr.text(), angle_expr=f.angleExpr.text(), bl_geometry=bl,
                             bl_normal=f.blNormal.value(), bl_growth=f.blGrowth.value(),

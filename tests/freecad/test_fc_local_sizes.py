@@ -1,0 +1,138 @@
+"""Local sizes on the document object (issue 14): curvature sizes on by default, a mesh region
+on chosen sketch geometry, the boundary layer that stays a layer; each set as a property,
+recomputed, verified, and kept through save/reopen."""
+from __future__ import annotations
+
+import numpy as np
+
+from anisomesh.freecad import make_mesh_object
+from anisomesh.freecad.feature import run
+from anisomesh.freecad.sketch import build_domain
+from anisomesh.verify import verify
+
+from fc_sketches import rectangle_with_hole
+
+
+def verified(obj):
+    """Recompute ``obj`` through its proxy's run; assert the mesh verifies; return the mesh."""
+    result = run(obj)
+    report = verify(result.mesh, build_domain(result.sketch_geometry), result.mesh.metric)
+    assert report.ok, report.failures[:3]
+    assert obj.isValid() and obj.Status.startswith("OK"), obj.Status
+    return result.mesh
+
+
+def nodes_on_hole(mesh, centre, radius):
+    P = mesh.points
+    return int(np.sum(np.abs(np.hypot(P[:, 0] - centre[0], P[:, 1] - centre[1]) - radius) < 1e-7))
+
+
+def hole_edge_lengths(mesh, centre, radius):
+    """Lengths of the mesh edges along the hole (consecutive hole nodes by angle)."""
+    P = mesh.points - np.asarray(centre)
+    on = np.abs(np.hypot(P[:, 0], P[:, 1]) - radius) < 1e-7
+    ang = np.sort(np.arctan2(P[on, 1], P[on, 0]))
+    gaps = np.diff(np.concatenate([ang, [ang[0] + 2 * np.pi]]))
+    return 2 * radius * np.sin(gaps / 2)
+
+
+def test_curvature_sizes_are_on_by_default_and_can_be_switched_off(doc):
+    """Hole d = 16 in a 200 x 100 plate, base size 10: the hole's size from curvature is
+    2 pi 8 / n.  (d = 20 to 30 at 12 per turn hit the engine's encroachment defect, issue 13:
+    tests/test_curvature.py holds that case as a strict xfail.)"""
+    sk = rectangle_with_hole(doc, W=100.0, L=200.0, d=16.0)
+    obj = make_mesh_object(sk, h1=10.0, h2=10.0, order=1, analysis=None)
+    assert obj.CurvatureElementsPerTurn == 12
+    default = hole_edge_lengths(verified(obj), (100.0, 50.0), 8.0)
+    # the engine meshes curves at 1/sqrt(2) to ~1.5 metric units (per 45-degree piece of a circle)
+    assert default.max() <= 1.55 * 2 * np.pi * 8.0 / 12
+    obj.CurvatureElementsPerTurn = 0
+    plain = hole_edge_lengths(verified(obj), (100.0, 50.0), 8.0)
+    obj.CurvatureElementsPerTurn = 36
+    fine = hole_edge_lengths(verified(obj), (100.0, 50.0), 8.0)
+    assert len(fine) >= 30 > len(plain)
+    assert fine.max() <= 1.55 * 2 * np.pi * 8.0 / 36
+
+
+def test_mesh_region_on_an_edge_grades_back_and_survives_save_reopen(doc, tmp_path):
+    import FreeCAD
+    sk = rectangle_with_hole(doc, W=100.0, L=200.0, d=20.0)
+    obj = make_mesh_object(sk, h1=10.0, h2=10.0, order=1, analysis=None)
+    obj.CurvatureElementsPerTurn = 0
+    base = verified(obj).n_triangles
+    obj.RegionGeometry = [0]                        # the bottom edge y = 0
+    obj.RegionSize = 1.0
+    mesh = verified(obj)
+    P = mesh.points
+    bottom = np.sort(P[np.abs(P[:, 1]) < 1e-9, 0])
+    top = np.sort(P[np.abs(P[:, 1] - 100.0) < 1e-9, 0])
+    assert 0.7 < np.diff(bottom).mean() < 1.4       # the region's size on its edge
+    assert np.diff(top).mean() > 7.0                # the base size far from it
+    # graded, not faded across the face: far fewer than the region's size everywhere
+    assert base < mesh.n_triangles < 0.2 * 20000.0 / (np.sqrt(3) / 4)
+    path = str(tmp_path / "region.FCStd")
+    name = obj.Name
+    doc.saveAs(path)
+    FreeCAD.closeDocument(doc.Name)
+    d2 = FreeCAD.openDocument(path)
+    try:
+        o2 = d2.getObject(name)
+        assert list(o2.RegionGeometry) == [0] and o2.RegionSize.Value == 1.0
+        assert o2.CurvatureElementsPerTurn == 0
+        assert o2.TriangleCount == mesh.n_triangles
+    finally:
+        FreeCAD.closeDocument(d2.Name)
+
+
+def test_mesh_region_on_a_sketch_point(doc):
+    import FreeCAD
+    import Part
+    sk = rectangle_with_hole(doc, W=100.0, L=200.0, d=20.0)
+    g = sk.addGeometry(Part.Point(FreeCAD.Vector(40.0, 30.0, 0)), False)
+    sk.setConstruction(g, False)
+    doc.recompute()
+    obj = make_mesh_object(sk, h1=10.0, h2=10.0, order=1, analysis=None)
+    obj.RegionGeometry = [g]
+    obj.RegionSize = 0.5
+    mesh = verified(obj)
+    d = np.hypot(mesh.points[:, 0] - 40.0, mesh.points[:, 1] - 30.0)
+    near = np.sort(d)[1:4]                          # the point is a node; its neighbours
+    assert near.max() < 1.0
+
+
+def test_boundary_layer_on_the_object_stays_a_layer(doc):
+    """Issue 14's plate (400 x 200, hole d = 50, base 8, layer 0.5 / 1.12 / 1.5): 81,000
+    triangles when the layer's tangential size covered the plate; a few thousand now."""
+    sk = rectangle_with_hole(doc, W=200.0, L=400.0, d=50.0)
+    obj = make_mesh_object(sk, h1=8.0, h2=8.0, bl_geometry=[4], bl_normal=0.5, bl_growth=1.12,
+                           bl_tangent=1.5, order=1, analysis=None)
+    mesh = verified(obj)
+    assert obj.BoundaryLayerThickness.Value == 0.0
+    assert 2000 < obj.TriangleCount < 10000
+    r = np.hypot(mesh.points[:, 0] - 200.0, mesh.points[:, 1] - 100.0) - 25.0
+    assert r[(r > 1e-6)].min() < 0.75              # the first layer's cells are there
+    obj.BoundaryLayerThickness = 20.0               # a thicker layer: more triangles
+    verified(obj)
+    assert obj.TriangleCount > mesh.n_triangles
+
+
+def test_cli_sets_the_local_sizes(doc, tmp_path):
+    import FreeCAD
+    from test_fc_end_to_end import run_cli
+    rectangle_with_hole(doc, name="Plate", W=100.0, L=200.0, d=16.0)
+    path = str(tmp_path / "plate.FCStd")
+    doc.saveAs(path)
+    FreeCAD.closeDocument(doc.Name)
+    out = run_cli(["mesh", path, "--sketch", "Plate", "--h1", "10", "--h2", "10", "--order", "1",
+                   "--curvature-per-turn", "24", "--region-geometry", "0", "--region-size", "2",
+                   "--bl-geometry", "4", "--bl-normal", "0.5", "--bl-tangent", "2", "--bl-thickness", "3"],
+                  tmp_path)
+    assert out.returncode == 0, out.stderr
+    d2 = FreeCAD.openDocument(path)
+    try:
+        o = [o for o in d2.Objects if o.TypeId == "Fem::FemMeshObjectPython"][0]
+        assert o.Status.startswith("OK"), o.Status
+        assert (o.CurvatureElementsPerTurn, list(o.RegionGeometry), o.RegionSize.Value,
+                o.BoundaryLayerThickness.Value) == (24, [0], 2.0, 3.0)
+    finally:
+        FreeCAD.closeDocument(d2.Name)
