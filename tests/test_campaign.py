@@ -21,7 +21,7 @@ from campaign import cases, run  # noqa: E402
 #: seeds of the full campaign (seed 1) that pass today in about a second or less each,
 #: at least one per category (category = CATEGORIES[seed % 16])
 SUBSET = (
-    64, 33, 50, 35, 68, 37, 54, 55, 40, 217, 58, 11, 43,  # valid: one or two per category
+    64, 33, 50, 35, 68, 37, 54, 55, 40, 41, 58, 11, 43,   # valid: one or two per category
     108, 92, 188,                                         # budgets (two errors, a huge max_sites)
     61, 45, 46, 78, 47, 63,                               # bad metric, options, geometry
 )
@@ -30,9 +30,9 @@ SUBSET = (
 #: merged after the campaign's full run) finds encroached: a node owns a sliver of a curve
 #: edge between the engine's 15 sample points.  An engine defect (issue 13: one exact engine
 #: encroachment predicate); strict, so that fixing it turns these into failures to move.
-#: 329 (boundary_layer) joined them when the layer was made to end at its thickness (issue 14):
-#: its layer now grades to the base size, and a node owns a sliver of the curve edge (73, 74).
-ENCROACHED = (34, 39, 41, 44, 140, 215, 249, 329)
+#: Since layers end at their thickness (issue 14), boundary_layer seed 329 is encroached (a node
+#: owns a sliver of curve edge (73, 74)) and seeds 41 (moved to SUBSET) and 249 no longer are.
+ENCROACHED = (34, 39, 44, 140, 215, 329)
 
 
 def test_subset_covers_every_category():

@@ -111,7 +111,7 @@ class MeshSettings:
             raise MetricError(f"curvature elements per turn must be >= 0 (0: off), not {self.curvature_per_turn!r}")
 
     def base_metric(self):
-        """The metric without the boundary layer."""
+        """The metric without the local sizes (curvature, mesh region, boundary layer)."""
         if self.size_mode == "Constant":
             return am.constant(self.h1, self.h2, math.radians(self.angle))
         return am.from_expressions(self.h1_expr, self.h2_expr, self.angle_expr)
