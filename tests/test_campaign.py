@@ -22,7 +22,7 @@ from campaign import cases, run  # noqa: E402
 #: seeds of the full campaign (seed 1) that pass today in about a second or less each,
 #: at least one per category (category = CATEGORIES[seed % 16])
 SUBSET = (
-    64, 33, 50, 35, 68, 37, 54, 55, 40, 329, 58, 11, 43,  # valid: one or two per category
+    64, 33, 50, 35, 68, 37, 54, 55, 40, 41, 58, 11, 43,   # valid: one or two per category
     108, 92, 188,                                         # budgets (two errors, a huge max_sites)
     61, 45, 46, 78, 47, 63,                               # bad metric, options, geometry
 )
@@ -30,8 +30,10 @@ SUBSET = (
 #: seeds whose meshes the verifier's exact encroachment test (exact on segments and arcs,
 #: merged after the campaign's full run) found encroached while the engine tested 15 sample
 #: points per curve edge: a node owned a sliver of a curve edge between the samples.  The
-#: engine's exact predicate (voronoi/encroachment.py, issue 13) fixed them all.
-ENCROACHED = (34, 39, 41, 44, 140, 215, 249)
+#: engine's exact predicate (voronoi/encroachment.py, issue 13) fixed them all.  Seed 329
+#: (boundary_layer) was encroached too once layers ended at their thickness (issue 14), while
+#: the engine still sampled.
+ENCROACHED = (34, 39, 41, 44, 140, 215, 249, 329)
 #: of those, the seeds whose meshes now fail the small-corner floor instead: exempt triangles
 #: below asin((sqrt 3 / 2) sin(phi / 2)), which the engine does not enforce (docs/design.md
 #: section 7.3; input angles 46 and 38 degrees in the metric)
