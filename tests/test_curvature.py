@@ -108,11 +108,10 @@ def test_plate_hole_gets_its_elements_per_turn_and_the_rest_the_base_size():
     assert mesh.n_triangles < 4 * plain.n_triangles      # graded: not the fine size everywhere
 
 
-@pytest.mark.xfail(strict=True, reason="engine's sampled encroachment test misses a sliver of the "
-                   "hole's curve edge (issue 13); the verifier's exact test finds it")
 def test_plate_hole_at_twelve_per_turn_is_not_encroached():
-    """A 200 x 100 plate, hole radius 10, base 10, 12 per turn (FreeCAD's default): the mesh's
-    hole edge (10, 11) is encroached by node 226 (radii 12 and 15 likewise; 8 passes)."""
+    """A 200 x 100 plate, hole radius 10, base 10, 12 per turn (FreeCAD's default): with the
+    engine's former sampled encroachment test, node 226 owned a sliver of the hole's edge
+    (10, 11) (radii 12 and 15 likewise); the exact predicate (issue 13) keeps it clean."""
     hole = CircularArc((100.0, 50.0), 10.0, 0.0, 2 * math.pi)
     outer = [Segment((0, 0), (200, 0)), Segment((200, 0), (200, 100)), Segment((200, 100), (0, 100)),
              Segment((0, 100), (0, 0))]

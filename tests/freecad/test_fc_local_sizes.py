@@ -38,8 +38,7 @@ def hole_edge_lengths(mesh, centre, radius):
 
 def test_curvature_sizes_are_on_by_default_and_can_be_switched_off(doc):
     """Hole d = 16 in a 200 x 100 plate, base size 10: the hole's size from curvature is
-    2 pi 8 / n.  (d = 20 to 30 at 12 per turn hit the engine's encroachment defect, issue 13:
-    tests/test_curvature.py holds that case as a strict xfail.)"""
+    2 pi 8 / n."""
     sk = rectangle_with_hole(doc, W=100.0, L=200.0, d=16.0)
     obj = make_mesh_object(sk, h1=10.0, h2=10.0, order=1, analysis=None)
     assert obj.CurvatureElementsPerTurn == 12
