@@ -170,25 +170,17 @@ def generate(domain, metric, min_angle: float = MIN_ANGLE, gradation: Optional[f
                          progress=progress, expected=expected,
                          curve_length=1.0 if seed else np.inf, seed_interior=seed)
     ref = Refiner(domain, field, opts)
-    t1 = time.perf_counter()
     try:
-        _notify(progress, 0.0, f"seeding (about {expected:.0f} triangles expected)")
-        ref.seed()
-        _notify(progress, 0.05, f"initial triangulation of {ref.tri.n} sites")
-        ref.recover_curves()
-        timings["initial_s"] = time.perf_counter() - t1
-        _notify(progress, 0.1, "refining")
-        t2 = time.perf_counter()
-        ref.refine()
+        ref.run(lambda fraction, message: _notify(progress, fraction, message))
     except AnisomeshError as exc:
         if hasattr(exc, "mesh") and exc.mesh is None and ref.tri is not None:
             try:  # the partial mesh, when the state has one (curves recovered)
-                exc.mesh = _to_mesh(ref, domain, expected, timings)
+                exc.mesh = _to_mesh(ref, domain, expected, {**timings, **ref.timings})
                 exc.mesh.metric = field
             except AnisomeshError:
                 exc.mesh = None
         raise
-    timings["refine_s"] = time.perf_counter() - t2
+    timings.update(ref.timings)
     timings["total_s"] = time.perf_counter() - t0
     mesh = _to_mesh(ref, domain, expected, timings)
     mesh.metric = field

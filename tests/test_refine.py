@@ -219,3 +219,69 @@ def test_insert_violator_policy(monkeypatch, attempts, outcome, spared_splits, r
     assert ref.stats["spared_splits"] == spared_splits
     assert (k not in ref.edges) == (spared_splits == 1)
     assert (t in ref.refused) == refused
+
+
+def test_run_is_the_one_entry_point_and_notifies_each_phase():
+    """``run`` seeds, recovers the curves and refines, once each, notifying before each phase;
+    the phases' seconds are in ``timings``; a second run is refused by the phase order."""
+    ref = Refiner(*examples.uniform_iso(scale=0.5), RefineOptions(expected=100.0))
+    seen = []
+    ref.run(lambda fraction, message: seen.append((fraction, message.split()[0])))
+    assert seen == [(0.0, "seeding"), (0.05, "initial"), (0.1, "refining")]
+    assert ref.phase is Phase.REFINED and set(ref.timings) == {"initial_s", "refine_s"}
+    with pytest.raises(RuntimeError, match="needs phase NEW"):
+        ref.run(lambda fraction, message: None)
+
+
+def test_the_curve_edge_level_splits_every_encroached_edge_on_the_exact_curve():
+    ref = _evaluated_refiner()
+    tri = ref.tri
+    curves = [e.curve for e in ref.edges.values()]
+    keys = [next(k for k, e in ref.edges.items() if e.curve == c) for c in (min(curves), max(curves))]
+    ref.edges.encroached.update(keys)
+    n0 = tri.n
+    assert ref._refine_curve_edges() == 2
+    assert not ref.edges.encroached and not set(keys) & set(ref.edges.keys())
+    for s in (n0, n0 + 1):
+        curve = ref.domain.curves[ref.site_curve[s]]
+        assert np.array_equal(np.asarray(curve.point(ref.site_param[s]), dtype=float).reshape(2), tri.P[s])
+
+
+def test_the_face_level_takes_violators_largest_radius_first_and_skips_dead_ones():
+    ref = _evaluated_refiner()
+    tri = ref.tri
+    live = tri.live_ids()
+    bad = live[tri.vstate[live] == 1][:40]
+    tri.alive[bad[3]] = False                   # died earlier in the round
+    order = ref._largest_first(bad)
+    assert bad[3] not in order and len(order) == len(bad) - 1
+    assert (np.diff(tri.R2[order]) <= 0).all()
+
+
+def test_each_round_runs_the_curve_edge_level_before_the_face_level(monkeypatch):
+    """Levels chained as in CGAL's Mesh_2: in every round that has work, the encroached curve
+    edges are split before any violator is treated."""
+    corners = [(0, 0), (1, 0), (1, 1), (0, 1)]
+    square = Domain([Segment(corners[k], corners[(k + 1) % 4]) for k in range(4)])
+    # the seed paper's bare start: refinement has curve edges and faces to treat
+    ref = Refiner(square, am.constant(0.2, 0.02, math.radians(30)),
+                  RefineOptions(curve_length=np.inf, seed_interior=False))
+    ref.seed()
+    ref.recover_curves()
+    calls = []
+    edges_level, faces_level = ref._refine_curve_edges, ref._refine_faces
+
+    def edges_first():
+        calls.append(("edges", len(ref.edges.encroached)))
+        return edges_level()
+
+    def faces_next(bad):
+        calls.append(("faces", len(ref.edges.encroached)))
+        return faces_level(bad)
+
+    monkeypatch.setattr(ref, "_refine_curve_edges", edges_first)
+    monkeypatch.setattr(ref, "_refine_faces", faces_next)
+    ref.refine()
+    assert calls and [name for name, _ in calls] == ["edges", "faces"] * (len(calls) // 2)
+    # the curve-edge level only removes encroached edges (those it split)
+    assert all(faces <= edges for (_, edges), (_, faces) in zip(calls[::2], calls[1::2]))

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import enum
 import math
+import time
 from dataclasses import dataclass, field
 from typing import Callable, Dict, List, Optional, Sequence, Set, Tuple
 
@@ -43,8 +44,8 @@ REPORT_EVERY = 256
 #: down to 0.008 metric units without the bound, 0.49 with it; at 6000, 8% fewer nodes)
 BLOCKED_SPLIT_MIN = 0.7
 class Phase(enum.Enum):
-    """Where a run is: the engine calls :meth:`Refiner.seed`, :meth:`Refiner.recover_curves`
-    and :meth:`Refiner.refine` once each, in this order, then :meth:`Refiner.result`."""
+    """Where a run is: :meth:`Refiner.run` calls :meth:`Refiner.seed`,
+    :meth:`Refiner.recover_curves` and :meth:`Refiner.refine` once each, in this order."""
 
     NEW = enum.auto()
     SEEDED = enum.auto()        # sites, frame, initial dual, registered curve edges
@@ -99,8 +100,8 @@ class RefineResult:
 
 
 class Refiner:
-    """One meshing run: :meth:`seed`, :meth:`recover_curves`, :meth:`refine`, then
-    :meth:`result` (also of a run stopped by an error, once seeded).
+    """One meshing run: :meth:`run` (:meth:`seed`, :meth:`recover_curves`, :meth:`refine`),
+    then :meth:`result` (also of a run stopped by an error, once seeded).
 
     It keeps the dual (``tri``, with the per-triangle criteria), the curve-edge registry
     (``edges``), each site's curve and parameter, and the violator loop's bookkeeping.
@@ -119,6 +120,8 @@ class Refiner:
         self.refused: Set[int] = set()
         self.wedge_points: Dict[int, np.ndarray] = {}
         self.blocked_once: Set[int] = set()
+        #: seconds of the phases of :meth:`run`
+        self.timings: Dict[str, float] = {}
         self.stats: Dict[str, float] = {"inserted": 0, "curve_splits": 0, "flips": 0, "refused": 0,
                                         "deferred": 0, "global_passes": 0, "fallback_vertices": 0,
                                         "rounds": 0, "spared_splits": 0}
@@ -147,6 +150,23 @@ class Refiner:
             frac = min(0.99, float(np.count_nonzero(tri.alive[: tri.m])) / (1.15 * self.opt.expected))
         if cb(frac, message) is False:
             raise Cancelled("meshing cancelled by the caller", mesh=None)
+
+    # ----------------------------------------------------------------- the run
+    def run(self, notify: Callable[[float, str], None]) -> None:
+        """The whole run, the engine's one entry point: :meth:`seed`, :meth:`recover_curves`
+        and :meth:`refine`, in that order, with ``notify(fraction, message)`` before each
+        phase and the phases' seconds in ``timings`` (``initial_s``, ``refine_s``); then
+        :meth:`result` gives the mesh (also of a run stopped by an error, once seeded)."""
+        t1 = time.perf_counter()
+        notify(0.0, f"seeding (about {self.opt.expected:.0f} triangles expected)")
+        self.seed()
+        notify(0.05, f"initial triangulation of {self.tri.n} sites")
+        self.recover_curves()
+        self.timings["initial_s"] = time.perf_counter() - t1
+        notify(0.1, "refining")
+        t2 = time.perf_counter()
+        self.refine()
+        self.timings["refine_s"] = time.perf_counter() - t2
 
     # ----------------------------------------------------------------- initial phase
     def seed(self) -> None:
@@ -456,18 +476,17 @@ class Refiner:
         raise RefinementError("could not make every curve piece an edge of the triangulation")
 
     def refine(self) -> None:
-        """Seed step 2: insert violators (or split what they encroach) until none is left."""
+        """Seed step 2: insert violators (or split what they encroach) until none is left.
+
+        Each round chains the two refinement levels as CGAL's Mesh_2 does, curve edges before
+        faces: first every encroached curve edge is split (:meth:`_refine_curve_edges`), then
+        the violators found at the start of the round are treated, largest Voronoi radius
+        first (:meth:`_refine_faces`), each inserted or turned into the split of the curve
+        edge it would encroach."""
         self._enter(Phase.RECOVERED, Phase.REFINED)
         tri = self.tri
         while True:
-            self.stats["rounds"] += 1
-            if self.stats["rounds"] > self.opt.max_rounds:
-                raise RefinementError("refinement did not finish within max_rounds", mesh=None)
-            self.flip_pass()
-            self.edges.prune_encroached()
-            live = tri.live_ids()
-            bad = live[(tri.flags[live] != 0)]
-            bad = np.asarray([t for t in bad if t not in self.refused], dtype=np.int64)
+            bad = self._start_round()
             if not self.edges.encroached and not len(bad):
                 if any(tri.alive[t] and tri.flags[t] != 0 for t in self.refused):
                     # violators refused earlier are still there: their surroundings have
@@ -478,25 +497,9 @@ class Refiner:
                 if self.global_checks():
                     continue
                 return
-            progress = self.split_edges(sorted(self.edges.encroached))
-            if len(bad):
-                # largest Voronoi radius first: refines big triangles before small ones
-                r2 = np.where(np.isfinite(tri.R2[bad]), tri.R2[bad], np.inf)
-                bad = bad[np.argsort(-r2, kind="stable")]
-                bad = bad[tri.alive[bad]]
-                qs = np.asarray([self.violator_point(int(t)) for t in bad]).reshape(-1, 2)
-                Mqs = self._metric(qs) if len(qs) else np.zeros((0, 2, 2))
-                for k, (t, q, Mq) in enumerate(zip(bad, qs, Mqs)):
-                    if k % REPORT_EVERY == REPORT_EVERY - 1:   # long rounds stay cancellable
-                        self._report(f"refining: {tri.n} sites")
-                    # a neighbour changed this round: its cavity would reach fresh triangles
-                    nb = tri.N[t]
-                    if tri.alive[t] and tri.alive[nb[nb >= 0]].all():
-                        n0 = tri.n
-                        progress += self.insert_violator(int(t), q, Mq) is Outcome.DONE
-                        if tri.n > n0:
-                            cause = criteria.cause(int(tri.flags[t]))
-                            self.stats["by_" + cause] = self.stats.get("by_" + cause, 0) + 1
+            progress = self._refine_curve_edges()
+            bad = self._largest_first(bad)
+            progress += self._refine_faces(bad)
             if tri.n > self.opt.max_sites:
                 raise SiteBudgetError(f"refinement reached max_sites={self.opt.max_sites} sites "
                                       f"(min_angle={self.opt.min_angle} may be too high for this input)")
@@ -516,6 +519,53 @@ class Refiner:
                 x, y = tri.P[tri.T[t]].mean(axis=0)
                 raise RefinementError(f"refinement stagnated: {len(set(stuck))} violator(s) cannot be removed, "
                                       f"e.g. a triangle at ({x:.6g}, {y:.6g}) ({', '.join(names)})")
+
+    def _start_round(self) -> np.ndarray:
+        """Count a round (``max_rounds``), flip and evaluate the new triangles, forget stale
+        encroached keys; return the live violators not refused, in slot order."""
+        self.stats["rounds"] += 1
+        if self.stats["rounds"] > self.opt.max_rounds:
+            raise RefinementError("refinement did not finish within max_rounds", mesh=None)
+        self.flip_pass()
+        self.edges.prune_encroached()
+        tri = self.tri
+        live = tri.live_ids()
+        bad = live[(tri.flags[live] != 0)]
+        return np.asarray([t for t in bad if t not in self.refused], dtype=np.int64)
+
+    def _refine_curve_edges(self) -> int:
+        """The curve-edge level: split every encroached curve edge (sorted keys); returns how
+        many were split."""
+        return self.split_edges(sorted(self.edges.encroached))
+
+    def _largest_first(self, bad: np.ndarray) -> np.ndarray:
+        """The violators ``bad`` still alive, largest Voronoi radius first (stable): big
+        triangles are refined before small ones."""
+        tri = self.tri
+        r2 = np.where(np.isfinite(tri.R2[bad]), tri.R2[bad], np.inf)
+        bad = bad[np.argsort(-r2, kind="stable")]
+        return bad[tri.alive[bad]]
+
+    def _refine_faces(self, bad: np.ndarray) -> int:
+        """The face level: each violator of ``bad`` in turn, while it and its neighbours are
+        untouched this round, is inserted (:meth:`insert_violator`); returns how many attempts
+        ended ``DONE``."""
+        tri = self.tri
+        progress = 0
+        qs = np.asarray([self.violator_point(int(t)) for t in bad]).reshape(-1, 2)
+        Mqs = self._metric(qs) if len(qs) else np.zeros((0, 2, 2))
+        for k, (t, q, Mq) in enumerate(zip(bad, qs, Mqs)):
+            if k % REPORT_EVERY == REPORT_EVERY - 1:   # long rounds stay cancellable
+                self._report(f"refining: {tri.n} sites")
+            # a neighbour changed this round: its cavity would reach fresh triangles
+            nb = tri.N[t]
+            if tri.alive[t] and tri.alive[nb[nb >= 0]].all():
+                n0 = tri.n
+                progress += self.insert_violator(int(t), q, Mq) is Outcome.DONE
+                if tri.n > n0:
+                    cause = criteria.cause(int(tri.flags[t]))
+                    self.stats["by_" + cause] = self.stats.get("by_" + cause, 0) + 1
+        return progress
 
     def global_checks(self) -> bool:
         """Sound searches over all sites (:mod:`.global_checks`) for what the local tests
