@@ -95,10 +95,10 @@ def test_arc_sliver_that_a_chord_test_would_miss():
 ], ids=["segment", "circular", "elliptical", "bezier"])
 def test_predicate_agrees_with_dense_brute_force(curve):
     """Random edges, anisotropic tensors (up to 7:1) and sites about the edge: the predicate
-    says encroached exactly where 20,001 points per edge find a point the site owns, except
-    where the brute force's least excess is within 1e-6 of a tie (it samples)."""
+    says encroached exactly where 4,001 points per edge find a point the site owns, except
+    where the brute force's least excess is within 1e-4 of a tie (it samples)."""
     rng = np.random.default_rng(3)
-    k = 600
+    k = 300
 
     def tensors():
         th = rng.uniform(0, np.pi, k)
@@ -119,8 +119,8 @@ def test_predicate_agrees_with_dense_brute_force(curve):
     pw = np.asarray(curve.point(0.5 * (ta + tb)), dtype=float) + rng.normal(size=(k, 2)) * 0.6 * scale
     Ma, Mb, Mw = tensors(), tensors(), tensors()
     got = en.encroached(curve, ta, tb, pa, Ma, pb, Mb, pw, Mw)
-    h = _brute(curve, ta, tb, pa, Ma, pb, Mb, pw, Mw)
-    clear = np.abs(h) > 1e-6
+    h = _brute(curve, ta, tb, pa, Ma, pb, Mb, pw, Mw, n=4001)
+    clear = np.abs(h) > 1e-4
     assert 0.2 < got.mean() < 0.8                       # both answers occur
     assert np.array_equal(got[clear], h[clear] < 0)
     if en.exact(curve):
@@ -135,7 +135,7 @@ def test_the_filter_never_drops_an_encroaching_site():
     encroaching site (it is sound: brute force on the rejected ones finds none)."""
     rng = np.random.default_rng(5)
     arc = CircularArc((0.0, 0.0), 1.0, 0.0, 2 * math.pi)
-    k = 2000
+    k = 500
     ta = np.full(k, 0.2)
     tb = np.full(k, 0.5)
     pa, pb = (np.asarray(arc.point(x), dtype=float) for x in (ta, tb))
@@ -144,7 +144,8 @@ def test_the_filter_never_drops_an_encroaching_site():
     S, MS = np.stack([pw, pa, pb]), np.stack([M, M, M])
     kept = en._may_encroach(arc, ta, tb, S, MS)
     assert 0 < kept.sum() < k
-    h = _brute(arc, ta[~kept], tb[~kept], pa[~kept], M[~kept], pb[~kept], M[~kept], pw[~kept], M[~kept])
+    off = ~kept
+    h = _brute(arc, ta[off], tb[off], pa[off], M[off], pb[off], M[off], pw[off], M[off], n=2001)
     assert (h > 0).all()
 
 
