@@ -258,13 +258,17 @@ def test_no_seed_in_the_sliver_between_a_circle_and_its_sampling_polygon():
     circular hole, outside the polygon that samples it and 0.83 metric units from both curve
     sites of its edge.  The split of that edge landed next to the seed and could not be made
     star-shaped ("curve edges stay encroached").  Seeds now keep off the curve edges
-    themselves (the encroachment guard), not only off their sites."""
+    themselves (the encroachment guard), not only off their sites.  The metric is bit for bit
+    the one of then: a layer thicker than the domain keeps its far field at its tangential size
+    0.1 (layers now end at their thickness, issue 14: with the thinner default layer, and no
+    gradation, the mesh fails the verifier elsewhere, at the Bezier's 51-degree corner at
+    (0, 2), or, with a base of 0.1 x 0.05, by an encroached hole edge: engine matters)."""
     outer = [Segment((0, 0), (2, 0)), CircularArc((2, 1), 1.0, -math.pi / 2, math.pi / 2),
              Bezier([(2, 2), (1.5, 2.6), (0.5, 1.6), (0, 2)]), Segment((0, 2), (0, 0))]
     hole = [CircularArc((1, 1), 0.3, 0.0, 2 * math.pi)]
     d = Domain(outer + hole)
     metric = am.intersect(am.constant(0.2, 0.05, math.radians(30)),
-                          am.boundary_layer(hole, h_normal=0.01, h_tangent=0.1, growth=1.3))
+                          am.boundary_layer(hole, h_normal=0.01, h_tangent=0.1, growth=1.3, thickness=10.0))
     mesh = anisomesh.generate(d, metric, gradation=None)
     check(mesh, d)
 
