@@ -9,10 +9,12 @@ plain Python.  Public entry points (resolved lazily so that ``locate`` can run f
   ``Fem::FemMeshObjectPython`` document object (:mod:`anisomesh.freecad.feature`) that FEM
   analyses use like their Gmsh/Netgen meshes.
 - :class:`MeshSettings` (``anisomesh.freecad.settings``).
+- :func:`adapt_analysis` (``anisomesh.freecad.adapt``): adapt an analysis' mesh to its
+  CalculiX solution (size mode "Result", :mod:`anisomesh.freecad.result_mode`).
 """
 from __future__ import annotations
 
-__all__ = ["mesh_sketch", "make_mesh_object", "MeshSettings", "SketchError"]
+__all__ = ["mesh_sketch", "make_mesh_object", "MeshSettings", "SketchError", "adapt_analysis"]
 
 
 def __getattr__(name):  # PEP 562 lazy re-exports
@@ -25,6 +27,9 @@ def __getattr__(name):  # PEP 562 lazy re-exports
     if name == "MeshSettings":
         from .settings import MeshSettings
         return MeshSettings
+    if name == "adapt_analysis":
+        from .adapt import adapt_analysis
+        return adapt_analysis
     if name == "SketchError":
         from .sketch import SketchError
         return SketchError

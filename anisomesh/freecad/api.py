@@ -105,8 +105,12 @@ class ComputedMesh:
 
 
 def compute_mesh(sg: SketchGeometry, settings: MeshSettings,
-                 progress: Optional[Callable[[float, str], Optional[bool]]] = None) -> ComputedMesh:
+                 progress: Optional[Callable[[float, str], Optional[bool]]] = None,
+                 metric: Optional[Callable] = None) -> ComputedMesh:
     """The long part of meshing a sketch: its Domain, its metric and :func:`anisomesh.generate`.
+
+    ``metric`` (a callable (M, 2) sketch points -> (M, 2, 2)), when given, is the whole metric
+    in place of the one ``settings`` describe (size mode and boundary layer).
 
     Touches no document: it only evaluates the curves of ``sg``, which own copies of the
     sketch's Part geometry (``sketch.Geometry`` hands out copies), so a worker thread may run
@@ -116,7 +120,7 @@ def compute_mesh(sg: SketchGeometry, settings: MeshSettings,
 
     started = time.perf_counter()
     domain = build_domain(sg)
-    metric = settings.metric(sg)
+    metric = settings.metric(sg) if metric is None else metric
     mesh = generate(domain, metric, min_angle=float(settings.min_angle),
                     gradation=settings.gradation_arg, max_sites=int(settings.max_sites),
                     progress=progress)
@@ -140,13 +144,17 @@ def finish_mesh(sketch, sg: SketchGeometry, settings: MeshSettings, computed: Co
 
 def mesh_sketch(sketch, settings: Optional[MeshSettings] = None,
                 progress: Optional[Callable[[float, str], Optional[bool]]] = None,
-                **options) -> SketchMesh:
+                metric: Optional[Callable] = None, **options) -> SketchMesh:
     """Mesh a ``Sketcher::SketchObject`` anisotropically; returns a :class:`SketchMesh`.
 
     ``settings`` (a :class:`MeshSettings`) and/or keyword ``options`` (its field names, e.g.
     ``h1=5, h2=1, angle=30, bl_geometry=[4], bl_normal=0.5, order=2``) choose the metric and
     quality; keywords override ``settings``.  ``progress(fraction, message)`` is passed to
     :func:`anisomesh.generate`; returning False cancels (``anisomesh.errors.Cancelled``).
+    ``metric``: any metric callable ``(M, 2) -> (M, 2, 2)`` in sketch coordinates (mm), e.g.
+    one of :mod:`anisomesh.metric` or the ``NodalMetric`` of a FEM result; it replaces the
+    metric of the settings (their size mode and boundary layer), while ``min_angle``,
+    ``gradation``, ``order`` and ``max_sites`` still apply.
     The phases: :func:`~anisomesh.freecad.sketch.read_sketch`, :func:`compute_mesh` (no
     document access), :func:`finish_mesh`.
 
@@ -165,4 +173,4 @@ def mesh_sketch(sketch, settings: Optional[MeshSettings] = None,
     base = settings or MeshSettings()
     settings = replace(base, **options) if options else base
     sg = read_sketch(sketch)
-    return finish_mesh(sketch, sg, settings, compute_mesh(sg, settings, progress))
+    return finish_mesh(sketch, sg, settings, compute_mesh(sg, settings, progress, metric))

@@ -11,7 +11,7 @@ builds the FEM mesh.  No Qt here: any event loop can poll it.
 from __future__ import annotations
 
 import threading
-from typing import Optional
+from typing import Callable, Optional
 
 from .api import ComputedMesh, compute_mesh
 from .settings import MeshSettings
@@ -19,11 +19,14 @@ from .sketch import SketchGeometry
 
 
 class BackgroundMesh:
-    """One meshing run of ``sketch_geometry`` with ``settings`` in a worker thread."""
+    """One meshing run of ``sketch_geometry`` with ``settings`` in a worker thread; ``metric``
+    (optional) replaces the settings' metric, as in :func:`~anisomesh.freecad.api.compute_mesh`."""
 
-    def __init__(self, sketch_geometry: SketchGeometry, settings: MeshSettings):
+    def __init__(self, sketch_geometry: SketchGeometry, settings: MeshSettings,
+                 metric: Optional[Callable] = None):
         self.sketch_geometry = sketch_geometry
         self.settings = settings
+        self.metric = metric
         self.fraction = 0.0
         self.message = "starting"
         self._stop = threading.Event()
@@ -62,6 +65,7 @@ class BackgroundMesh:
 
     def _run(self) -> None:
         try:
-            self._computed = compute_mesh(self.sketch_geometry, self.settings, self._progress)
+            self._computed = compute_mesh(self.sketch_geometry, self.settings, self._progress,
+                                          self.metric)
         except Exception as exc:   # handed to the GUI thread by outcome()
             self._error = exc

@@ -5,6 +5,11 @@ Usage (plain Python finds FreeCAD itself; ``freecadcmd`` works too)::
     python3 -m anisomesh.freecad.cli mesh plate.FCStd --sketch Sketch --h1 5 --h2 5 \\
         --bl-geometry 4 --bl-normal 0.5 --bl-growth 1.2 --bl-tangent 2 -o plate.inp -o plate.unv
     python3 -m anisomesh.freecad.cli example --out out/freecad
+    python3 -m anisomesh.freecad.cli adapt part.FCStd --analysis Analysis --field vonMises \\
+        --target-nodes 4000 --iterations 3 -o part.inp
+
+``adapt`` (:mod:`anisomesh.freecad.cli_adapt`) adapts the analysis' anisomesh mesh to its
+CalculiX solution (:func:`anisomesh.freecad.adapt_analysis`) and prints the history.
 
 ``mesh`` meshes the named sketch (Name or Label) through its anisomesh mesh object (created,
 and joined to the document's only FEM analysis, when the sketch has none), saves the document
@@ -25,6 +30,7 @@ import sys
 from dataclasses import replace
 from typing import List, Optional
 
+from . import cli_adapt
 from .locate import ensure_freecad
 
 #: option name -> MeshSettings field
@@ -49,6 +55,7 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--bl-geometry", dest="bl_geometry", help="comma-separated sketch geometry indices")
     e = sub.add_parser("example", help="mesh the built-in example sketch")
     e.add_argument("--out", default="out/freecad", help="output folder")
+    cli_adapt.add_parser(sub)
     return p
 
 
@@ -85,6 +92,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         if hasattr(stream, "reconfigure"):
             stream.reconfigure(errors="backslashreplace")
     ensure_freecad()
+    if args.command == "adapt":
+        return cli_adapt.run(args)
     import FreeCAD
     from ..__main__ import EXIT_INPUT, EXIT_OK, failure_code
     from ..errors import AnisomeshError

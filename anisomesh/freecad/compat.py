@@ -31,3 +31,16 @@ def set_force(constraint, newtons: float) -> None:
         constraint.Force = float(newtons)
     else:
         constraint.Force = FreeCAD.Units.Quantity(f"{float(newtons)!r} N")
+
+
+def load_fem_solver_proxies() -> None:
+    """Import FEM's CalculiX solver object module before a document is opened.
+
+    Seen on FreeCAD 0.20 from plain Python: a document opened before
+    ``femobjects.solver_ccxtools`` was imported restores its ccxtools solver without its
+    Python proxy (``Proxy`` None), while FEM's other objects come back whole.
+    """
+    try:
+        import femobjects.solver_ccxtools  # noqa: F401
+    except ImportError:          # a FreeCAD without the module: nothing to restore
+        pass

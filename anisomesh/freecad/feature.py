@@ -21,13 +21,14 @@ from typing import Callable, Optional
 import FreeCAD
 
 from ..errors import AnisomeshError
+from .result_mode import RESULT_PROPERTIES, ResultSizing, apply_sizing, metric_of
 from .settings import ELEMENT_ORDERS, SETTING_PROPERTIES, SIZE_MODES, MeshSettings, apply_settings, settings_from
 
 #: (property type, name, group, tooltip) of every property: links, settings, results.
 PROPERTIES = (
     ("App::PropertyLink", "Sketch", "Mesh", "Sketcher::SketchObject to mesh"),
     ("App::PropertyLinkGlobal", "Shape", "Mesh", "Face built from the sketch (FEM constraints refer to its edges)"),
-) + tuple(row[:4] for row in SETTING_PROPERTIES) + (
+) + tuple(row[:4] for row in SETTING_PROPERTIES) + RESULT_PROPERTIES + (
     ("App::PropertyInteger", "NodeCount", "Results", "Nodes of the mesh (read-only)"),
     ("App::PropertyInteger", "TriangleCount", "Results", "Triangles of the mesh (read-only)"),
     ("App::PropertyFloat", "MinMetricAngle", "Results",
@@ -51,6 +52,7 @@ class AnisoMesh:
 
     @staticmethod
     def _add_properties(obj) -> None:
+        added_result_properties = not hasattr(obj, "ResultMetric")
         for ptype, name, group, tip in PROPERTIES:
             if not hasattr(obj, name):
                 obj.addProperty(ptype, name, group, tip)
@@ -58,8 +60,15 @@ class AnisoMesh:
                     obj.SizeMode = list(SIZE_MODES)
                 elif name == "ElementOrder":
                     obj.ElementOrder = list(ELEMENT_ORDERS)
+        if list(obj.getEnumerationsOfProperty("SizeMode")) != list(SIZE_MODES):
+            mode = obj.SizeMode                # saved before a size mode was added
+            obj.SizeMode = list(SIZE_MODES)
+            obj.SizeMode = mode
+        if added_result_properties:
+            apply_sizing(obj, ResultSizing())
         for name in RESULTS:
             obj.setEditorMode(name, 1)
+        obj.setEditorMode("ResultMetric", 2)   # a long JSON string: hidden
 
     def onDocumentRestored(self, obj) -> None:
         obj.Proxy = self
@@ -101,7 +110,7 @@ def run(obj, progress: Optional[Callable[[float, str], Optional[bool]]] = None):
     from .api import mesh_sketch
 
     try:
-        result = mesh_sketch(sketch_of(obj), settings_from(obj), progress=progress)
+        result = mesh_sketch(sketch_of(obj), settings_from(obj), progress=progress, metric=metric_of(obj))
     except (AnisomeshError, ValueError) as exc:
         record_failure(obj, exc)
         raise

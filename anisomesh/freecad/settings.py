@@ -18,8 +18,9 @@ from .. import defaults
 from .. import metric as am
 from ..errors import MetricError
 
-#: Size modes of the base metric.
-SIZE_MODES = ("Constant", "Expressions")
+#: Size modes of the base metric ("Result": the metric derived from a FEM result and stored
+#: with the mesh object, :mod:`anisomesh.freecad.result_mode`).
+SIZE_MODES = ("Constant", "Expressions", "Result")
 #: ``ElementOrder`` values of the document object, as FEM's Gmsh object spells them.
 ELEMENT_ORDERS = ("1st", "2nd")
 
@@ -88,6 +89,9 @@ class MeshSettings:
         """The metric without the boundary layer."""
         if self.size_mode == "Constant":
             return am.constant(self.h1, self.h2, math.radians(self.angle))
+        if self.size_mode == "Result":
+            raise MetricError("size mode 'Result' takes its metric from a FEM result: mesh the "
+                              "mesh object (it stores that metric) or pass metric= to mesh_sketch")
         return am.from_expressions(self.h1_expr, self.h2_expr, self.angle_expr)
 
     def metric(self, sketch_geometry):

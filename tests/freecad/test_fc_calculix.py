@@ -16,19 +16,11 @@ import pytest
 
 
 from anisomesh.freecad import make_mesh_object
-from anisomesh.freecad.compat import make_ccx_solver, set_force
-
+from fc_analyses import shell_analysis, tension_constraints
 from fc_sketches import rectangle_with_hole
 
 W, L, D, T = 200.0, 400.0, 50.0, 10.0
 F = 150000.0                                   # N: sigma_net = 100 MPa
-
-
-def edge_name(shape, predicate) -> str:
-    for i, e in enumerate(shape.Edges):
-        if predicate(e):
-            return f"Edge{i + 1}"
-    raise AssertionError("edge not found")
 
 
 #: anisomesh settings of the plate: coarse far away, a boundary layer around the hole (geometry 4)
@@ -39,44 +31,17 @@ PLATE_MESH = dict(h1=25.0, h2=25.0, bl_geometry=[4], bl_normal=2.0, bl_growth=1.
 def solve_plate(doc, work: str, mesh_options: dict, ccx_binary: str):
     """Build, mesh and solve the plate in ``doc`` with the CalculiX executable ``ccx_binary``;
     returns (mesh object, CalculiX peak sigma_xx at the hole in MPa)."""
-    import ObjectsFem
     from femtools import ccxtools
 
     sk = rectangle_with_hole(doc, W=W, L=L, d=D)
-    analysis = ObjectsFem.makeAnalysis(doc, "Analysis")
-    solver = make_ccx_solver(doc, "CalculiXccxTools")
-    solver.AnalysisType = "static"
-    solver.GeometricalNonlinearity = "linear"
-    solver.ThermoMechSteadyState = False
-    solver.MatrixSolverType = "default"
-    solver.IterationsControlParameterTimeUse = False
-    analysis.addObject(solver)
-    analysis.addObject(ObjectsFem.makeElementGeometry2D(doc, T, "Thickness"))
-    material = ObjectsFem.makeMaterialSolid(doc, "Steel")
-    mat = material.Material
-    mat.update({"Name": "Steel", "YoungsModulus": "210000 MPa", "PoissonRatio": "0.30"})
-    material.Material = mat
-    analysis.addObject(material)
+    analysis, solver = shell_analysis(doc, T)
     # the mesh joins the document's only analysis; boundary layer from the hole (geometry 4)
     mesh = make_mesh_object(sk, **mesh_options)
     assert mesh in analysis.Group
     doc.recompute()
     assert mesh.isValid(), mesh.Status
     face = mesh.Shape.Shape
-    left = edge_name(face, lambda e: max(abs(v.X) for v in e.Vertexes) < 1e-9 and len(e.Vertexes) == 2)
-    right = edge_name(face, lambda e: min(abs(v.X - L) for v in e.Vertexes) < 1e-9
-                      and max(abs(v.X - L) for v in e.Vertexes) < 1e-9)
-    bottom = edge_name(face, lambda e: len(e.Vertexes) == 2 and max(abs(v.Y) for v in e.Vertexes) < 1e-9)
-    fixed = ObjectsFem.makeConstraintFixed(doc, "Fixed")
-    fixed.References = [(mesh.Shape, left)]
-    analysis.addObject(fixed)
-    force = ObjectsFem.makeConstraintForce(doc, "Tension")
-    force.References = [(mesh.Shape, right)]
-    set_force(force, F)
-    force.Direction = (mesh.Shape, [bottom])        # bottom edge runs along +x
-    force.Reversed = False
-    analysis.addObject(force)
-    doc.recompute()
+    left, right = tension_constraints(analysis, mesh, L, F)
     # the loaded and fixed edges carry mesh nodes (nodes lie exactly on the curves)
     assert len(mesh.FemMesh.getNodesByEdge(face.getElement(left))) > 5
     assert len(mesh.FemMesh.getNodesByEdge(face.getElement(right))) > 5

@@ -22,6 +22,7 @@ from .. import resources
 from ..api import finish_mesh
 from ..background import BackgroundMesh
 from ..feature import record_failure, record_result, sketch_of
+from ..result_mode import metric_of
 from ..settings import SIZE_MODES, MeshSettings, apply_settings, settings_from
 from ..sketch import read_sketch
 from .overlay import MetricOverlay
@@ -147,7 +148,9 @@ class TaskPanel:
             return
         try:
             sg = read_sketch(self.obj.Sketch)
-            metric = self.settings().metric(sg)
+            s = self.settings()
+            stored = metric_of(self.obj) if s.size_mode == self.obj.SizeMode == "Result" else None
+            metric = stored if stored is not None else s.metric(sg)
             self.obj.Shape.recompute()
             n = self.overlay.show(metric, sg, self.obj.Shape.Shape)
         except (AnisomeshError, ValueError) as exc:
@@ -174,12 +177,13 @@ class TaskPanel:
         try:
             self.obj.Shape.recompute()
             sg = read_sketch(sketch_of(self.obj))
+            metric = metric_of(self.obj)       # size mode Result: the stored metric
         except (AnisomeshError, ValueError) as exc:
             record_failure(self.obj, exc)
             self.show_error(f"Meshing failed: {exc}")
             self.show_results()
             return False
-        self.job = BackgroundMesh(sg, settings_from(self.obj))
+        self.job = BackgroundMesh(sg, settings_from(self.obj), metric)
         self.job.start()
         self.set_running(True)
         return True

@@ -1,0 +1,124 @@
+"""Solution-adaptive meshing in FreeCAD FEM with real CalculiX: adapt_analysis end to end,
+the stored metric surviving save, purge, reopen and recompute, a failing step, and reading a
+result as a field.
+
+The plate (200 x 100 mm, hole 30 mm, shell 10 mm, 30 kN) has net-section stress
+30000 / (70 * 10) = 42.86 MPa and Heywood's Kt = 2 + (1 - 0.3)^3 = 2.343, so the peak von Mises
+stress at the hole (where sigma_yy = 0) is about 100.4 MPa.
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+import FreeCAD
+
+from anisomesh.errors import Cancelled
+from anisomesh.freecad.adapt import AdaptError, adapt_analysis
+from anisomesh.freecad.result_field import ResultFieldError, read_result_field
+
+from fc_analyses import plate_analysis
+
+PEAK = 2.343 * 30000.0 / (70.0 * 10.0)          # MPa, Heywood
+COARSE = dict(h1=20.0, h2=20.0, order=2)
+TARGET = 400                                     # nodes asked of each adapted mesh
+
+
+def femmesh_arrays(fm):
+    """(node ids, node coordinates, face node tuples) of a FemMesh, in id order."""
+    nodes = fm.Nodes
+    ids = sorted(nodes)
+    xyz = np.array([[nodes[i].x, nodes[i].y, nodes[i].z] for i in ids])
+    faces = np.array([fm.getElementNodes(f) for f in sorted(fm.Faces)])
+    return np.array(ids), xyz, faces
+
+
+def results_of(doc):
+    return [o for o in doc.Objects if o.isDerivedFrom("Fem::FemResultObject")]
+
+
+def test_adapt_analysis_two_steps_then_save_purge_reopen_recompute(doc, out_dir, ccx_binary, tmp_path):
+    analysis, mesh = plate_analysis(doc, **COARSE)
+    seen = []
+    history = adapt_analysis(analysis, "vonMises", target_nodes=TARGET, iterations=2,
+                             work_dir=str(tmp_path / "ccx"), ccx_binary=ccx_binary,
+                             progress=lambda f, m: seen.append((f, m)))
+    with open(os.path.join(out_dir, "adapt_plate_history.txt"), "w") as fh:
+        fh.write(history.table() + "\n")
+    steps = history.steps
+    assert [s.step for s in steps] == [0, 1, 2]
+    assert all(s.verified and s.min_metric_angle >= 20.0 - 1e-9 for s in steps)
+    assert steps[0].change is None and all(s.change is not None for s in steps[1:])
+    # the adapted meshes ask for TARGET nodes; gradation and the angle bound add some
+    assert all(0.5 * TARGET <= s.nodes <= 2.5 * TARGET for s in steps[1:]), history.table()
+    # adaptation moves the peak towards Heywood's, and ends within 5 % of it
+    errors = [abs(s.peak - PEAK) / PEAK for s in steps]
+    assert errors[-1] < errors[0] and errors[-1] < 0.05, (history.table(), errors)
+    fractions = [f for f, _ in seen]
+    assert fractions == sorted(fractions) and fractions[-1] == pytest.approx(1.0)
+    # the mesh object stays in the analysis in Result mode; one result, of the last mesh
+    assert mesh in analysis.Group and mesh.SizeMode == "Result" and mesh.Status.startswith("OK")
+    assert mesh.NodeCount == steps[-1].nodes == mesh.FemMesh.NodeCount
+    (result,) = results_of(doc)
+    assert mesh.ResultObject is result and len(result.NodeNumbers) == mesh.NodeCount
+    ids, xyz, faces = femmesh_arrays(mesh.FemMesh)
+
+    # save, purge the results, reopen: recompute reproduces the mesh from the stored metric
+    from femresult.resulttools import purge_results
+    purge_results(analysis)
+    assert not results_of(doc) and mesh.ResultObject is None
+    path, name = str(tmp_path / "adapted.FCStd"), mesh.Name
+    doc.saveAs(path)
+    FreeCAD.closeDocument(doc.Name)
+    reopened = FreeCAD.openDocument(path)
+    try:
+        again = reopened.getObject(name)
+        assert again.SizeMode == "Result" and again.ResultObject is None and again.ResultMetric
+        again.touch()
+        reopened.recompute()
+        assert again.isValid() and again.Status.startswith("OK"), again.Status
+        ids2, xyz2, faces2 = femmesh_arrays(again.FemMesh)
+        assert np.array_equal(ids, ids2) and np.array_equal(faces, faces2)
+        assert np.array_equal(xyz, xyz2)               # bit for bit
+        # a changed target cannot be derived without a result: the mesh stays, Status says why
+        again.TargetNodes = 600
+        reopened.recompute()
+        assert not again.isValid() and "no FEM result is linked" in again.Status
+        assert np.array_equal(femmesh_arrays(again.FemMesh)[1], xyz)
+    finally:
+        FreeCAD.closeDocument(reopened.Name)
+
+
+def test_failed_step_keeps_last_mesh_and_result_and_result_field(doc, ccx_binary, tmp_path):
+    analysis, mesh = plate_analysis(doc, h1=25.0, h2=25.0, order=2)
+    # cancelled while step 1 meshes
+    with pytest.raises(AdaptError) as err:
+        adapt_analysis(analysis, "vonMises", target_nodes=300, iterations=1,
+                       work_dir=str(tmp_path / "ccx"), ccx_binary=ccx_binary,
+                       progress=lambda f, m: not m.startswith("step 1: meshing"))
+    message = str(err.value)
+    assert "step 1" in message and "cancelled" in message and isinstance(err.value.cause, Cancelled)
+    assert [s.step for s in err.value.history.steps] == [0]
+    assert mesh.FemMesh.NodeCount == err.value.history.steps[0].nodes
+    assert mesh.SizeMode == "Constant" and mesh.Status.startswith("Failed") and "step 1" in mesh.Status
+    (result,) = results_of(doc)                        # the last good result stays
+    assert mesh.ResultObject is result and mesh in analysis.Group
+
+    # the result as nodal values in sketch coordinates: tria6 faces, one column per field
+    placement = mesh.Sketch.getGlobalPlacement()
+    field = read_result_field(result, placement, "vonMises; DisplacementX")
+    assert field.values.shape == (mesh.FemMesh.NodeCount, 2) and field.triangles.shape[1] == 6
+    nodes = mesh.FemMesh.Nodes
+    ours = np.array([[nodes[int(i)].x, nodes[int(i)].y] for i in field.node_ids])
+    assert np.abs(field.points - ours).max() < 1e-3     # the solver's output rounds coordinates
+    assert field.peak() == pytest.approx(max(result.vonMises))
+    assert np.allclose(field.values[:, 1], [v.x for v in result.DisplacementVectors])
+    tilted = FreeCAD.Placement(FreeCAD.Vector(), FreeCAD.Rotation(FreeCAD.Vector(1, 0, 0), 90))
+    with pytest.raises(ResultFieldError, match="sketch's plane"):
+        read_result_field(result, tilted, "vonMises")
+    with pytest.raises(ResultFieldError, match="nosuchfield.*PrincipalMax.*vonMises"):
+        read_result_field(result, placement, "vonMises + nosuchfield")
+    with pytest.raises(ResultFieldError, match="constant"):
+        read_result_field(result, placement, "0 * vonMises + 3")
