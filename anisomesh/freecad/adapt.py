@@ -23,6 +23,8 @@ from .result_mode import ResultSizing, apply_sizing, derive_result_metric
 
 #: ``progress(fraction, message)``: fraction of the whole adaptation in [0, 1]; False cancels
 Progress = Callable[[float, str], Optional[bool]]
+#: ``on_metric(step, metric)``: called with each derived metric before meshing with it
+MetricHook = Callable[[int, object], None]
 #: the mesh object properties a failed step restores
 _RESTORED = ("FemMesh", "SizeMode", "ResultMetric", "ResultObject", "NodeCount", "TriangleCount",
              "MinMetricAngle", "MeshingTime")
@@ -117,10 +119,10 @@ class _Adaptation:
     """The state of one :func:`adapt_analysis` run (its progress, the last good solve)."""
 
     def __init__(self, analysis, mesh_obj, solver, steps: int, work_dir, ccx_binary, verify: bool,
-                 progress: Optional[Progress]):
+                 progress: Optional[Progress], on_metric: Optional[MetricHook]):
         self.analysis, self.mesh_obj, self.solver = analysis, mesh_obj, solver
         self.steps, self.work_dir, self.ccx_binary = steps, work_dir, ccx_binary
-        self.verify, self.progress = verify, progress
+        self.verify, self.progress, self.on_metric = verify, progress, on_metric
         self.history = AdaptHistory(str(mesh_obj.ResultField))
         self.solved: Optional[Solved] = None
 
@@ -180,7 +182,9 @@ class _Adaptation:
         started = time.perf_counter()
         if step > 0:
             self.report(step, 0.0, "deriving the metric from the result")
-            derive_result_metric(self.mesh_obj, self.solved.result)
+            metric = derive_result_metric(self.mesh_obj, self.solved.result)
+            if self.on_metric is not None:
+                self.on_metric(step, metric)
         result = self.mesh(step)
         mesh_seconds = time.perf_counter() - started
         solved = self.solve(step)
@@ -216,7 +220,8 @@ def adapt_analysis(analysis, field: str = DEFAULT_FIELD, target_nodes: int = 200
                    norm: float = 2.0, h_min: float = 0.0, h_max: float = 0.0, max_ratio: float = 0.0,
                    mesh=None, solver=None, work_dir: Optional[str] = None,
                    ccx_binary: Optional[str] = None, verify: bool = True,
-                   progress: Optional[Progress] = None) -> AdaptHistory:
+                   progress: Optional[Progress] = None,
+                   on_metric: Optional[MetricHook] = None) -> AdaptHistory:
     """Adapt the anisomesh mesh of ``analysis`` to its CalculiX solution ``iterations`` times.
 
     ``field``: the result field the metric follows (:mod:`anisomesh.freecad.result_field`:
@@ -227,7 +232,8 @@ def adapt_analysis(analysis, field: str = DEFAULT_FIELD, target_nodes: int = 200
     the analysis' anisomesh mesh object and ccxtools solver (default: its only ones);
     ``work_dir``: CalculiX's folder (default FEM's); ``ccx_binary``: the ccx executable
     (default FEM's lookup); ``verify``: check every mesh with :func:`anisomesh.verify`;
-    ``progress(fraction, message)`` returning False cancels after the current phase.
+    ``progress(fraction, message)`` returning False cancels after the current phase;
+    ``on_metric(step, metric)`` sees each derived metric before it is meshed (the GUI draws it).
 
     Step 0 meshes with the object's current settings and solves; steps 1..``iterations`` derive
     the metric from the last result, remesh and solve.  Returns the :class:`AdaptHistory`;
@@ -247,7 +253,8 @@ def adapt_analysis(analysis, field: str = DEFAULT_FIELD, target_nodes: int = 200
     apply_sizing(mesh_obj, ResultSizing(field, int(target_nodes), float(norm), float(h_min),
                                         float(h_max), float(max_ratio)))
     mesh_obj.purgeTouched()
-    run = _Adaptation(analysis, mesh_obj, solver, int(iterations), work_dir, ccx_binary, verify, progress)
+    run = _Adaptation(analysis, mesh_obj, solver, int(iterations), work_dir, ccx_binary, verify,
+                      progress, on_metric)
     for step in range(int(iterations) + 1):
         run.guarded_step(step)
     return run.history

@@ -3,7 +3,6 @@
 # presses Mesh in the task panel, cancels a mesh, tries to close the dialog under a running
 # mesh, saves a screenshot and writes the findings as JSON to $ANISOMESH_GUI_RESULT.  Exits
 # FreeCAD when done.
-import json
 import os
 import sys
 import time
@@ -192,6 +191,6 @@ try:
 except Exception:  # report everything to the test
     result["error"] = traceback.format_exc()
 finally:
-    with open(out, "w", encoding="utf-8") as fh:
-        json.dump(result, fh, indent=1)
-    os._exit(0)
+    sys.path.insert(0, os.environ["ANISOMESH_TEST_DIR"])
+    from fc_gui import write_and_exit
+    write_and_exit(result, out)

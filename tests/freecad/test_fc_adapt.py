@@ -39,6 +39,28 @@ def results_of(doc):
     return [o for o in doc.Objects if o.isDerivedFrom("Fem::FemResultObject")]
 
 
+def test_mesh_sketch_takes_any_metric_callable(doc):
+    import anisomesh.metric as am
+    from anisomesh.errors import MetricError
+    from anisomesh.freecad import mesh_sketch
+    from fc_sketches import lines_arcs_sketch
+
+    sk = lines_arcs_sketch(doc)
+    by_settings = mesh_sketch(sk, h1=3.0, h2=1.5, angle=30.0, order=1)
+    by_metric = mesh_sketch(sk, metric=am.constant(3.0, 1.5, np.radians(30.0)), order=1)
+    assert np.array_equal(by_settings.mesh.points, by_metric.mesh.points)
+    tensor = am.constant(3.0, 1.5, np.radians(30.0)).tensor
+
+    def user_metric(xy):                                 # a plain callable, sketch coordinates
+        return np.broadcast_to(tensor * (1.0 + (xy[:, :1, None] > 20.0) * 3.0), (len(xy), 2, 2))
+
+    graded = mesh_sketch(sk, metric=user_metric, h1=50.0, order=1)   # overrides the size mode
+    right = graded.mesh.points[:, 0] > 20.0
+    assert graded.mesh.n_points > by_metric.mesh.n_points and right.sum() > (~right).sum()
+    with pytest.raises(MetricError, match="Result"):
+        mesh_sketch(sk, size_mode="Result")
+
+
 def test_adapt_analysis_two_steps_then_save_purge_reopen_recompute(doc, out_dir, ccx_binary, tmp_path):
     analysis, mesh = plate_analysis(doc, **COARSE)
     seen = []

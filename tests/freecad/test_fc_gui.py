@@ -1,34 +1,21 @@
 """The real FreeCAD GUI under Xvfb: workbench, command on a sketch, task panel, mesh, screenshot."""
 from __future__ import annotations
 
-import json
 import os
-import shutil
-import subprocess
 
 import pytest
 
-HERE = os.path.dirname(os.path.abspath(__file__))
+from fc_gui import run_gui_macro
 
 
 @pytest.mark.gui
 def test_workbench_command_and_mesh_in_gui(out_dir, user_home, tmp_path):
-    if shutil.which("xvfb-run") is None or shutil.which("freecad") is None:
-        pytest.skip("the FreeCAD GUI test needs xvfb-run and the freecad GUI binary")
     result = tmp_path / "gui.json"
     shot = os.path.join(out_dir, "gui_screenshot.png")
     for old in (shot, shot.replace(".png", "_3dview.png")):
         if os.path.exists(old):
             os.remove(old)
-    env = dict(os.environ, FREECAD_USER_HOME=user_home, ANISOMESH_GUI_RESULT=str(result),
-               ANISOMESH_GUI_SHOT=shot, QTWEBENGINE_CHROMIUM_FLAGS="--no-sandbox")
-    proc = subprocess.run(["xvfb-run", "-a", "-s", "-screen 0 1400x900x24", "freecad",
-                           os.path.join(HERE, "gui_macro.py")],
-                          env=env, capture_output=True, text=True, encoding="utf-8", errors="replace",
-                          timeout=240)
-    assert result.exists(), f"the macro wrote no result\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
-    r = json.loads(result.read_text(encoding="utf-8"))
-    assert "error" not in r, r.get("error")
+    r = run_gui_macro("gui_macro.py", user_home, str(result), shot, timeout=240)
     assert r["workbench"] == "AnisomeshWorkbench"
     assert r["command_registered"] and r["inactive_without_selection"] and r["active_with_sketch"]
     assert r["mesh_object_created"] and r["task_panel_open"] and r["ellipses_drawn"]

@@ -5,9 +5,10 @@ import FreeCAD
 import FreeCADGui
 
 from .. import resources
+from . import adapt_command
 
 #: Command names, in toolbar/menu order.
-COMMANDS = ["Anisomesh_MeshFromSketch"]
+COMMANDS = ["Anisomesh_MeshFromSketch", adapt_command.NAME]
 
 
 def selected_sketch():
@@ -43,3 +44,4 @@ def register() -> None:
     """Add the commands to FreeCADGui (idempotent)."""
     if "Anisomesh_MeshFromSketch" not in FreeCADGui.listCommands():
         FreeCADGui.addCommand("Anisomesh_MeshFromSketch", MeshFromSketch())
+    adapt_command.register()
