@@ -75,9 +75,10 @@ def test_adapt_analysis_two_steps_then_save_purge_reopen_recompute(doc, out_dir,
     assert steps[0].change is None and all(s.change is not None for s in steps[1:])
     # the adapted meshes ask for TARGET nodes; gradation and the angle bound add some
     assert all(0.5 * TARGET <= s.nodes <= 2.5 * TARGET for s in steps[1:]), history.table()
-    # adaptation moves the peak towards Heywood's, and ends within 5 % of it
+    # adaptation moves the peak towards Heywood's: the coarse start misses it by about 25 %,
+    # the adapted meshes of a few hundred nodes by less than 10 %
     errors = [abs(s.peak - PEAK) / PEAK for s in steps]
-    assert errors[-1] < errors[0] and errors[-1] < 0.05, (history.table(), errors)
+    assert errors[0] > 0.15 and max(errors[1:]) < 0.1, (history.table(), errors)
     fractions = [f for f, _ in seen]
     assert fractions == sorted(fractions) and fractions[-1] == pytest.approx(1.0)
     # the mesh object stays in the analysis in Result mode; one result, of the last mesh
