@@ -17,6 +17,12 @@ from typing import List, Optional
 from ..errors import AnisomeshError
 
 
+#: proxy types of the CalculiX solver objects handed to ccxtools: the ccxtools solver (0.20,
+#: 1.x; the one tested), the 0.20 solver framework's and 1.x's newer one (not tried here; they
+#: carry the same CalculiX properties, and ccxtools reads the .frd into a Fem::FemResultObject)
+CALCULIX_SOLVER_TYPES = ("Fem::SolverCcxTools", "Fem::SolverCalculix", "Fem::SolverCalculiX")
+
+
 class SolveError(AnisomeshError):
     """CalculiX could not solve the analysis (names the analysis and why)."""
 
@@ -35,7 +41,7 @@ class Solved:
 def ccx_solver_of(analysis):
     """The analysis' one CalculiX ccxtools solver object (SolveError when none or several)."""
     found = [o for o in analysis.Group
-             if getattr(getattr(o, "Proxy", None), "Type", "") in ("Fem::SolverCcxTools", "Fem::SolverCalculix")
+             if getattr(getattr(o, "Proxy", None), "Type", "") in CALCULIX_SOLVER_TYPES
              and hasattr(o, "AnalysisType")]
     if len(found) != 1:
         bare = [o.Label for o in analysis.Group
@@ -58,25 +64,25 @@ def solve_ccx(analysis, solver=None, work_dir: Optional[str] = None,
     before = {o.Name for o in doc.Objects}
     started = time.perf_counter()
     try:
-        return _solve(analysis, solver, work_dir, ccx_binary, before, started)
+        result, inp = _solve(analysis, solver, work_dir, ccx_binary)
     except Exception:
         remove_objects(doc, [o.Name for o in doc.Objects if o.Name not in before])
         raise
+    created = [o.Name for o in doc.Objects if o.Name not in before]
+    return Solved(result, created, time.perf_counter() - started, inp)
 
 
-def _solve(analysis, solver, work_dir, ccx_binary, before, started) -> Solved:
-    """The steps of :func:`solve_ccx`; objects named in ``before`` existed before it."""
+def _solve(analysis, solver, work_dir, ccx_binary):
+    """The steps of :func:`solve_ccx`; returns (the new result object, the input file)."""
     from femtools import ccxtools
 
-    doc = analysis.Document
+    before = {o.Name for o in analysis.Document.Objects}
     fea = ccxtools.FemToolsCcx(analysis, solver)
     fea.update_objects()
     if work_dir is not None:
         os.makedirs(work_dir, exist_ok=True)
-        fea.setup_working_dir(work_dir)
-    else:
-        fea.setup_working_dir()
-    fea.setup_ccx(ccx_binary) if ccx_binary else fea.setup_ccx()
+    fea.setup_working_dir(work_dir)          # None: FEM's folder
+    fea.setup_ccx(ccx_binary)                # None: FEM's lookup
     message = fea.check_prerequisites()
     if message:
         raise SolveError(f"analysis {analysis.Label!r} cannot be solved: {message.strip()}")
@@ -87,14 +93,14 @@ def _solve(analysis, solver, work_dir, ccx_binary, before, started) -> Solved:
     if code is None and not getattr(fea, "ccx_binary_present", True):
         raise SolveError(f"analysis {analysis.Label!r}: CalculiX (ccx) not found ({fea.ccx_binary!r})")
     fea.load_results()
-    created = [o.Name for o in doc.Objects if o.Name not in before]
-    results = [doc.getObject(n) for n in created if doc.getObject(n).isDerivedFrom("Fem::FemResultObject")]
+    results = [o for o in analysis.Document.Objects
+               if o.Name not in before and o.isDerivedFrom("Fem::FemResultObject")]
     if not results:
         tail = (getattr(fea, "ccx_stderr", "") or getattr(fea, "ccx_stdout", "") or "")
         tail = tail.decode(errors="replace") if isinstance(tail, bytes) else str(tail)
         raise SolveError(f"analysis {analysis.Label!r}: CalculiX gave no result (exit code {code}) "
                          f"{tail.strip()[-400:]}".strip())
-    return Solved(results[0], created, time.perf_counter() - started, fea.inp_file_name)
+    return results[0], fea.inp_file_name
 
 
 def remove_objects(doc, names: List[str]) -> None:

@@ -68,7 +68,7 @@ def test_adapt_analysis_two_steps_then_save_purge_reopen_recompute(doc, out_dir,
                              work_dir=str(tmp_path / "ccx"), ccx_binary=ccx_binary,
                              progress=lambda f, m: seen.append((f, m)))
     with open(os.path.join(out_dir, "adapt_plate_history.txt"), "w") as fh:
-        fh.write(history.table() + "\n")
+        fh.write(history.table() + f"\nResultMetric JSON: {len(mesh.ResultMetric)} characters\n")
     steps = history.steps
     assert [s.step for s in steps] == [0, 1, 2]
     assert all(s.verified and s.min_metric_angle >= 20.0 - 1e-9 for s in steps)
