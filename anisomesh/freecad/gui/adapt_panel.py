@@ -70,7 +70,12 @@ class AdaptPanel:
         self.overlay.remove()
         if not self.form.showEllipses.isChecked():
             return
-        self.ellipses_drawn.append(self.overlay.show(metric, read_sketch(self.mesh.Sketch), self.mesh.Shape.Shape))
+        try:
+            drawn = self.overlay.show(metric, read_sketch(self.mesh.Sketch), self.mesh.Shape.Shape)
+        except (AnisomeshError, ValueError, RuntimeError) as exc:   # drawing is not worth a failed step
+            self.form.error.setText(f"cannot draw the metric of step {step}: {exc}")
+            return
+        self.ellipses_drawn.append(drawn)
         FreeCADGui.updateGui()
 
     # --- actions ------------------------------------------------------------------------------
