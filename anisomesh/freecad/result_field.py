@@ -6,7 +6,9 @@ holds per-node lists (``vonMises``, ``PrincipalMax``, ``DisplacementLengths``,
 mesh it was computed on (a copy of the analysis mesh read back from the solver's output, in
 global coordinates).  :func:`read_result_field` maps that mesh's nodes into the sketch plane
 (the inverse of the sketch's global placement), takes its triangles (tria3 or tria6: corners,
-then the mid-side nodes of edges n0n1, n1n2, n2n0, SMESH's order) and evaluates the field.
+then the mid-side nodes of edges n0n1, n1n2, n2n0, SMESH's order; on FreeCAD 1.x, whose
+result meshes hold CalculiX's wedges through the shell thickness, the mid-surface of the
+wedges) and evaluates the field.
 
 The field is an expression (:mod:`anisomesh.expr`) of the result's per-node lists by their
 property names, plus ``DisplacementX``/``DisplacementY``/``DisplacementZ`` (the global
@@ -40,8 +42,9 @@ class ResultField:
     """Nodal values of a result on its mesh, in sketch coordinates.
 
     ``points`` (N, 2) sketch coordinates (mm); ``triangles`` (T, 3) or (T, 6) indices into
-    ``points``; ``values`` (N, k), one column per field of ``fields``; ``node_ids`` (N,) the
-    FEM node numbers of the points.
+    ``points``; ``values`` (N, k), one column per field of ``fields``; ``node_ids`` (N, 2) the
+    result's node numbers whose mean each point is (the same number twice where the result
+    mesh is 2-D; see :func:`_surface_triangles` for FreeCAD 1.x's wedges).
     """
 
     points: np.ndarray
@@ -110,11 +113,34 @@ def _evaluate(result, fields: Sequence[str]) -> np.ndarray:
     return np.stack(columns, axis=1)
 
 
-def _triangles(femmesh, label: str) -> np.ndarray:
-    """(T, 3) or (T, 6) node numbers of the faces of ``femmesh``."""
+#: node positions, in SMESH's order, of the mid-surface of the wedges CalculiX expands shells and
+#: plane elements into: per triangle node, the wedge nodes averaged into it (one node or two)
+_WEDGE_SURFACE = {
+    15: ((12, 12), (13, 13), (14, 14), (6, 9), (7, 10), (8, 11)),   # penta15 -> tria6
+    6: ((0, 3), (1, 4), (2, 5)),                                     # penta6 -> tria3
+}
+
+
+def _surface_triangles(femmesh, label: str) -> np.ndarray:
+    """(T, 3 or 6, 2) node numbers of the triangles of ``femmesh``: per triangle node the two
+    result nodes whose mean it is (the same node twice when the result mesh is 2-D).
+
+    FreeCAD 0.20 has CalculiX write shell results on the 2-D mesh (``*NODE FILE, OUTPUT=2d``):
+    the faces are the triangles.  FreeCAD 1.x asks for ``OUTPUT=3d``, and the result mesh is
+    CalculiX's expansion of each triangle into a wedge through the thickness (15 nodes for
+    tria6, 6 for tria3): the mid-surface corners are the wedge's mid-height nodes (tria6) or
+    the means of its bottom and top corners (tria3), its mid-side nodes the means of the
+    bottom and top mid-edge nodes.
+    """
     if femmesh.VolumeCount:
-        raise ResultFieldError(f"result mesh of {label!r} holds {femmesh.VolumeCount} volume "
-                               f"elements: only 2-D (shell or plane) results can be read")
+        vols = [femmesh.getElementNodes(v) for v in femmesh.Volumes]
+        sizes = sorted({len(v) for v in vols})
+        if len(sizes) != 1 or sizes[0] not in _WEDGE_SURFACE:
+            raise ResultFieldError(f"result mesh of {label!r} holds {len(vols)} volume elements of "
+                                   f"{sizes} nodes: only 2-D (shell or plane) results can be read, "
+                                   f"as faces or as CalculiX's wedges through the thickness")
+        pick = np.asarray(_WEDGE_SURFACE[sizes[0]])
+        return np.asarray(vols, dtype=np.int64)[:, pick]
     faces = [femmesh.getElementNodes(f) for f in femmesh.Faces]
     if not faces:
         raise ResultFieldError(f"result mesh of {label!r} holds no faces")
@@ -122,7 +148,19 @@ def _triangles(femmesh, label: str) -> np.ndarray:
     if sizes not in ([3], [6]):
         raise ResultFieldError(f"result mesh of {label!r}: faces must all be tria3 or all tria6, "
                                f"found faces of {sizes} nodes")
-    return np.asarray(faces, dtype=np.int64)
+    faces = np.asarray(faces, dtype=np.int64)
+    return np.stack([faces, faces], axis=2)
+
+
+def counter_clockwise(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """``triangles`` (tria3 or tria6) with those clockwise in ``points`` turned around (a
+    wedge's bottom face can face either way once mapped into the sketch plane)."""
+    a, b, c = (points[triangles[:, i]] for i in range(3))
+    cw = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]) < 0
+    order = [0, 2, 1, 5, 4, 3] if triangles.shape[1] == 6 else [0, 2, 1]
+    out = triangles.copy()
+    out[cw] = triangles[cw][:, order]
+    return out
 
 
 def to_sketch_plane(xyz: np.ndarray, placement, label: str) -> np.ndarray:
@@ -155,12 +193,12 @@ def read_result_field(result, placement, field: str = DEFAULT_FIELD) -> ResultFi
     values = _evaluate(result, fields)
     ids = np.asarray(result.NodeNumbers, dtype=np.int64)
     femmesh = mesh_obj.FemMesh
-    faces = _triangles(femmesh, label)
-    index = np.full(int(max(ids.max(), faces.max())) + 1, -1, dtype=np.int64)
+    pairs = _surface_triangles(femmesh, label)
+    index = np.full(int(max(ids.max(), pairs.max())) + 1, -1, dtype=np.int64)
     index[ids] = np.arange(len(ids))
-    triangles = index[faces]
-    if (triangles < 0).any():
-        missing = int(faces[triangles < 0][0])
+    rows = index[pairs]
+    if (rows < 0).any():
+        missing = int(pairs[rows < 0][0])
         raise ResultFieldError(f"result {label!r} has no values at node {missing} of its mesh "
                                f"({mesh_obj.Label!r})")
     nodes = femmesh.Nodes
@@ -169,8 +207,11 @@ def read_result_field(result, placement, field: str = DEFAULT_FIELD) -> ResultFi
     except KeyError as exc:
         raise ResultFieldError(f"result {label!r} names node {exc.args[0]}, which its mesh "
                                f"({mesh_obj.Label!r}) does not hold") from None
-    used = np.unique(triangles)
-    keep = np.full(len(ids), -1, dtype=np.int64)
-    keep[used] = np.arange(len(used))        # drop nodes no face uses (e.g. free edge nodes)
-    return ResultField(to_sketch_plane(xyz[used], placement, label), keep[triangles],
-                       values[used], fields, ids[used])
+    # one point per distinct pair (nodes no triangle uses, e.g. of free edges, drop out)
+    keys, inverse = np.unique(np.sort(rows.reshape(-1, 2), axis=1), axis=0, return_inverse=True)
+    triangles = inverse.reshape(rows.shape[:2])
+    points = to_sketch_plane(0.5 * (xyz[keys[:, 0]] + xyz[keys[:, 1]]), placement, label)
+    return ResultField(points, counter_clockwise(points, triangles),
+                       0.5 * (values[keys[:, 0]] + values[keys[:, 1]]),
+                       fields, ids[keys])
+
