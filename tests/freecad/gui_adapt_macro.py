@@ -37,7 +37,7 @@ try:
     step("command_registered", "Anisomesh_AdaptToResult" in FreeCADGui.listCommands())
     from fc_analyses import plate_analysis
     doc = FreeCAD.newDocument("AdaptGui")
-    analysis, mesh = plate_analysis(doc, h1=25.0, h2=25.0, order=2)
+    analysis, mesh = plate_analysis(doc, h1=20.0, h2=20.0, order=2)
     FreeCADGui.SendMsgToActiveView("ViewFit")
     cmd = FreeCADGui.Command.get("Anisomesh_AdaptToResult")
     FreeCADGui.Selection.clearSelection()
@@ -54,7 +54,7 @@ try:
     FreeCADGui.updateGui()
     step("panel_open", bool(FreeCADGui.Control.activeDialog()))
     tp = adapt_panel()
-    tp.form.targetNodes.setValue(300)
+    tp.form.targetNodes.setValue(400)
     tp.form.iterations.setValue(1)
     tp.form.field.setEditText("vonMises")
     step("adapt_ok", tp.adapt())

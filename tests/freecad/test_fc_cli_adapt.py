@@ -21,12 +21,12 @@ def run_cli(args, cwd):
 
 
 def test_cli_adapt_prints_steps_and_history_saves_and_writes(doc, ccx_binary, tmp_path):
-    plate_analysis(doc, h1=25.0, h2=25.0, order=2)
+    plate_analysis(doc, h1=20.0, h2=20.0, order=2)
     path = str(tmp_path / "plate.FCStd")
     doc.saveAs(path)
     FreeCAD.closeDocument(doc.Name)                    # reopened below, after the command ran
     inp, history = str(tmp_path / "plate.inp"), str(tmp_path / "history.json")
-    out = run_cli(["adapt", path, "--analysis", "Analysis", "--field", "vonMises", "--target-nodes", "300",
+    out = run_cli(["adapt", path, "--analysis", "Analysis", "--field", "vonMises", "--target-nodes", "400",
                    "--iterations", "1", "--work-dir", str(tmp_path / "ccx"), "-o", inp,
                    "--history", history], tmp_path)
     assert out.returncode == 0, out.stderr[-3000:]
