@@ -86,7 +86,8 @@ def test_adapt_analysis_two_steps_then_save_purge_reopen_recompute(doc, out_dir,
     assert mesh in analysis.Group and mesh.SizeMode == "Result" and mesh.Status.startswith("OK")
     assert mesh.NodeCount == steps[-1].nodes == mesh.FemMesh.NodeCount
     (result,) = results_of(doc)
-    assert mesh.ResultObject is result and len(result.NodeNumbers) == mesh.NodeCount
+    assert mesh.ResultObject is result
+    assert len(read_result_field(result, mesh.Sketch.getGlobalPlacement()).points) == mesh.NodeCount
     ids, xyz, faces = femmesh_arrays(mesh.FemMesh)
 
     # save, purge the results, reopen: recompute reproduces the mesh from the stored metric
