@@ -13,7 +13,8 @@ mesh object's ``Status`` and raises :class:`AdaptError` holding the history so f
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
+from dataclasses import field as dataclass_field
 from typing import Callable, List, Optional
 
 from ..errors import AnisomeshError, Cancelled
@@ -55,7 +56,7 @@ class AdaptHistory:
     """The steps of :func:`adapt_analysis`, for the field ``field``."""
 
     field: str
-    steps: List[AdaptStep] = field(default_factory=list)
+    steps: List[AdaptStep] = dataclass_field(default_factory=list)
 
     def table(self) -> str:
         """The history as a fixed-width text table."""
@@ -168,9 +169,9 @@ class _Adaptation:
         return solved
 
     def record(self, step: int, result, solved: Solved, started: float, mesh_seconds: float) -> None:
-        field = read_result_field(solved.result, self.mesh_obj.Sketch.getGlobalPlacement(),
+        nodal = read_result_field(solved.result, self.mesh_obj.Sketch.getGlobalPlacement(),
                                   self.history.field)
-        peak = field.peak()
+        peak = nodal.peak()
         prev = self.history.steps[-1].peak if self.history.steps else None
         change = None if prev in (None, 0.0) else (peak - prev) / abs(prev)
         self.history.steps.append(AdaptStep(
