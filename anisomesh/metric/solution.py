@@ -20,9 +20,12 @@ anisotropy capped.
 Regularisation: a zero Hessian (a linear field, a flat region) would ask for infinite sizes.
 Each field's eigenvalues are floored at ``EIG_FLOOR_REL`` times the field's largest
 eigenvalue over the mesh, and at ``EIG_FLOOR_ABS / diameter^2`` (in units of the field's
-range), so a flat region gets sizes at most ``1/sqrt(EIG_FLOOR_REL)`` = 100 times the
-finest and a linear field a uniform isotropic metric.  Sizes are also capped at the source
-mesh's bounding-box diagonal when ``h_max`` is not given.
+range), so a linear field gets a uniform isotropic metric and a flat region sizes at most
+``EIG_FLOOR_REL^(-p/(2p+2))`` times the finest (1000 for p = 2, 31623 for p = inf; the
+L^p factor compresses the eigenvalue range, so the floor must be far below the largest
+eigenvalue: 1e-4 capped the size ratio at 22 for p = 2 and cost the exponential layer of
+the accuracy study a third of its accuracy).  Sizes are also capped at the source mesh's
+bounding-box diagonal when ``h_max`` is not given.
 
 Normalisation: ``target`` is a number of triangles, counted as
 :func:`anisomesh.metric.expected_count` counts them (unit triangles of the metric over the
@@ -51,7 +54,7 @@ from .recovery import check_mesh, recover_hessian
 from .tensors import eig_abc, intersect_abc, join, split
 
 #: eigenvalue floor relative to the field's largest eigenvalue over the mesh
-EIG_FLOOR_REL = 1e-4
+EIG_FLOOR_REL = 1e-9
 #: absolute eigenvalue floor, in units of (field range) / (mesh diameter)^2
 EIG_FLOOR_ABS = 1e-6
 #: the graded expected count is matched to ``target`` within this relative tolerance
