@@ -96,7 +96,7 @@ def markdown(rows: List[Dict], meta: Dict) -> str:
                 "recovered from nodal values (no exact Hessian), `from_field` with norm 2 (L2) or inf "
                 "(L∞) for the one-shot mesh's expected count; one run each (deterministic). "
                 "Their ratio is to the better peer, \"/ one-shot\" to the one-shot exact-Hessian "
-                "anisomesh row. \"-\": that run failed (see results.md).", ""]
+                "anisomesh row. \"-\": not run, or failed (see results.md).", ""]
     for key, label in FIGURES:
         out += [f"**{label}**", "",
                 "| function | count | " + " | ".join(labels) + " | ratio |" + "".join(f" {e[2]} |" for e in extra),
