@@ -46,7 +46,7 @@ def test_mesh_sketch_takes_any_metric_callable(doc):
     from fc_sketches import lines_arcs_sketch
 
     sk = lines_arcs_sketch(doc)
-    by_settings = mesh_sketch(sk, h1=3.0, h2=1.5, angle=30.0, order=1)
+    by_settings = mesh_sketch(sk, h1=3.0, h2=1.5, angle=30.0, order=1, curvature_per_turn=0)
     by_metric = mesh_sketch(sk, metric=am.constant(3.0, 1.5, np.radians(30.0)), order=1)
     assert np.array_equal(by_settings.mesh.points, by_metric.mesh.points)
     tensor = am.constant(3.0, 1.5, np.radians(30.0)).tensor
