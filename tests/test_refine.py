@@ -54,22 +54,20 @@ def turning_meshes():
 @pytest.mark.slow
 def test_a_short_curve_edge_spared_by_a_violator_is_split_when_its_centroid_fails_too(turning_meshes):
     """Some violators lie beyond curve edges already too short to split, and their centroids
-    cannot go in either; the edge is split after all, and the meshes pass the verifier (but
-    for encroachment, an engine defect: the xfail test below).  Which violators meet that is
-    chaotic, so three scales are run and the path must be taken in at least one."""
+    cannot go in either; the edge is split after all, and the meshes pass the verifier
+    (encroachment too: the test below).  Which violators meet that is chaotic, so three
+    scales are run and the path must be taken in at least one."""
     for _, report in turning_meshes:
-        assert set(report.counts) <= {"curves.encroached"}, str(report)
+        assert report.ok, str(report)
     assert sum(spared for spared, _ in turning_meshes) > 0
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "engine defect, to be fixed separately (issue 13: one exact engine predicate): the engine "
-    "tests encroachment on 15 samples per curve edge; on these meshes nodes own 0.5-3.4% of "
-    "7 curve edges (1, 5 and 1 at the three scales) between the samples, relative excess "
-    "down to -5.5%; confirmed by 2e6-point brute force"))
 def test_turning_metric_meshes_are_not_encroached(turning_meshes):
-    """The exact encroachment test on the three meshes of the turning metric."""
+    """The exact encroachment test on the three meshes of the turning metric.  With 15
+    sample points per curve edge, nodes owned 0.5-3.4% of 7 curve edges between the samples
+    (relative excess down to -5.5%, confirmed by 2e6-point brute force); the engine's exact
+    predicate (issue 13) leaves none."""
     for _, report in turning_meshes:
         assert "curves.encroached" not in report.counts, str(report)
 
@@ -221,3 +219,69 @@ def test_insert_violator_policy(monkeypatch, attempts, outcome, spared_splits, r
     assert ref.stats["spared_splits"] == spared_splits
     assert (k not in ref.edges) == (spared_splits == 1)
     assert (t in ref.refused) == refused
+
+
+def test_run_is_the_one_entry_point_and_notifies_each_phase():
+    """``run`` seeds, recovers the curves and refines, once each, notifying before each phase;
+    the phases' seconds are in ``timings``; a second run is refused by the phase order."""
+    ref = Refiner(*examples.uniform_iso(scale=0.5), RefineOptions(expected=100.0))
+    seen = []
+    ref.run(lambda fraction, message: seen.append((fraction, message.split()[0])))
+    assert seen == [(0.0, "seeding"), (0.05, "initial"), (0.1, "refining")]
+    assert ref.phase is Phase.REFINED and set(ref.timings) == {"initial_s", "refine_s"}
+    with pytest.raises(RuntimeError, match="needs phase NEW"):
+        ref.run(lambda fraction, message: None)
+
+
+def test_the_curve_edge_level_splits_every_encroached_edge_on_the_exact_curve():
+    ref = _evaluated_refiner()
+    tri = ref.tri
+    curves = [e.curve for e in ref.edges.values()]
+    keys = [next(k for k, e in ref.edges.items() if e.curve == c) for c in (min(curves), max(curves))]
+    ref.edges.encroached.update(keys)
+    n0 = tri.n
+    assert ref._refine_curve_edges() == 2
+    assert not ref.edges.encroached and not set(keys) & set(ref.edges.keys())
+    for s in (n0, n0 + 1):
+        curve = ref.domain.curves[ref.site_curve[s]]
+        assert np.array_equal(np.asarray(curve.point(ref.site_param[s]), dtype=float).reshape(2), tri.P[s])
+
+
+def test_the_face_level_takes_violators_largest_radius_first_and_skips_dead_ones():
+    ref = _evaluated_refiner()
+    tri = ref.tri
+    live = tri.live_ids()
+    bad = live[tri.vstate[live] == 1][:40]
+    tri.alive[bad[3]] = False                   # died earlier in the round
+    order = ref._largest_first(bad)
+    assert bad[3] not in order and len(order) == len(bad) - 1
+    assert (np.diff(tri.R2[order]) <= 0).all()
+
+
+def test_each_round_runs_the_curve_edge_level_before_the_face_level(monkeypatch):
+    """Levels chained as in CGAL's Mesh_2: in every round that has work, the encroached curve
+    edges are split before any violator is treated."""
+    corners = [(0, 0), (1, 0), (1, 1), (0, 1)]
+    square = Domain([Segment(corners[k], corners[(k + 1) % 4]) for k in range(4)])
+    # the seed paper's bare start: refinement has curve edges and faces to treat
+    ref = Refiner(square, am.constant(0.2, 0.02, math.radians(30)),
+                  RefineOptions(curve_length=np.inf, seed_interior=False))
+    ref.seed()
+    ref.recover_curves()
+    calls = []
+    edges_level, faces_level = ref._refine_curve_edges, ref._refine_faces
+
+    def edges_first():
+        calls.append(("edges", len(ref.edges.encroached)))
+        return edges_level()
+
+    def faces_next(bad):
+        calls.append(("faces", len(ref.edges.encroached)))
+        return faces_level(bad)
+
+    monkeypatch.setattr(ref, "_refine_curve_edges", edges_first)
+    monkeypatch.setattr(ref, "_refine_faces", faces_next)
+    ref.refine()
+    assert calls and [name for name, _ in calls] == ["edges", "faces"] * (len(calls) // 2)
+    # the curve-edge level only removes encroached edges (those it split)
+    assert all(faces <= edges for (_, edges), (_, faces) in zip(calls[::2], calls[1::2]))

@@ -5,6 +5,11 @@ Usage (plain Python finds FreeCAD itself; ``freecadcmd`` works too)::
     python3 -m anisomesh.freecad.cli mesh plate.FCStd --sketch Sketch --h1 5 --h2 5 \\
         --bl-geometry 4 --bl-normal 0.5 --bl-growth 1.2 --bl-tangent 2 -o plate.inp -o plate.unv
     python3 -m anisomesh.freecad.cli example --out out/freecad
+    python3 -m anisomesh.freecad.cli adapt part.FCStd --analysis Analysis --field vonMises \\
+        --target-nodes 4000 --iterations 3 -o part.inp
+
+``adapt`` (:mod:`anisomesh.freecad.cli_adapt`) adapts the analysis' anisomesh mesh to its
+CalculiX solution (:func:`anisomesh.freecad.adapt_analysis`) and prints the history.
 
 ``mesh`` meshes the named sketch (Name or Label) through its anisomesh mesh object (created,
 and joined to the document's only FEM analysis, when the sketch has none), saves the document
@@ -25,13 +30,16 @@ import sys
 from dataclasses import replace
 from typing import List, Optional
 
+from . import cli_adapt
 from .locate import ensure_freecad
 
 #: option name -> MeshSettings field
 _OPTIONS = {"size_mode": str, "h1": float, "h2": float, "angle": float, "h1_expr": str,
             "h2_expr": str, "angle_expr": str, "bl_normal": float, "bl_growth": float,
             "bl_tangent": float, "min_angle": float, "gradation": float, "order": int,
-            "max_sites": int}
+            "max_sites": int, "bl_thickness": float, "curvature_per_turn": int, "region_size": float}
+#: option name -> MeshSettings field of comma-separated sketch geometry indices
+_GEOMETRY_OPTIONS = ("bl_geometry", "region_geometry")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -46,9 +54,11 @@ def _parser() -> argparse.ArgumentParser:
     for name, typ in _OPTIONS.items():
         m.add_argument("--" + name.replace("_", "-"), type=typ, dest=name,
                        help=f"MeshSettings.{name}")
-    m.add_argument("--bl-geometry", dest="bl_geometry", help="comma-separated sketch geometry indices")
+    for name in _GEOMETRY_OPTIONS:
+        m.add_argument("--" + name.replace("_", "-"), dest=name, help="comma-separated sketch geometry indices")
     e = sub.add_parser("example", help="mesh the built-in example sketch")
     e.add_argument("--out", default="out/freecad", help="output folder")
+    cli_adapt.add_parser(sub)
     return p
 
 
@@ -85,6 +95,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         if hasattr(stream, "reconfigure"):
             stream.reconfigure(errors="backslashreplace")
     ensure_freecad()
+    if args.command == "adapt":
+        return cli_adapt.run(args)
     import FreeCAD
     from ..__main__ import EXIT_INPUT, EXIT_OK, failure_code
     from ..errors import AnisomeshError
@@ -107,8 +119,9 @@ def main(argv: Optional[List[str]] = None) -> int:
             doc = FreeCAD.openDocument(os.path.abspath(args.document))
             obj = _mesh_object_of(_find_sketch(doc, args.sketch))
             given = {k: getattr(args, k) for k in _OPTIONS if getattr(args, k) is not None}
-            if args.bl_geometry is not None:
-                given["bl_geometry"] = [int(t) for t in args.bl_geometry.split(",") if t.strip()]
+            for name in _GEOMETRY_OPTIONS:
+                if getattr(args, name) is not None:
+                    given[name] = [int(t) for t in getattr(args, name).split(",") if t.strip()]
             apply_settings(obj, replace(settings_from(obj), **given))
             _mesh(obj, args.output)
             doc.recompute()

@@ -3,7 +3,6 @@
 # presses Mesh in the task panel, cancels a mesh, tries to close the dialog under a running
 # mesh, saves a screenshot and writes the findings as JSON to $ANISOMESH_GUI_RESULT.  Exits
 # FreeCAD when done.
-import json
 import os
 import sys
 import time
@@ -105,6 +104,13 @@ try:
     step("selected_bl_geometry", tp.form.blGeometry.text())
     tp.form.blGeometry.setText("")
     FreeCADGui.Selection.clearSelection()
+    # local sizes: curvature, a mesh region on the bottom edge (geometry 0), a layer thickness
+    tp.form.curvaturePerTurn.setValue(16)
+    tp.form.regionGeometry.setText("0")
+    tp.form.regionSize.setValue(1.0)
+    tp.form.blThickness.setValue(2.5)
+    s = tp.settings()
+    step("panel_local_sizes", [s.curvature_per_turn, s.region_geometry, s.region_size, s.bl_thickness])
     if mesh_too:
         step("mesh_started", tp.mesh())
         step("mesh_events", run_events(tp))
@@ -113,6 +119,8 @@ try:
         step("panel_results", tp.form.results.text())
         step("node_count", int(obj.NodeCount))
         step("femmesh_nodes", int(obj.FemMesh.NodeCount))
+        step("object_local_sizes", [int(obj.CurvatureElementsPerTurn), list(obj.RegionGeometry),
+                                    float(obj.RegionSize.Value)])
         # Cancel during a finer meshing: the previous mesh stays, the panel says why
         from PySide import QtCore
         tp.form.h1.setValue(0.6)
@@ -192,6 +200,6 @@ try:
 except Exception:  # report everything to the test
     result["error"] = traceback.format_exc()
 finally:
-    with open(out, "w", encoding="utf-8") as fh:
-        json.dump(result, fh, indent=1)
-    os._exit(0)
+    sys.path.insert(0, os.environ["ANISOMESH_TEST_DIR"])
+    from fc_gui import write_and_exit
+    write_and_exit(result, out)
