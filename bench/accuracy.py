@@ -19,8 +19,8 @@ balances the H1 seminorm error).  They run once per case (deterministic, like an
 their ratios are to the same better peer and to the one-shot exact-Hessian anisomesh row.
 
 ``python3 -m bench accuracy --out bench/results/accuracy [--counts 3000,6000,12000]
-[--functions atan_front,...] [--reps 3] [--meshers anisomesh-adaptive --merge] [--report-only]`` writes the suite's ``results.md``/``results.json``
-for those runs and ``accuracy.md``/``accuracy.json`` with the ratios.
+[--functions atan_front,...] [--reps 3] [--meshers anisomesh-adaptive --merge] [--report-only]``
+writes the suite's ``results.md``/``results.json`` for those runs and ``accuracy.md``/``accuracy.json`` with the ratios.
 """
 from __future__ import annotations
 

@@ -72,7 +72,7 @@ def test_reference_cases(name):
 def test_random_domains():
     """Seeded random star-shaped polygons with a hole and a random metric."""
     rng = np.random.default_rng(12345)
-    for k in range(4):
+    for _ in range(4):
         n = int(rng.integers(5, 10))
         ang = np.sort(rng.uniform(0, 2 * np.pi, n))
         rad = rng.uniform(0.7, 1.0, n)
@@ -138,7 +138,8 @@ def test_tria6_midnodes_on_curves():
 
 def test_bad_metric_is_reported():
     d = Domain(square())
-    bad = lambda xy: np.tile(np.array([[1.0, 2.0], [2.0, 1.0]]), (len(xy), 1, 1))
+    def bad(xy):
+        return np.tile(np.array([[1.0, 2.0], [2.0, 1.0]]), (len(xy), 1, 1))
     with pytest.raises(MetricError):
         anisomesh.generate(d, bad)
 

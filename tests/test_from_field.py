@@ -117,7 +117,8 @@ def test_options_clamp_sizes_and_cap_anisotropy(square):
     # L-infinity puts relatively more of the budget into the layer than L2
     inf = from_field(mesh.points, mesh.triangles, u, target=800, norm=math.inf)
     layer, flat = np.argmin(np.abs(u)), np.argmax(np.abs(u))
-    density = lambda m: np.sqrt(np.linalg.det(m.tensors))
+    def density(m):
+        return np.sqrt(np.linalg.det(m.tensors))
     assert density(inf)[layer] / density(inf)[flat] > density(free)[layer] / density(free)[flat]
 
 
@@ -128,7 +129,8 @@ def test_several_fields_are_intersected(square):
     both = from_field(p, mesh.triangles, np.stack([a, b], axis=1), target=1000)
     only_a = from_field(p, mesh.triangles, a, target=1000)
     # near the x-front the x-direction is fine, near the y-front the y-direction is
-    i, j = np.argmin(np.abs(p[:, 0] - 0.3) + np.abs(p[:, 1] - 0.2)), np.argmin(np.abs(p[:, 1] - 0.7) + np.abs(p[:, 0] - 0.8))
+    i = np.argmin(np.abs(p[:, 0] - 0.3) + np.abs(p[:, 1] - 0.2))
+    j = np.argmin(np.abs(p[:, 1] - 0.7) + np.abs(p[:, 0] - 0.8))
     assert both.tensors[i, 0, 0] > 10 * both.tensors[i, 1, 1]
     assert both.tensors[j, 1, 1] > 3 * both.tensors[j, 0, 0]
     assert only_a.tensors[j, 1, 1] < 2 * only_a.tensors[j, 0, 0]

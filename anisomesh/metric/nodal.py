@@ -86,7 +86,8 @@ class NodalMetric(Metric):
         """The metric :meth:`to_dict` wrote (the same arrays bit for bit, so it evaluates
         identically)."""
         if not isinstance(d, dict) or d.get("kind") != KIND:
-            raise MetricError(f"NodalMetric.from_dict: not a {KIND} dict (kind={d.get('kind') if isinstance(d, dict) else None!r})")
+            kind = d.get("kind") if isinstance(d, dict) else None
+            raise MetricError(f"NodalMetric.from_dict: not a {KIND} dict (kind={kind!r})")
         if d.get("version") != VERSION:
             raise MetricError(f"NodalMetric.from_dict: unsupported version {d.get('version')!r} (expected {VERSION})")
         abc = np.asarray(d["tensors"], dtype=float).reshape(-1, 3)

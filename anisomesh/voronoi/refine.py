@@ -127,7 +127,8 @@ class Refiner:
                                         "rounds": 0, "spared_splits": 0}
         self.small_angles = small_input_angles(domain, metric)         # exemptions
         # concentric shells also where the angle facing away from the domain is small
-        self.edges = CurveEdgeRegistry(domain.curves, (a.vertex for a in small_input_angles(domain, metric, outside=True)))
+        small = (a.vertex for a in small_input_angles(domain, metric, outside=True))
+        self.edges = CurveEdgeRegistry(domain.curves, small)
 
     # ----------------------------------------------------------------- helpers
     def _enter(self, before: Phase, after: Phase) -> None:
@@ -270,13 +271,13 @@ class Refiner:
         self.stats["fallback_vertices"] += len(bad)
         roots = voronoi_vertices_all_roots_batch(Pt[bad], Mt[bad])          # (k, 4, 2)
         tri = self.tri
-        P3, M3, O = Pt[bad], Mt[bad], opp[bad]
+        P3, M3, opp3 = Pt[bad], Mt[bad], opp[bad]
         finite = np.isfinite(roots).all(axis=2)                              # (k, 4)
         R = np.where(finite[..., None], roots, 0.0)
         rr = np.mean([dist2(R, P3[:, None, i], M3[:, None, i]) for i in range(3)], axis=0)  # (k, 4)
         intr = np.zeros(rr.shape, dtype=np.int64)
         for j in range(3):
-            w = O[:, j]
+            w = opp3[:, j]
             has = w >= 0
             wj = np.maximum(w, 0)
             d = dist2(R, tri.P[wj][:, None], tri.M[wj][:, None])
@@ -464,7 +465,7 @@ class Refiner:
         for _ in range(200):
             self.flip_pass()
             missing = [k for k, e in self.edges.items() if not self._edge_present(e)]
-            for k, e in self.edges.items():
+            for _, e in self.edges.items():
                 if self._edge_present(e):
                     for t in tri.triangles_of_edge(e.a, e.b):
                         tri.C[t, tri.edge_index(t, e.a, e.b)] = True

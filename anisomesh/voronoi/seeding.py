@@ -126,8 +126,8 @@ def _lattices(leaves: np.ndarray, M: np.ndarray, spacing: np.ndarray) -> np.ndar
     row = np.repeat(np.arange(len(ni)), ni)
     leaf = row_leaf[row]
     J = J_row[row]
-    I = i0[row] + np.arange(int(ni.sum())) - np.repeat(np.cumsum(ni) - ni, ni)
-    a, b = I + 0.5 * J, r3 * J
+    Ii = i0[row] + np.arange(int(ni.sum())) - np.repeat(np.cumsum(ni) - ni, ni)     # I of the text
+    a, b = Ii + 0.5 * J, r3 * J
     X = np.column_stack([Finv[leaf, 0, 0] * a + Finv[leaf, 0, 1] * b,
                          Finv[leaf, 1, 0] * a + Finv[leaf, 1, 1] * b])
     c, half = leaves[leaf, :2], leaves[leaf, 2]

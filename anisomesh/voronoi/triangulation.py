@@ -354,7 +354,8 @@ class DualTriangulation:
         A triangle joins when q is closer, in q's metric, to its Voronoi vertex than the
         vertex's owners are; the search never crosses curve edges (except ``removed_edge``,
         the curve edge being split; ``grow=False`` keeps just the seeds).  The cavity is then
-        enlarged until it is star-shaped from q.  Returns the cavity and its boundary edges ``(a, b, outer, curve_flag)``.
+        enlarged until it is star-shaped from q.  Returns the cavity and its boundary edges
+        ``(a, b, outer, curve_flag)``.
         Raises :class:`Deferred` when a needed triangle has no vertex yet and
         :class:`Blocked` when star-shape needs a curve edge removed.
         """

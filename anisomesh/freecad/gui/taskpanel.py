@@ -38,7 +38,7 @@ def geometry_list(text: str, what: str) -> list:
     try:
         return [int(t) for t in text.split(",") if t.strip()]
     except ValueError:
-        raise ValueError(f"{what} geometry must be integers separated by commas, got {text!r}")
+        raise ValueError(f"{what} geometry must be integers separated by commas, got {text!r}") from None
 
 
 class TaskPanel:
