@@ -197,6 +197,14 @@ def spike(x, y):
     return h, h, 0.0
 
 
+def local_spacing(g, pts):
+    """The larger side of the grid cell holding each point (the grid lines are graded)."""
+    def side(lines, t):
+        k = np.clip(np.searchsorted(lines, t) - 1, 0, len(lines) - 2)
+        return np.diff(lines)[k]
+    return np.maximum(side(g.xs, pts[:, 0]), side(g.ys, pts[:, 1]))
+
+
 def test_graded_bounds_growth_and_never_coarser():
     raw = am.from_sizes(spike)
     beta = 1.5
@@ -220,9 +228,11 @@ def test_graded_bounds_growth_and_never_coarser():
     h = 1 / np.sqrt(T.eig_bounds(G)[0])
     bound = 0.005 + np.log(beta) * np.maximum(r - 0.05, 0)
     far = r > 0.1
-    assert (h[far] <= bound[far] * 1.09 + 2 * g.spacing[0]).all()
-    # grid paths are never shorter than straight lines, so the bound is not undercut
-    assert (h[far] >= np.minimum(bound[far], 0.2) * 0.99).all()
+    assert (h[far] <= bound[far] * 1.09 + 2 * local_spacing(g, pts)[far]).all()
+    # grid paths are never shorter than straight lines, so the bound is not undercut, but
+    # for the log-bilinear interpolation between graded lines (a size growing linearly
+    # across a cell as long as itself is interpolated geometrically: up to about 6 % below)
+    assert (h[far] >= np.minimum(bound[far], 0.2) * 0.93).all()
     # and it does grow: far away it is not uniformly fine
     assert h[r > 0.4].min() > 0.1
 
@@ -237,13 +247,16 @@ def test_graded_clamps_and_accepts_bbox_object():
         am.graded(am.constant(1, 1), 1.5, (0, 0, 0, 1))
 
 
-def test_graded_speed_500_grid():
+def test_graded_grid_follows_the_sizes_not_the_box():
+    """A 0.005 spike in a 2.5 x 2.5 box: a uniform grid at the smallest size had 500 x 500
+    nodes; the graded lines are fine near the spike only."""
     raw = am.from_sizes(spike)
     start = time.perf_counter()
-    g = am.graded(raw, 1.5, (0.0, 0.0, 2.5, 2.5))   # h_min 0.005 -> about 500 x 500
+    g = am.graded(raw, 1.5, (0.0, 0.0, 2.5, 2.5))
     elapsed = time.perf_counter() - start
-    assert g.shape[0] * g.shape[1] >= 250_000
-    assert elapsed < 5.0   # ~0.15 s on the dev machine; generous for a loaded CI
+    assert g.shape[0] * g.shape[1] < 10_000
+    assert np.diff(g.xs).min() < 0.0051 and np.diff(g.xs).max() > 0.1
+    assert elapsed < 5.0   # ~0.05 s on the dev machine; generous for a loaded CI
 
 
 def test_graded_keep_directions_preserves_smallest_size():
@@ -254,7 +267,7 @@ def test_graded_keep_directions_preserves_smallest_size():
     raw = am.from_sizes(shock)
     full = am.graded(raw, 1.5, (0, 0, 1, 1))
     keep = am.graded(raw, 1.5, (0, 0, 1, 1), keep_directions=True)
-    assert keep.h_min == pytest.approx(0.005, rel=1e-6)
+    assert keep.h_min == pytest.approx(0.005, rel=1e-3)   # nodes near, not on, the shock
     assert full.h_min < 0.005   # intersections of rotated thin ellipses refine
     sq = box(0, 0, 1, 1)
     n_raw, n_full, n_keep = (am.expected_count(m, sq) for m in (raw, full, keep))

@@ -4,11 +4,16 @@ A unit equilateral triangle in the metric has area ``sqrt(3)/4`` in metric space
 area element ``dA`` has metric area ``sqrt(det M) dA``; so the integral is the number of
 unit triangles the metric asks for.
 
-Quadrature: per polygon, horizontal lines at the centres of ``n_y`` rows cut the polygon
-into intervals (exact even-odd crossings of the rings); each row is split into cells of a
-regular lattice, and each cell contributes ``f(centre of its inside part) * inside length *
-row height``.  The lattice is refined (doubling both directions) until two successive
-levels agree within ``rtol`` (2 %), starting from ``n`` cells across the longest side.
+Quadrature: per polygon, horizontal lines at the centres of rows cut the polygon into
+intervals (exact even-odd crossings of the rings); each row is split into cells, and each
+cell contributes ``f(centre of its inside part) * inside length * row height``.  Rows and
+cells follow the metric, not a uniform lattice: they lie between the lines of a graded
+metric's own grid (one metric unit apart, growing at the gradation rate away from fine
+sizes), or of lines placed the same way from a probe of the metric, merged with a few
+uniform intervals; the first level takes every k-th of these lines (about
+``START_LINES`` per axis), and the lines are doubled until two successive levels agree
+within ``rtol`` (2 %).  The work follows the number of lines, not the bounding box over the finest
+size: a 1e-7 layer along a wall takes about 70 rows.
 """
 from __future__ import annotations
 
@@ -59,8 +64,9 @@ def _row_intervals(edges: np.ndarray, ys: np.ndarray):
     return xc[:, :width]
 
 
-def _rows_integral(metric: MetricFn, edges: np.ndarray, ys: np.ndarray, cells: np.ndarray) -> float:
-    """Sum over rows ``ys`` of ``∫ sqrt(det M) dx`` along each row (unit row height)."""
+def _rows_integral(metric: MetricFn, edges: np.ndarray, ys: np.ndarray, heights: np.ndarray,
+                   cells: np.ndarray) -> float:
+    """Sum over rows ``ys`` of ``height * ∫ sqrt(det M) dx`` along each row."""
     xc = _row_intervals(edges, ys)
     if not xc.shape[1]:
         return 0.0
@@ -71,12 +77,13 @@ def _rows_integral(metric: MetricFn, edges: np.ndarray, ys: np.ndarray, cells: n
     starts = np.where(valid, starts, 0.0)
     ends = np.where(valid, ends, 0.0)
     step = max(1, CHUNK_ENTRIES // max(1, (len(cells) - 1) * m))
-    return sum(_cells_integral(metric, starts[k:k + step], ends[k:k + step], ys[k:k + step], cells)
+    return sum(_cells_integral(metric, starts[k:k + step], ends[k:k + step], ys[k:k + step],
+                               heights[k:k + step], cells)
                for k in range(0, len(ys), step))
 
 
 def _cells_integral(metric: MetricFn, starts: np.ndarray, ends: np.ndarray, ys: np.ndarray,
-                    cells: np.ndarray) -> float:
+                    heights: np.ndarray, cells: np.ndarray) -> float:
     """Quadrature over the lattice cells of rows ``ys`` clipped to their inside intervals."""
     lo = np.maximum(cells[None, :-1, None], starts[:, None, :])  # (R, C, K)
     hi = np.minimum(cells[None, 1:, None], ends[:, None, :])
@@ -89,55 +96,109 @@ def _cells_integral(metric: MetricFn, starts: np.ndarray, ends: np.ndarray, ys: 
     pts = np.column_stack([centre, ys[r]])
     M = check_metric(metric(pts), pts)
     density = np.sqrt(np.clip(M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0], 0.0, None))
-    return float((density * length[r, c]).sum())
+    return float((density * length[r, c] * heights[r]).sum())
 
 
 #: rows per chunk are chosen so that chunk arrays hold about this many entries (2 million
 #: made the metric's temporaries on a chunk 380 MB on a graded boundary layer, the peak of
 #: a whole meshing run; 200 thousand keeps them near 40 MB and was faster: 1.3 s, not 2.4 s)
 CHUNK_ENTRIES = 200_000
+#: growth rate (per unit length) of the spacing of the quadrature lines of a metric that has
+#: no grid of its own, away from the sizes its probe found
+LINE_RATE = 0.5
 
 
-def _polygon_integral(metric: MetricFn, poly, nx: int, ny: int) -> float:
-    xmin, ymin, xmax, ymax = poly.bounds
-    hy = (ymax - ymin) / ny
-    ys = ymin + (np.arange(ny) + 0.5) * hy
+def _subdivided(lines: np.ndarray, level: float) -> np.ndarray:
+    """``lines`` at ``level``: every ``1 / level``-th line (ends kept) for levels below 1,
+    every interval cut into ``level`` equal parts above."""
+    if level < 1:
+        stride = int(round(1 / level))
+        return np.unique(np.append(lines[::stride], lines[-1]))
+    parts = np.arange(int(level)) / int(level)
+    inner = lines[:-1, None] + np.diff(lines)[:, None] * parts[None, :]
+    return np.append(inner.ravel(), lines[-1])
+
+
+def _clipped(lines: np.ndarray, lo: float, hi: float, n: int) -> np.ndarray:
+    """The lines inside ``(lo, hi)``, merged with ``n`` uniform intervals over it, ends included."""
+    inside = lines[(lines > lo) & (lines < hi)]
+    return np.unique(np.concatenate([np.linspace(lo, hi, n + 1), inside]))
+
+
+def _polygon_integral(metric: MetricFn, poly, xs: np.ndarray, ys: np.ndarray) -> float:
+    """``∫ sqrt(det M) dA`` over ``poly``: cells between the lines ``xs``, rows between ``ys``."""
+    centres, heights = 0.5 * (ys[1:] + ys[:-1]), np.diff(ys)
     edges = _rings(poly)
-    cells = np.linspace(xmin, xmax, nx + 1)
     step = max(1, CHUNK_ENTRIES // len(edges))
-    total = sum(_rows_integral(metric, edges, ys[k:k + step], cells) for k in range(0, ny, step))
-    return total * hy
+    return sum(_rows_integral(metric, edges, centres[k:k + step], heights[k:k + step], xs)
+               for k in range(0, len(centres), step))
 
 
-def metric_area(metric: MetricFn, polygons: Sequence, level: int) -> float:
-    """``∫ sqrt(det M) dA`` over ``polygons`` on lattice ``level`` (cells ``level`` across
-    the longest side of each polygon's bounding box)."""
+def quadrature_lines(metric: MetricFn, box) -> tuple:
+    """Lines ``(xs, ys)`` over ``box`` that follow the metric's sizes: a graded metric's own
+    grid lines (its field is smooth between them), else lines one probed size apart along
+    each axis, the spacing let grow at ``LINE_RATE`` (:func:`~anisomesh.metric.lines.graded_lines`)."""
+    xs, ys = getattr(metric, "xs", None), getattr(metric, "ys", None)
+    if xs is not None and ys is not None:
+        return np.asarray(xs, float), np.asarray(ys, float)
+    from .gradation import SAMPLE_SIDE, _axis_spacings, _lattice
+    from .lines import graded_lines
+    xmin, ymin, xmax, ymax = box
+    px, py, probe = _lattice(xmin, ymin, xmax, ymax, SAMPLE_SIDE, SAMPLE_SIDE)
+    sx, sy = _axis_spacings(check_metric(metric(probe), probe), SAMPLE_SIDE)
+    return (graded_lines(px, sx, LINE_RATE, 1.0, MAX_LINES), graded_lines(py, sy, LINE_RATE, 1.0, MAX_LINES))
+
+
+#: lines per axis of the first quadrature level (every other line of a finer set is skipped
+#: until a level has about this many; the levels double from there)
+START_LINES = 64
+#: most quadrature lines per axis and polygon (a level's lines beyond it are not tried)
+MAX_LINES = 4096
+
+
+def metric_area(metric: MetricFn, polygons: Sequence, level: float, n: int = 16, lines=None) -> float:
+    """``∫ sqrt(det M) dA`` over ``polygons`` at subdivision ``level`` of the quadrature lines
+    (``lines`` = ``(xs, ys)``, by default :func:`quadrature_lines` over the polygons' bounds,
+    merged with ``n`` uniform intervals across each polygon's box)."""
+    polygons = [p for p in polygons if p.bounds[2] > p.bounds[0] and p.bounds[3] > p.bounds[1]]
+    if not polygons:
+        return 0.0
+    if lines is None:
+        b = np.array([p.bounds for p in polygons])
+        lines = quadrature_lines(metric, (b[:, 0].min(), b[:, 1].min(), b[:, 2].max(), b[:, 3].max()))
     total = 0.0
     for poly in polygons:
         xmin, ymin, xmax, ymax = poly.bounds
-        w, h = xmax - xmin, ymax - ymin
-        if w <= 0 or h <= 0:
-            continue
-        side = max(w, h)
-        total += _polygon_integral(metric, poly, max(1, int(np.ceil(level * w / side))),
-                                   max(1, int(np.ceil(level * h / side))))
+        xs = _subdivided(_clipped(lines[0], xmin, xmax, n), level)
+        ys = _subdivided(_clipped(lines[1], ymin, ymax, n), level)
+        total += _polygon_integral(metric, poly, xs, ys)
     return total
 
 
-def expected_count(metric: MetricFn, domain_or_polygons, n: int = 64, rtol: float = 0.02,
-                   max_n: int = 2048) -> float:
+def expected_count(metric: MetricFn, domain_or_polygons, n: int = 16, rtol: float = 0.02,
+                   max_n: int = MAX_LINES) -> float:
     """Number of unit triangles ``metric`` asks for over the domain's regions.
 
     ``domain_or_polygons``: a Domain (its ``.regions``), a shapely (Multi)Polygon or an
-    iterable of them.  Starts with ``n`` cells across each polygon and doubles until two
-    levels agree within ``rtol``, or ``max_n`` is reached (then the finest value is returned).
+    iterable of them.  The quadrature follows the metric (:func:`quadrature_lines`, merged
+    with ``n`` uniform intervals per polygon), from about ``START_LINES`` of them per axis;
+    the lines double until two levels agree within ``rtol``, or until a level would pass
+    ``max_n`` lines per axis (then the finest value is returned).
     """
     polys = _polygons_of(domain_or_polygons)
-    level = max(4, int(n))
-    prev = metric_area(metric, polys, level)
-    while level < max_n:
+    valid = [p for p in polys if p.bounds[2] > p.bounds[0] and p.bounds[3] > p.bounds[1]]
+    if not valid:
+        return 0.0
+    b = np.array([p.bounds for p in valid])
+    lines = quadrature_lines(metric, (b[:, 0].min(), b[:, 1].min(), b[:, 2].max(), b[:, 3].max()))
+    widest = max(len(lines[0]), len(lines[1])) + n
+    level = 1.0
+    while level * widest > 2 * START_LINES:   # start from about START_LINES lines per axis
+        level /= 2
+    prev = metric_area(metric, valid, level, n, lines)
+    while 2 * level * widest <= max(max_n, 2 * widest):
         level *= 2
-        cur = metric_area(metric, polys, level)
+        cur = metric_area(metric, valid, level, n, lines)
         if abs(cur - prev) <= rtol * max(abs(cur), 1e-300):
             prev = cur
             break

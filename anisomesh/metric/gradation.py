@@ -23,45 +23,54 @@ to the grown metric's value along that eigenvector (shock: about 640, smallest s
 unchanged); the growth bound then holds along the principal directions only, and the sweeps
 converge slowly (they usually stop at ``max_passes``).
 
-Computation: the input metric is sampled on a regular background grid over ``bounds``;
-the constraint is propagated between the 8 grid neighbours by directional sweeps (for each
+Computation: the input metric is sampled on a ``SAMPLE_SIDE`` x ``SAMPLE_SIDE`` probe over
+``bounds``; each probe column asks for an x spacing of one metric unit along x
+(``min 1 / sqrt(M_xx)`` over the column), each probe row for a y spacing (``1 / sqrt(M_yy)``).
+The grid lines follow these spacings, let grow at the gradation rate ``ln beta`` away from
+the fine ones (:func:`~anisomesh.metric.lines.graded_lines`): a rectilinear grid whose lines
+are dense only across the fine parts of the field, so its size follows the sizes asked for,
+not the bounding box over the finest size (a 1e-7 layer along a wall of the unit square:
+82 x 22 nodes instead of the 1 M-node cap; ``shock``: 125 x 83 instead of 201 x 201).  A thin
+layer oblique to both axes still needs fine lines in both (its box over its thickness).
+The constraint is propagated between the 8 grid neighbours by directional sweeps (for each
 of the 8 neighbour offsets, one sweep through the grid in that direction, a whole
 column/row at a time, vectorised), repeated until a pass changes no node (at most
 ``max_passes``).  A line is relaxed again only when the line it is relaxed from has changed
-since (see ``_Sweeps``), so a pass after the first
-costs about as much as the changes it makes.  Grid spacing: the smallest size found by
-sampling the metric on a 200 x 200 lattice (and the metric's own ``h_min`` when it has
-one), enlarged when needed to keep the grid at or below ``max_nodes`` (default 1 M nodes).
-Measured (``graded``, beta 1.3, best of 3): ``shock_fine`` 1001 x 999, 2 passes, 0.53 s
-(sampling and checking the metric, and the logs, about 0.26 s; the second pass about 0.01 s);
-``shock(scale=3)`` 601 x 601, 5 passes, 0.41 s; ``boundary_layer_hole`` 401 x 201, 9 passes,
-0.40 s; with ``keep_directions``, ``shock(scale=3)`` 10 passes (the ``max_passes`` cap: that
-reduction still changes about 190 lines per pass after 30), 0.56 s (sweeping every line
-of strided columns, as before: 1.4 s, 1.1 s, 0.75 s and 4.2 s).
+since (see ``_Sweeps``), so a pass after the first costs about as much as the changes it
+makes.  ``max_nodes`` (default 1 M) caps the grid: beyond it every line spacing is widened
+by the same factor (``coarsened``), and between nodes the field can then be coarser than the
+input.  The metric's own ``h_min`` estimate is not used for the grid (it has no direction).
+
+What is guaranteed (``keep_directions=False``, converged): along every edge of the 8-neighbour
+grid, both ways, ``grow(M_j, x_i - x_j) <= (1 + CHANGE_RTOL) M_i``; hence the smallest size is
+``ln beta``-Lipschitz along grid paths (``h_min(x_i) <= h_min(x_j) + ln(beta) * path length``).
 Between nodes the graded tensors are interpolated bilinearly in log-Euclidean space
-(``exp`` of interpolated ``log M``), which keeps the field as smooth as the grid made it.
-Intersecting the result with the raw metric at the query point as well (tried) brought back
-the raw metric's sharp minima between nodes and broke the gradation bound (shock: up to 3x
-per unit length), so the graded field is never coarser than the input at the grid nodes and,
-between them, only within the half-cell interpolation.  Points outside ``bounds`` are
-clamped onto it.
+(``exp`` of interpolated ``log M``), which keeps the field as smooth as the grid made it;
+``tests/test_gradation.py`` measures what holds between random points (the smallest size
+Lipschitz within 10 %, the full bound within 1.3x in squared length for points half a metric
+unit apart).  Intersecting the result with the raw metric at the query point as well (tried)
+brought back the raw metric's sharp minima between nodes and broke the gradation bound
+(shock: up to 3x per unit length), so the graded field is never coarser than the input at
+the grid nodes and, between them, only within the half-cell interpolation.  Points outside
+``bounds`` are clamped onto it.
 """
 from __future__ import annotations
 
 import time
-from typing import Sequence, Union
+from typing import Sequence, Tuple, Union
 
 import numpy as np
 
 from ..errors import MetricError
 from .check import check_metric
+from .lines import graded_lines, lines_needed
 from .fields import Metric, MetricFn, as_metric
 from .tensors import eig_abc, intersect_abc, join, spectral_abc, split
 
 #: side of the sampling lattice used to find the metric's smallest size
 SAMPLE_SIDE = 200
-#: grid nodes per smallest size (2 was measured too: 2.3-2.8x slower on shock and
-#: boundary_layer_hole, expected counts 1-4% higher, meshes of the same quality)
+#: grid lines per spacing asked for (2 was measured on the uniform grid: 2.3-2.8x slower on
+#: shock and boundary_layer_hole, expected counts 1-4% higher, meshes of the same quality)
 GRID_REFINE = 1.0
 #: a node is updated when grow(B) exceeds A by more than a factor 1 + CHANGE_RTOL in some
 #: direction (squared metric length)
@@ -89,15 +98,16 @@ def _lattice(xmin, ymin, xmax, ymax, nx, ny):
 
 def _grown(sa, sb, sc, vx, vy, log_beta):
     """``grow(source, v) = source / (1 + ln(beta) |v|_source)^2`` for sources ``(sa, sb, sc)``
-    (arrays of any common shape) and the vector ``v = (vx, vy)``.  Along the axes (row and
-    column sweeps) ``|v|_S`` takes a single ``sqrt``; the temporaries are updated in place
-    (this and :func:`_changes` are the hot loop: numpy's per-call overhead dominates)."""
-    if vx == 0.0:
-        d = np.sqrt(sc)
-        d *= log_beta * abs(vy)
-    elif vy == 0.0:
+    (arrays of any common shape) and the vector ``v = (vx, vy)`` (``vx`` a number, ``vy`` a
+    number or an array of the sources' shape).  Along the axes (row and column sweeps)
+    ``|v|_S`` takes a single ``sqrt``; the temporaries are updated in place (this and
+    :func:`_changes` are the hot loop: numpy's per-call overhead dominates)."""
+    if np.isscalar(vy) and vy == 0.0:
         d = np.sqrt(sa)
         d *= log_beta * abs(vx)
+    elif vx == 0.0:
+        d = np.sqrt(sc)
+        d *= log_beta * np.abs(vy)
     else:
         d = sa * (vx * vx)
         d += sb * (2.0 * vx * vy)
@@ -189,10 +199,10 @@ class _Sweeps:
     relaxed only when its source was modified after that, so a pass that only confirms
     convergence costs next to nothing."""
 
-    def __init__(self, A, B, C, hx, hy, log_beta, keep_directions):
+    def __init__(self, A, B, C, xs, ys, log_beta, keep_directions):
         self.rows = (A, B, C)
         self.cols = tuple(np.ascontiguousarray(X.T) for X in self.rows)
-        self.hx, self.hy = hx, hy
+        self.xs, self.ys = np.asarray(xs, float), np.asarray(ys, float)
         self.log_beta = log_beta
         self.keep_directions = keep_directions
         ny, nx = A.shape
@@ -212,7 +222,9 @@ class _Sweeps:
         n_lines, n = lines[0].shape
         tgt = slice(max(0, -shift), n - max(0, shift))
         src = slice(max(0, shift), n - max(0, -shift))
-        vx, vy = -dj * self.hx, -di * self.hy  # x_i - x_j
+        # x_i - x_j: across the lines one spacing per line pair, along them one per node
+        across = self.xs if dj != 0 else self.ys
+        along = self.ys[tgt] - self.ys[src] if shift else 0.0
         order = range(1, n_lines) if step < 0 else range(n_lines - 2, -1, -1)
         changed = 0
         for k in order:
@@ -220,6 +232,8 @@ class _Sweeps:
                 continue
             self.clock += 1
             done[k] = self.clock
+            gap = across[k] - across[k + step]
+            vx, vy = (gap, along) if dj != 0 else (0.0, gap)
             idx = _relax(*(X[k, tgt] for X in lines), *(X[k + step, src] for X in lines),
                          vx, vy, self.log_beta, self.keep_directions)
             if idx is None:
@@ -231,9 +245,19 @@ class _Sweeps:
         return changed
 
 
+def _axis_spacings(M: np.ndarray, side: int) -> Tuple[np.ndarray, np.ndarray]:
+    """Spacings the probe tensors ``M`` (``side * side`` of them, rows along x) ask for along
+    x at each probe column and along y at each probe row: the smallest ``1 / sqrt(M_xx)``
+    over the column and ``1 / sqrt(M_yy)`` over the row (one metric unit along the axis)."""
+    a = M[:, 0, 0].reshape(side, side)
+    c = M[:, 1, 1].reshape(side, side)
+    return 1.0 / np.sqrt(a.max(axis=0)), 1.0 / np.sqrt(c.max(axis=1))
+
+
 class Graded(Metric):
-    """See :func:`graded`.  Attributes: ``shape`` (ny, nx) of the grid, ``spacing``
-    (hx, hy), ``passes`` run, ``seconds`` spent, ``h_min``/``h_max`` of the graded grid."""
+    """See :func:`graded`.  Attributes: ``xs``, ``ys`` (the grid lines), ``shape`` (ny, nx)
+    of the grid, ``passes`` run, ``coarsened`` (the factor by which ``max_nodes`` widened the
+    lines; 1 when it did not), ``seconds`` spent, ``h_min``/``h_max`` of the graded grid."""
 
     def __init__(self, metric: MetricFn, beta: float, bounds: Bounds,
                  max_nodes: int = 1_000_000, max_passes: int = 10, keep_directions: bool = False):
@@ -246,22 +270,21 @@ class Graded(Metric):
         self.keep_directions = bool(keep_directions)
         self.bounds = _bounds_of(bounds)
         xmin, ymin, xmax, ymax = self.bounds
-        w, h = xmax - xmin, ymax - ymin
-        # smallest size, by sampling (and the metric's own estimate)
-        _, _, probe = _lattice(xmin, ymin, xmax, ymax, SAMPLE_SIDE, SAMPLE_SIDE)
-        lam_max = eig_abc(*split(check_metric(self.raw(probe), probe)))[0]
-        h_ref = float(1.0 / np.sqrt(lam_max.max()))
-        if self.raw.h_min is not None:
-            h_ref = min(h_ref, float(self.raw.h_min))
-        spacing = max(h_ref / GRID_REFINE, np.sqrt(w * h / max(4, int(max_nodes))))
-        nx = int(min(max(2, np.ceil(w / spacing) + 1), max(2, max_nodes // 2)))
-        ny = int(max(2, min(np.ceil(h / spacing) + 1, max_nodes // nx)))
-        self.xs, self.ys, nodes = _lattice(xmin, ymin, xmax, ymax, nx, ny)
-        self.shape = (ny, nx)
-        self.spacing = (w / (nx - 1), h / (ny - 1))
-        A, B, C = (v.reshape(ny, nx).copy() for v in split(check_metric(self.raw(nodes), nodes)))
         log_beta = np.log(beta)
-        sweeps = _Sweeps(A, B, C, *self.spacing, log_beta, self.keep_directions)
+        # the spacings asked for along each axis, by sampling
+        px, py, probe = _lattice(xmin, ymin, xmax, ymax, SAMPLE_SIDE, SAMPLE_SIDE)
+        sx, sy = _axis_spacings(check_metric(self.raw(probe), probe), SAMPLE_SIDE)
+        budget = max(4, int(max_nodes))
+        need = (lines_needed(px, sx, log_beta) / GRID_REFINE + 2) * (lines_needed(py, sy, log_beta) / GRID_REFINE + 2)
+        self.coarsened = max(1.0, np.sqrt(need / budget))
+        refine = GRID_REFINE * self.coarsened
+        self.xs = graded_lines(px, sx, log_beta, refine, budget // 2)
+        self.ys = graded_lines(py, sy, log_beta, refine, budget // len(self.xs))
+        X, Y = np.meshgrid(self.xs, self.ys)  # (ny, nx): row = y index, column = x index
+        nodes = np.column_stack([X.ravel(), Y.ravel()])
+        ny, nx = self.shape = (len(self.ys), len(self.xs))
+        A, B, C = (v.reshape(ny, nx).copy() for v in split(check_metric(self.raw(nodes), nodes)))
+        sweeps = _Sweeps(A, B, C, self.xs, self.ys, log_beta, self.keep_directions)
         self.passes = 0
         for _ in range(max_passes):
             self.passes += 1
@@ -281,14 +304,13 @@ class Graded(Metric):
         return join(*spectral_abc(*self._log, np.exp))
 
     def _eval(self, pts: np.ndarray) -> np.ndarray:
-        xmin, ymin, xmax, ymax = self.bounds
-        ny, nx = self.shape
-        hx, hy = self.spacing
-        fx = (np.clip(pts[:, 0], xmin, xmax) - xmin) / hx
-        fy = (np.clip(pts[:, 1], ymin, ymax) - ymin) / hy
-        i = np.clip(np.floor(fy).astype(np.int64), 0, ny - 2)
-        j = np.clip(np.floor(fx).astype(np.int64), 0, nx - 2)
-        u, v = fx - j, fy - i
+        xs, ys = self.xs, self.ys
+        x = np.clip(pts[:, 0], xs[0], xs[-1])
+        y = np.clip(pts[:, 1], ys[0], ys[-1])
+        j = np.clip(np.searchsorted(xs, x, side="right") - 1, 0, len(xs) - 2)
+        i = np.clip(np.searchsorted(ys, y, side="right") - 1, 0, len(ys) - 2)
+        u = (x - xs[j]) / (xs[j + 1] - xs[j])
+        v = (y - ys[i]) / (ys[i + 1] - ys[i])
         w00, w01, w10, w11 = (1 - u) * (1 - v), u * (1 - v), (1 - u) * v, u * v
         comps = [L[i, j] * w00 + L[i, j + 1] * w01 + L[i + 1, j] * w10 + L[i + 1, j + 1] * w11
                  for L in self._log]
