@@ -156,10 +156,13 @@ def generate(domain, metric, min_angle: float = MIN_ANGLE, gradation: Optional[f
     check_metric(np.asarray(metric(samples), dtype=float), samples)
     field = _clamped(metric, h_min, h_max)
     check_vanishing(field, samples, domain.bbox, MIN_SIZE * domain.size, describe=metric)
+    timings["check_s"] = time.perf_counter() - t0
     if gradation is not None and not isinstance(field, Constant):  # a constant needs no grading
         field = graded(field, gradation, domain.bbox)
-    timings["grade_s"] = time.perf_counter() - t0
+    timings["grade_s"] = time.perf_counter() - t0 - timings["check_s"]
+    t_count = time.perf_counter()
     expected = float(expected_count(field, domain))
+    timings["count_s"] = time.perf_counter() - t_count
     if not np.isfinite(expected):
         raise MetricError("the metric's expected element count is not finite")
     if expected / 2.0 > max_sites:

@@ -41,6 +41,20 @@ MAIN_COLS = [
 ]
 
 
+#: the stages of ``anisomesh.generate`` in its ``mesh.stats`` (seconds), in pipeline order
+STAGES = (("check_s", "check metric"), ("grade_s", "grade"), ("count_s", "count"),
+          ("initial_s", "seed + initial dual"), ("refine_s", "refine"))
+
+
+def _stages(record: Dict) -> str:
+    """Where a mesher's last run spent its time, by stage (for meshers that report stages)."""
+    stats = (record.get("info") or {}).get("stats") or {}
+    parts = [f"{label} {stats[key]:.3f}" for key, label in STAGES if key in stats]
+    if not parts or not record.get("ok"):
+        return ""
+    return f"{record['mesher']} stages of the last run (s): " + ", ".join(parts) + "\n"
+
+
 def markdown(records: List[Dict], meta: Dict) -> str:
     """The results as markdown tables (cases in run order)."""
     out = [f"Run: `{meta['command']}` on {meta['machine']}, {meta['when']}; time = median of "
@@ -61,6 +75,7 @@ def markdown(records: List[Dict], meta: Dict) -> str:
                 continue
             out.append("| " + " | ".join(_f(r.get(k), f) for k, _, f in MAIN_COLS) + " |")
         out.append("")
+        out += [stages for stages in map(_stages, rows) if stages]
     interp = [r for r in records if r.get("interp") and r.get("ok")]
     if interp:
         out += ["**Accuracy per node** (P1 interpolation of analytic functions, metric from the exact "
