@@ -69,6 +69,9 @@ from .tensors import eig_abc, intersect_abc, join, spectral_abc, split
 
 #: side of the sampling lattice used to find the metric's smallest size
 SAMPLE_SIDE = 200
+#: anisotropy-weighted turn between neighbouring probes, ``(ratio - 1) |sin(angle change)|``,
+#: above which the lines are as dense as the finest size in both directions
+TURNING = 0.2
 #: grid lines per spacing asked for (2 was measured on the uniform grid: 2.3-2.8x slower on
 #: shock and boundary_layer_hole, expected counts 1-4% higher, meshes of the same quality)
 GRID_REFINE = 1.0
@@ -245,13 +248,40 @@ class _Sweeps:
         return changed
 
 
+def _turning(a: np.ndarray, b: np.ndarray, c: np.ndarray, axis: int) -> np.ndarray:
+    """Whether each probe tensor's direction turns, against a neighbour along ``axis`` of the
+    probe lattice, by much relative to its anisotropy: ``(ratio - 1) |sin(angle change)|``
+    above ``TURNING`` (an isotropic tensor has no direction to turn)."""
+    lam_max, lam_min, theta = eig_abc(a, b, c)
+    ratio = np.sqrt(lam_max / lam_min)
+    turn = np.abs(np.sin(np.diff(theta, axis=axis)))
+    weight = np.minimum(np.delete(ratio, 0, axis=axis), np.delete(ratio, -1, axis=axis)) - 1.0
+    step = weight * turn > TURNING
+    out = np.zeros(a.shape, bool)
+    lo = [slice(None)] * 2
+    hi = [slice(None)] * 2
+    lo[axis], hi[axis] = slice(None, -1), slice(1, None)
+    out[tuple(lo)] |= step
+    out[tuple(hi)] |= step
+    return out
+
+
 def _axis_spacings(M: np.ndarray, side: int) -> Tuple[np.ndarray, np.ndarray]:
     """Spacings the probe tensors ``M`` (``side * side`` of them, rows along x) ask for along
-    x at each probe column and along y at each probe row: the smallest ``1 / sqrt(M_xx)``
-    over the column and ``1 / sqrt(M_yy)`` over the row (one metric unit along the axis)."""
-    a = M[:, 0, 0].reshape(side, side)
-    c = M[:, 1, 1].reshape(side, side)
-    return 1.0 / np.sqrt(a.max(axis=0)), 1.0 / np.sqrt(c.max(axis=1))
+    x at each probe column and along y at each probe row: the smallest over the column
+    (row) of one metric unit along the axis, ``1 / sqrt(M_xx)`` (``1 / sqrt(M_yy)``), or of
+    the smallest size ``1 / sqrt(lam_max)`` where the tensors turn along that axis.
+
+    Long steps between thin tensors of different directions make their intersections
+    needlessly fine (``boundary_layer_hole``: cells as long as 0.05 along the circle made the
+    expected count 8 % higher than the uniform grid's 0.01), so where the field turns the
+    lines are as dense as its finest size; a layer along a straight wall does not turn, and
+    keeps lines one tangential size apart along it."""
+    a, b, c = (x.reshape(side, side) for x in split(M))
+    finest = eig_abc(a, b, c)[0]
+    along_x = np.where(_turning(a, b, c, axis=1), finest, a)
+    along_y = np.where(_turning(a, b, c, axis=0), finest, c)
+    return 1.0 / np.sqrt(along_x.max(axis=0)), 1.0 / np.sqrt(along_y.max(axis=1))
 
 
 class Graded(Metric):
