@@ -162,7 +162,7 @@ def test_bound_holds_on_every_grid_edge(graded_shock):
         Mt, Ms = M[ti, tj].reshape(-1, 2, 2), M[si, sj].reshape(-1, 2, 2)
         v = (P[ti, tj] - P[si, sj]).reshape(-1, 2)
         worst = max(worst, float(_gain(Mt, _grown(Ms, v, 1.3)).max()))
-    assert worst <= 1.0 + 1e-5
+    assert worst <= 1.0 + 1.01 * G.CHANGE_RTOL
 
 
 def test_bound_between_random_points(graded_shock):
