@@ -30,7 +30,8 @@ SUBSET = (
 #: merged after the campaign's full run) finds encroached: a node owns a sliver of a curve
 #: edge between the engine's 15 sample points.  An engine defect (issue 13: one exact engine
 #: encroachment predicate); strict, so that fixing it turns these into failures to move.
-ENCROACHED = (34, 39, 41, 44, 140, 215, 249)
+#: (Seed 41 meshes unencroached on the graded-lines gradation's field, and left the list.)
+ENCROACHED = (34, 39, 44, 140, 215, 249)
 
 
 def test_subset_covers_every_category():
