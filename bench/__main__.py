@@ -6,7 +6,10 @@
 runs the accuracy study (``bench.accuracy``: the Hessian cases at several counts, ratios to
 the best peer); ``python3 -m bench profile CASE [--out FILE] [--lines]`` profiles ``anisomesh.generate`` on one
 case with cProfile (top functions by cumulative and own time), or with line_profiler on the
-functions cProfile ranks highest (``--lines``).
+functions cProfile ranks highest (``--lines``);
+``/usr/bin/python3 -m bench fem [--out bench/results/fem] [--problems P,Q] [--settings S,T]
+[--redo-reference] [--max-nodes N] [--report-only]`` runs the FEM accuracy bench
+(``bench.fem``: FreeCAD FEM + CalculiX, nodes needed per peak-stress error) under FreeCAD's Python.
 """
 from __future__ import annotations
 
@@ -39,7 +42,19 @@ def main(argv=None) -> int:
     p.add_argument("--out", default=None, help="write the profile text here")
     p.add_argument("--lines", action="store_true", help="line_profiler on the top functions")
     p.add_argument("--quick", action="store_true")
+    fem = sub.add_parser("fem", help="FEM accuracy per node (FreeCAD FEM + CalculiX; FreeCAD's Python)")
+    fem.add_argument("--out", default="bench/results/fem")
+    fem.add_argument("--problems", help="comma-separated problems of bench.fem.problems (default: all)")
+    fem.add_argument("--settings", help="comma-separated mesher settings of bench.fem.meshers (default: all)")
+    fem.add_argument("--ccx", default=None, help="CalculiX executable (default: ccx on PATH)")
+    fem.add_argument("--redo-reference", action="store_true", help="solve the references again")
+    fem.add_argument("--max-nodes", type=int, default=None, help="largest mesh of a series (default 60000)")
+    fem.add_argument("--report-only", action="store_true", help="rewrite fem.md from fem.json")
     a = ap.parse_args(argv)
+    if a.cmd == "fem":
+        from .fem.cli import main as fem_main
+
+        return fem_main(a)
     if a.cmd == "run":
         from .run import run_suite
 

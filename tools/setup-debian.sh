@@ -2,7 +2,7 @@
 # Installs the Debian packages anisomesh's two commands need, on Debian 12 (FreeCAD 0.20) and
 # Debian 13 (FreeCAD 1.0), run as root from a stock system; `make example` and `make test` call it.
 #
-#   tools/setup-debian.sh
+#   tools/setup-debian.sh [--fem-bench]
 #
 # Debian's own Python and FreeCAD run the FreeCAD tier; the core tier runs in a virtual
 # environment made from that Python (the Makefile makes it), so no pip ever touches the system.
@@ -17,6 +17,11 @@ PACKAGES="ca-certificates python3 python3-venv freecad-python3 xvfb xauth python
 python3-matplotlib python3-pytest
 libglu1-mesa libxcursor1 libxfixes3 libxinerama1"
 # (the last line: libraries the benchmark's gmsh wheel links that FreeCAD's packages do not bring)
+# `tools/setup-debian.sh --fem-bench` also installs Debian's gmsh binary, which only the FEM bench
+# (`python3 -m bench fem`: FreeCAD's own Gmsh mesh object) needs; no test tier does.
+if [ "${1:-}" = "--fem-bench" ]; then
+    PACKAGES="$PACKAGES gmsh"
+fi
 #: what Debian 12's ccx 2.20 links against that Debian 13 still ships
 CCX_RUNTIME="libgfortran5 libblas3 liblapack3 libgomp1"
 #: Debian 12 packages unpacked into .deps/calculix on a system without calculix-ccx
