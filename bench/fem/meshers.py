@@ -110,7 +110,9 @@ def mesh_anisomesh(doc, sketch, p: Problem, **options) -> Meshed:
     report = verify(result.mesh, build_domain(result.sketch_geometry), result.mesh.metric,
                     min_angle=result.settings.min_angle)
     if not report.ok:
-        raise ValueError(f"anisomesh mesh of {p.name} fails verify: {report}")
+        first = report.failures[0].message if report.failures else ""
+        raise ValueError(f"anisomesh mesh of {p.name} fails verify: "
+                         + ", ".join(f"{check} x{n}" for check, n in report.counts.items()) + f" ({first})")
     figures = {k: report.figures[k] for k in ("triangles", "points", "angle_min") if k in report.figures}
     return Meshed(mesh, mesh.Shape, int(mesh.FemMesh.NodeCount), float(result.seconds), figures)
 

@@ -90,7 +90,9 @@ def series_tables(data: Dict) -> List[str]:
         for k, series in e["series"].items():
             for r in series:
                 if "failed" in r:
-                    out.append(f"| {_label(k)} | {r['size']} | failed: {r['failed'][:120]} | | | | |")
+                    reason = r["failed"].splitlines()[0][:160]
+                    out.append(f"| {_label(k)} | {SETTINGS[k].describe(tuple(r['size'])) if k in SETTINGS else r['size']}"
+                               f" | failed: {reason} | | | | |")
                     continue
                 out.append(f"| {_label(k)} | {r['describe']} | {r['nodes']} | {r['peak']:.3f} | "
                            f"{100 * r['error']:.3f}% | {r['mesh_seconds']:.1f} | {r['solve_seconds']:.0f} |")

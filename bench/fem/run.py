@@ -32,6 +32,7 @@ REFERENCE_SHARE = 0.2
 STOP_ERROR = 0.0025
 TARGET = 0.005
 MAX_NODES = 60000
+MAX_FAILURES = 2
 
 
 def reference_sizes(p: Problem, levels: int = REFERENCE_LEVELS) -> List[tuple]:
@@ -85,15 +86,21 @@ def run_reference(p: Problem, ccx: str, work: str, log: Callable) -> Dict:
 
 def run_series(p: Problem, setting: Setting, reference: float, ccx: str, work: str,
                max_nodes: int, log: Callable) -> List[Dict]:
-    """``setting``'s series on ``p`` (coarse to fine, stopping by :func:`series_done`)."""
+    """``setting``'s series on ``p`` (coarse to fine, stopping by :func:`series_done`).
+
+    A size whose mesh or solve fails (say, an anisomesh mesh that fails ``verify``) is
+    recorded with the reason and skipped; :data:`MAX_FAILURES` failures in a row end the series.
+    """
     records: List[Dict] = []
     for size in setting.sizes(p):
         try:
             rec = solve_once(p, setting.make, size, ccx, work)
-        except Exception as exc:            # a failed mesh or solve ends the series, recorded
+        except Exception as exc:            # recorded in the JSON and the report
             records.append({"size": list(size), "failed": f"{type(exc).__name__}: {exc}"})
             log(f"  {setting.name} {setting.describe(size)}: FAILED {exc}")
-            break
+            if all("failed" in r for r in records[-MAX_FAILURES:]) and len(records) >= MAX_FAILURES:
+                break
+            continue
         rec["error"] = errors([rec["peak"]], reference)[0]
         rec["describe"] = setting.describe(size)
         records.append(rec)
