@@ -90,9 +90,8 @@ def series_tables(data: Dict) -> List[str]:
         for k, series in e["series"].items():
             for r in series:
                 if "failed" in r:
-                    reason = r["failed"].splitlines()[0][:160]
-                    out.append(f"| {_label(k)} | {SETTINGS[k].describe(tuple(r['size'])) if k in SETTINGS else r['size']}"
-                               f" | failed: {reason} | | | | |")
+                    sizes = SETTINGS[k].describe(tuple(r["size"])) if k in SETTINGS else r["size"]
+                    out.append(f"| {_label(k)} | {sizes} | failed: {r['failed'].splitlines()[0][:160]} | | | | |")
                     continue
                 out.append(f"| {_label(k)} | {r['describe']} | {r['nodes']} | {r['peak']:.3f} | "
                            f"{100 * r['error']:.3f}% | {r['mesh_seconds']:.1f} | {r['solve_seconds']:.0f} |")

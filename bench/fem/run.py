@@ -2,12 +2,12 @@
 
 ``run_bench(out, problems, settings, ccx)`` solves, per problem, the reference refinement
 sequence (FreeCAD's Gmsh with a mesh region on the feature, both sizes shrunk by
-:data:`REFERENCE_RATIO` per level: :data:`REFERENCE_LEVELS` levels) and then each setting's series of :mod:`bench.fem.meshers`
-from coarse to fine, stopping a series early once it is converged past the 0.5% target
-(:func:`series_done`) or the next mesh would pass ``max_nodes``.  Every solve gets a fresh
-document.  Each problem has its own ``out/<problem>.json``, rewritten after every series and
-keeping the settings not run this time, so problems can run in parallel processes and a run
-can add one setting later (``--settings``); :func:`load_all` joins them.
+:data:`REFERENCE_RATIO` per level: :data:`REFERENCE_LEVELS` levels) and then each setting's
+series of :mod:`bench.fem.meshers` from coarse to fine, stopping a series early once it is
+converged past the 0.5% target (:func:`series_done`) or the next mesh would pass ``max_nodes``.
+Every solve gets a fresh document.  Each problem has its own ``out/<problem>.json``, rewritten
+after every series and keeping the settings not run this time, so problems can run in parallel
+processes and a run can add one setting later (``--settings``); :func:`load_all` joins them.
 """
 from __future__ import annotations
 
@@ -28,8 +28,8 @@ REFERENCE_LEVELS = 5
 REFERENCE_RATIO = 2.0 ** 0.5
 #: mesh region size of the reference's coarsest level, as a fraction of the feature radius
 REFERENCE_SHARE = 0.2
-#: a series stops once one mesh is this close to the reference, or two in a row below TARGET
-STOP_ERROR = 0.0025
+#: a series stops once two meshes in a row are below TARGET: one alone can be a lucky hit
+#: (peaks from meshes that do not refine monotonically go up and down by up to 2% here)
 TARGET = 0.005
 MAX_NODES = 60000
 MAX_FAILURES = 2
@@ -63,10 +63,8 @@ def solve_once(p: Problem, make: Callable, size: tuple, ccx: str, work: str) -> 
 
 
 def series_done(errs: Sequence[float], nodes: Sequence[int], max_nodes: int) -> bool:
-    """Whether a series may stop: converged past the target, or the next mesh (about twice
-    the nodes of the last) would exceed ``max_nodes``."""
-    if errs and errs[-1] <= STOP_ERROR:
-        return True
+    """Whether a series may stop: two meshes in a row below the target, or the next mesh
+    (about twice the nodes of the last) would exceed ``max_nodes``."""
     if len(errs) >= 2 and max(errs[-2:]) <= TARGET:
         return True
     return bool(nodes) and 2 * nodes[-1] > max_nodes
