@@ -7,9 +7,15 @@ runs at (``sizes(problem)``: tuples of lengths in mm, coarse to fine, in steps o
   maximum size set (its defaults otherwise: 2nd order, curvature sizing on);
 * ``gmsh_region``: the same with the base size kept and a mesh region
   (``ObjectsFem.makeMeshRegion``) on the feature edges, its size refined;
-* ``anisomesh_iso``: anisomesh's mesh object with one isotropic size;
+* ``anisomesh_iso``: anisomesh's mesh object with one isotropic size, curvature sizes off;
+* ``anisomesh_curvature``: the same with its default curvature sizes (12 elements per turn,
+  as FEM's Gmsh object);
+* ``anisomesh_region``: anisomesh's mesh object at the base size with a mesh region on the
+  feature curves, its size refined (as ``gmsh_region``);
 * ``anisomesh_bl``: anisomesh's mesh object at the base size with its boundary layer on the
   feature curves (first layer a quarter of the tangential size, growth 1.2), refined.
+
+The region and boundary-layer settings keep the mesh object's default curvature sizes.
 
 Gmsh meshes the ``Part::Face`` of the sketch (FreeCAD's "face from sketch", bullseye face
 maker); anisomesh meshes the sketch, and its mesh object links the same kind of face.  Every
@@ -144,8 +150,16 @@ SETTINGS: Dict[str, Setting] = {s.name: s for s in (
             lambda size: f"max size {size[0]:.3g}, region {size[1]:.3g}"),
     Setting("anisomesh_iso", "anisomesh isotropic", False,
             lambda p: [(h,) for h in refined(p.base_size)],
-            lambda doc, sk, p, size: mesh_anisomesh(doc, sk, p, h1=size[0], h2=size[0]),
+            lambda doc, sk, p, size: mesh_anisomesh(doc, sk, p, h1=size[0], h2=size[0], curvature_per_turn=0),
             lambda size: f"h {size[0]:.3g}"),
+    Setting("anisomesh_curvature", "anisomesh + curvature sizes", False,
+            lambda p: [(h,) for h in refined(p.base_size)],
+            lambda doc, sk, p, size: mesh_anisomesh(doc, sk, p, h1=size[0], h2=size[0]),
+            lambda size: f"h {size[0]:.3g}, 12 per turn"),
+    Setting("anisomesh_region", "anisomesh + mesh region on the feature", False, _feature,
+            lambda doc, sk, p, size: mesh_anisomesh(doc, sk, p, h1=size[0], h2=size[0],
+                                                    region_geometry=list(p.features), region_size=size[1]),
+            lambda size: f"h {size[0]:.3g}, region {size[1]:.3g}"),
     Setting("anisomesh_bl", "anisomesh boundary layer", False, _feature,
             lambda doc, sk, p, size: mesh_anisomesh(
                 doc, sk, p, h1=size[0], h2=size[0], bl_geometry=list(p.features),
