@@ -6,7 +6,7 @@ sequence (FreeCAD's Gmsh with a mesh region on the feature, both sizes shrunk by
 series of :mod:`bench.fem.meshers` from coarse to fine, stopping a series early once it is
 converged past the 0.5% target (:func:`series_done`) or the next mesh would pass ``max_nodes``.
 Every solve gets a fresh document.  Each problem has its own ``out/<problem>.json``, rewritten
-after every series and keeping the settings not run this time, so problems can run in parallel
+after every mesh and keeping the settings not run this time, so problems can run in parallel
 processes and a run can add one setting later (``--settings``); :func:`load_all` joins them.
 """
 from __future__ import annotations
@@ -83,8 +83,9 @@ def run_reference(p: Problem, ccx: str, work: str, log: Callable) -> Dict:
 
 
 def run_series(p: Problem, setting: Setting, reference: float, ccx: str, work: str,
-               max_nodes: int, log: Callable) -> List[Dict]:
-    """``setting``'s series on ``p`` (coarse to fine, stopping by :func:`series_done`).
+               max_nodes: int, log: Callable, keep: Callable[[List[Dict]], None]) -> List[Dict]:
+    """``setting``'s series on ``p`` (coarse to fine, stopping by :func:`series_done`);
+    ``keep(records)`` is called after every mesh, so an interrupted run keeps what it measured.
 
     A size whose mesh or solve fails (say, an anisomesh mesh that fails ``verify``) is
     recorded with the reason and skipped; :data:`MAX_FAILURES` failures in a row end the series.
@@ -96,12 +97,14 @@ def run_series(p: Problem, setting: Setting, reference: float, ccx: str, work: s
         except Exception as exc:            # recorded in the JSON and the report
             records.append({"size": list(size), "failed": f"{type(exc).__name__}: {exc}"})
             log(f"  {setting.name} {setting.describe(size)}: FAILED {exc}")
+            keep(records)
             if all("failed" in r for r in records[-MAX_FAILURES:]) and len(records) >= MAX_FAILURES:
                 break
             continue
         rec["error"] = errors([rec["peak"]], reference)[0]
         rec["describe"] = setting.describe(size)
         records.append(rec)
+        keep(records)
         log(f"  {setting.name} {rec['describe']}: {rec['nodes']} nodes, peak {rec['peak']:.3f} MPa, "
             f"error {100 * rec['error']:.3f}% (mesh {rec['mesh_seconds']:.1f} s, solve {rec['solve_seconds']:.0f} s)")
         ok = [r for r in records if "error" in r]
@@ -179,9 +182,10 @@ def run_bench(out: str, problems: Sequence[str], settings: Sequence[str], ccx: s
             log(f"  reference {ref:.3f} MPa (order {entry['reference']['order']}, "
                 f"uncertainty {100 * entry['reference']['uncertainty']:.3f}%)")
             for s in settings:
-                entry["series"][s] = run_series(p, SETTINGS[s], ref, ccx, os.path.join(work, "ccx"),
-                                                max_nodes, log)
-                save(path, entry)
+                def keep(records, s=s):
+                    entry["series"][s] = records
+                    save(path, entry)
+                run_series(p, SETTINGS[s], ref, ccx, os.path.join(work, "ccx"), max_nodes, log, keep)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return load_all(out)
