@@ -15,6 +15,10 @@ runs at (``sizes(problem)``: tuples of lengths in mm, coarse to fine, in steps o
 * ``anisomesh_bl``: anisomesh's mesh object at the base size with its boundary layer on the
   feature curves (first layer a quarter of the tangential size, growth 1.2), refined.
 
+* ``anisomesh_adapt``: anisomesh's mesh object at the base size, adapted to the CalculiX
+  von Mises field by :func:`anisomesh.freecad.adapt_analysis` (:data:`ADAPT_ITERATIONS`
+  adaptations, every mesh verified there) for a series of target node counts.
+
 The region and boundary-layer settings keep the mesh object's default curvature sizes.
 
 Gmsh meshes the ``Part::Face`` of the sketch (FreeCAD's "face from sketch", bullseye face
@@ -27,7 +31,7 @@ import os
 import shutil
 import time
 from dataclasses import dataclass
-from typing import Callable, Dict, List, Tuple
+from typing import Callable, Dict, List, Optional, Tuple
 
 from .analysis import edge_names
 from .problems import Problem
@@ -38,6 +42,9 @@ BL_NORMAL_SHARE = 0.25
 BL_GROWTH = 1.2
 #: mesh region / boundary layer sizes, as fractions of the feature radius, before refining
 FEATURE_SHARE = 0.4
+ADAPT_ITERATIONS = 3
+#: target node counts of the adaptive series
+ADAPT_TARGETS = (1000, 2000, 4000, 8000)
 
 
 @dataclass
@@ -134,6 +141,21 @@ class Setting:
     sizes: Callable[[Problem], List[Tuple[float, ...]]]
     make: Callable[..., Meshed]
     describe: Callable[[Tuple[float, ...]], str]
+    #: ``(analysis, solver, meshed, size, ccx, folder)`` run on the analysis before the
+    #: bench's own solve (the adaptive loop); None: solve the mesh as made
+    prepare: Optional[Callable[..., None]] = None
+
+
+def adapt(analysis, solver, meshed: Meshed, size: Tuple[float, ...], ccx: str, folder: str) -> None:
+    """Adapt ``meshed``'s mesh object to the von Mises field: :data:`ADAPT_ITERATIONS` steps
+    of :func:`anisomesh.freecad.adapt_analysis` for ``size[0]`` target nodes."""
+    from anisomesh.freecad import adapt_analysis
+
+    started = time.perf_counter()
+    adapt_analysis(analysis, field="vonMises", target_nodes=int(size[0]), iterations=ADAPT_ITERATIONS,
+                   mesh=meshed.mesh_obj, solver=solver, work_dir=folder, ccx_binary=ccx)
+    meshed.nodes = int(meshed.mesh_obj.FemMesh.NodeCount)
+    meshed.seconds += time.perf_counter() - started
 
 
 def _feature(p: Problem) -> List[Tuple[float, float]]:
@@ -160,6 +182,10 @@ SETTINGS: Dict[str, Setting] = {s.name: s for s in (
             lambda doc, sk, p, size: mesh_anisomesh(doc, sk, p, h1=size[0], h2=size[0],
                                                     region_geometry=list(p.features), region_size=size[1]),
             lambda size: f"h {size[0]:.3g}, region {size[1]:.3g}"),
+    Setting("anisomesh_adapt", f"anisomesh adaptive ({ADAPT_ITERATIONS} steps)", False,
+            lambda p: [(float(n),) for n in ADAPT_TARGETS],
+            lambda doc, sk, p, size: mesh_anisomesh(doc, sk, p, h1=p.base_size, h2=p.base_size),
+            lambda size: f"target {int(size[0])} nodes, {ADAPT_ITERATIONS} adaptations", adapt),
     Setting("anisomesh_bl", "anisomesh boundary layer", False, _feature,
             lambda doc, sk, p, size: mesh_anisomesh(
                 doc, sk, p, h1=size[0], h2=size[0], bl_geometry=list(p.features),

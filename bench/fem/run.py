@@ -17,7 +17,7 @@ import platform
 import shutil
 import tempfile
 import time
-from typing import Callable, Dict, List, Sequence
+from typing import Callable, Dict, List, Optional, Sequence
 
 from .analysis import build_analysis, solve
 from .convergence import errors, richardson
@@ -42,9 +42,11 @@ def reference_sizes(p: Problem, levels: int = REFERENCE_LEVELS) -> List[tuple]:
             for k in range(levels)]
 
 
-def solve_once(p: Problem, make: Callable, size: tuple, ccx: str, work: str) -> Dict:
-    """Mesh ``p`` with ``make(doc, sketch, p, size)`` in a new document, solve in a new folder
-    below ``work``, close the document and remove the folder; a record."""
+def solve_once(p: Problem, make: Callable, size: tuple, ccx: str, work: str,
+               prepare: Optional[Callable] = None) -> Dict:
+    """Mesh ``p`` with ``make(doc, sketch, p, size)`` in a new document (then, if given,
+    ``prepare(analysis, solver, meshed, size, ccx, folder)``: the adaptive loop), solve in a
+    new folder below ``work``, close the document and remove the folder; a record."""
     import FreeCAD
 
     doc = FreeCAD.newDocument("fem_bench")
@@ -54,6 +56,8 @@ def solve_once(p: Problem, make: Callable, size: tuple, ccx: str, work: str) -> 
         sketch = build_sketch(doc, p)
         meshed = make(doc, sketch, p, size)
         analysis, solver = build_analysis(doc, meshed.face_obj, meshed.mesh_obj, p)
+        if prepare is not None:
+            prepare(analysis, solver, meshed, size, ccx, folder)
         s = solve(doc, analysis, solver, meshed.mesh_obj, p, folder, ccx)
         return {"size": list(size), "nodes": s.nodes, "peak": s.peak, "peak_at": list(s.peak_at),
                 "mesh_seconds": meshed.seconds, "solve_seconds": s.seconds, "verified": meshed.verified}
@@ -93,7 +97,7 @@ def run_series(p: Problem, setting: Setting, reference: float, ccx: str, work: s
     records: List[Dict] = []
     for size in setting.sizes(p):
         try:
-            rec = solve_once(p, setting.make, size, ccx, work)
+            rec = solve_once(p, setting.make, size, ccx, work, setting.prepare)
         except Exception as exc:            # recorded in the JSON and the report
             records.append({"size": list(size), "failed": f"{type(exc).__name__}: {exc}"})
             log(f"  {setting.name} {setting.describe(size)}: FAILED {exc}")
