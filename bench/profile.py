@@ -19,8 +19,11 @@ def profile_case(name: str, quick: bool = False, lines: bool = False, top: int =
     from .cases import GRADATION, build
 
     case = build(name, quick=quick)
-    call = lambda: generate(case.domain, case.raw_metric, min_angle=20.0, gradation=GRADATION,
-                                      max_sites=int(max(50_000, 4 * case.expected)))
+
+    def call():
+        return generate(case.domain, case.raw_metric, min_angle=20.0, gradation=GRADATION,
+                        max_sites=int(max(50_000, 4 * case.expected)))
+
     prof = cProfile.Profile()
     prof.enable()
     mesh = call()

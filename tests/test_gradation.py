@@ -76,7 +76,7 @@ def test_sweeps_match_plain_sweeps(nx, ny, keep_directions):
     ref = [X.copy() for X in (A, B, C)]
     log_beta = np.log(1.3)
     sweeps = G._Sweeps(A, B, C, xs, ys, log_beta, keep_directions)
-    for passes in range(1, 21):
+    for passes in range(1, 21):   # noqa: B007 (read after the loop)
         changed = plain_pass(*ref, xs, ys, log_beta, keep_directions)
         assert sum(sweeps.sweep(di, dj) for di, dj in G._OFFSETS) == changed
         for X, Y, R in zip(sweeps.rows, sweeps.cols, ref):
@@ -174,9 +174,10 @@ def test_bound_between_random_points(graded_shock):
     - the full tensor bound ``grow(M(p), q - p) <= M(q)`` for points up to half a metric unit
       apart (in ``M(p)``), within 1.6x in squared length (1.26x in length: interpolation
       across cells about a metric unit long; measured 1.55, 99.9 % of pairs below 1.24; the
-      uniform grid at the smallest size measured 1.31 and 1.11).  Farther apart the straight-line bound of a thin tensor along its long
-      axis is not what a grid gradation computes: it would carry the shock's 0.005 width
-      0.3 along the tangent's straight line, off the curved shock (13x there)."""
+      uniform grid at the smallest size measured 1.31 and 1.11).  Farther apart the straight-line
+      bound of a thin tensor along its long axis is not what a grid gradation computes: it would
+      carry the shock's 0.005 width 0.3 along the tangent's straight line, off the curved shock
+      (13x there)."""
     _, g = graded_shock
     rng = np.random.default_rng(7)
     p = rng.uniform(0.0, 1.0, (20000, 2))

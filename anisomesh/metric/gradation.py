@@ -91,7 +91,7 @@ def _bounds_of(bounds: Bounds) -> tuple:
     try:
         xmin, ymin, xmax, ymax = (float(v) for v in box)
     except (TypeError, ValueError):
-        raise MetricError(f"graded: bounds must be (xmin, ymin, xmax, ymax) or have .bbox, got {box!r}")
+        raise MetricError(f"graded: bounds must be (xmin, ymin, xmax, ymax) or have .bbox, got {box!r}") from None
     if not (np.isfinite([xmin, ymin, xmax, ymax]).all() and xmax > xmin and ymax > ymin):
         raise MetricError(f"graded: empty or invalid bounds {box!r}")
     return xmin, ymin, xmax, ymax

@@ -11,7 +11,8 @@ rate at which graded sizes may grow).  Lines are placed so that consecutive line
 most ``refine`` envelope spacings apart in the sense of ``F(t) = ∫ dt / s(t)``: ``F`` is
 computed exactly (``s`` is piecewise linear) and the lines split it into equal steps of at
 most ``refine``.  Where ``s`` grows, a step of ``F = 1`` spans ``(e^rate - 1) / rate``
-times the spacing at its start (1.14 at ``rate = ln 1.3``).  Their number is ``∫ dt / s / refine``: a 1e-7 spacing at one end and
+times the spacing at its start (1.14 at ``rate = ln 1.3``).  Their number is
+``∫ dt / s / refine``: a 1e-7 spacing at one end and
 rate 0.26 make about 60 lines over a unit length, not 10 million.
 """
 from __future__ import annotations
