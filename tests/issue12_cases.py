@@ -76,9 +76,12 @@ def sliver_front(thickness: float = 1e-3):
 
 
 def wall_layer(h_normal: float = 1e-6, h_tangent: float = 0.05, growth: float = 1.2):
-    """Unit square with a boundary layer on its bottom side."""
+    """Unit square with a boundary layer on its bottom side and ``h_tangent`` beyond it (the
+    field of issue 12's report, made when layers ran on at ``h_tangent`` over the whole domain;
+    they now end at their thickness, issue 14)."""
     curves = polygon([(0, 0), (1, 0), (1, 1), (0, 1)])
-    return Domain(curves), am.boundary_layer([curves[0]], h_normal=h_normal, h_tangent=h_tangent, growth=growth)
+    layer = am.boundary_layer([curves[0]], h_normal=h_normal, h_tangent=h_tangent, growth=growth)
+    return Domain(curves), am.intersect(am.constant(h_tangent, h_tangent), layer)
 
 
 CASES: Dict[str, Callable[[], Tuple]] = {

@@ -22,7 +22,8 @@ from anisomesh.freecad.result_field import ResultFieldError, read_result_field
 from fc_analyses import plate_analysis
 
 PEAK = 2.343 * 30000.0 / (70.0 * 10.0)          # MPa, Heywood
-COARSE = dict(h1=20.0, h2=20.0, order=2)
+#: the coarse start: curvature sizes off, so that the start misses the peak by far
+COARSE = dict(h1=20.0, h2=20.0, order=2, curvature_per_turn=0)
 TARGET = 400                                     # nodes asked of each adapted mesh
 
 

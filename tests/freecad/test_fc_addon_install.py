@@ -54,7 +54,8 @@ def test_addon_manager_style_clone_meshes_a_sketch_in_the_gui(tmp_path, out_dir)
 
     result = tmp_path / "gui.json"
     shot = os.path.join(out_dir, "addon_install_screenshot.png")
-    env.update(ANISOMESH_GUI_RESULT=str(result), ANISOMESH_GUI_SHOT=shot)
+    # the macro (run from this folder) finds its helper module fc_gui.py through ANISOMESH_TEST_DIR
+    env.update(ANISOMESH_GUI_RESULT=str(result), ANISOMESH_GUI_SHOT=shot, ANISOMESH_TEST_DIR=HERE)
     proc = subprocess.run(["xvfb-run", "-a", "-s", "-screen 0 1400x900x24", "freecad",
                            os.path.join(HERE, "gui_macro.py")],
                           env=env, capture_output=True, text=True, encoding="utf-8",
