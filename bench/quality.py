@@ -8,9 +8,9 @@ node-to-projection is the *boundary deviation* reported for the mesher (anisomes
 nodes lie on the curves, so it keeps its exact parameters).  Edges along embedded internal
 curves are not recovered for peers (no reference case has one).
 
-The table's quality figures come from :func:`anisomesh.verify`; this module adds the
-per-triangle array the histograms need: the minimum angle of each triangle measured in each
-of its three vertices' metrics (degrees), the same measure verify summarises.
+The table's quality figures come from :func:`anisomesh.verify`; the histograms' per-triangle
+angles from :func:`anisomesh.quality.triangle_metric_angles`, the same measure verify
+summarises.
 """
 from __future__ import annotations
 
@@ -132,18 +132,3 @@ def exact_deviation(mesh: Mesh) -> np.ndarray:
     return out
 
 
-def triangle_min_metric_angle(points: np.ndarray, tri: np.ndarray, M: np.ndarray) -> np.ndarray:
-    """Per triangle: the smallest of its angles measured in each vertex's metric (degrees)."""
-    P = points[tri]                      # (T, 3, 2)
-    out = np.full(len(tri), 180.0)
-    for v in range(3):
-        Mv = M[tri[:, v]]                # (T, 2, 2)
-        for a in range(3):
-            u = P[:, (a + 1) % 3] - P[:, a]
-            w = P[:, (a + 2) % 3] - P[:, a]
-            uw = np.einsum("ti,tij,tj->t", u, Mv, w)
-            uu = np.einsum("ti,tij,tj->t", u, Mv, u)
-            ww = np.einsum("ti,tij,tj->t", w, Mv, w)
-            c = np.clip(uw / np.sqrt(np.maximum(uu * ww, 1e-300)), -1.0, 1.0)
-            out = np.minimum(out, np.degrees(np.arccos(c)))
-    return out

@@ -71,7 +71,7 @@ def measure(case: Case, prob: Problem, mesher: str, result: Dict, arrays, pictur
     """One record: speed from the worker, quality from ``anisomesh.verify`` and ``bench.quality``."""
     from anisomesh.verify import verify  # the function; ``anisomesh.verify`` may be the module
 
-    from .quality import triangle_min_metric_angle
+    from anisomesh.quality import triangle_metric_angles
 
     rec: Dict = {"case": case.name, "mesher": mesher, "ok": bool(result.get("ok")),
                  "expected": case.expected, "meta": case.meta}
@@ -108,7 +108,7 @@ def measure(case: Case, prob: Problem, mesher: str, result: Dict, arrays, pictur
     if picture:
         from .plots import mesh_picture
 
-        angles = triangle_min_metric_angle(mesh.points, mesh.triangles, case.metric(mesh.points))
+        angles = triangle_metric_angles(mesh.points, mesh.triangles, case.metric(mesh.points))
         mesh_picture(picture, mesh.points, mesh.triangles, angles, f"{case.name} / {mesher}")
         rec["picture"] = os.path.basename(picture)
     return rec
