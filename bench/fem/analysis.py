@@ -4,7 +4,7 @@ The analysis holds the same objects for every mesher: a CalculiX solver (static,
 steel, the 10 mm shell thickness, a fixed constraint on the problem's fixed edge and a force
 on its loaded edge.  Constraints refer to the edges of the face object the mesh was made on
 (named ``Edge<i>`` there), so a Gmsh mesh and an anisomesh mesh of one sketch get identical
-references.  CalculiX runs headless through ``femtools.ccxtools``; the result is the peak
+references.  CalculiX runs headless through FEM's ccxtools (``anisomesh.freecad.ccx.solve_ccx``); the result is the peak
 nodal von Mises stress (MPa) in the problem's peak discs.
 """
 from __future__ import annotations
@@ -105,23 +105,10 @@ def build_analysis(doc, face_obj, mesh_obj, p: Problem):
 def solve(doc, analysis, solver, mesh_obj, p: Problem, work: str, ccx: str) -> Solve:
     """Run CalculiX on ``analysis`` in the existing, empty folder ``work``; the peak von Mises
     stress in ``p``'s peak discs."""
-    from femtools import ccxtools
+    from anisomesh.freecad.ccx import solve_ccx
 
     started = time.perf_counter()
-    fea = ccxtools.FemToolsCcx(analysis, solver)
-    fea.update_objects()
-    fea.setup_working_dir(work)
-    fea.setup_ccx(ccx)
-    message = fea.check_prerequisites()
-    if message:
-        raise RuntimeError(f"{p.name}: FEM prerequisites: {message}")
-    fea.write_inp_file()
-    fea.ccx_run()
-    fea.load_results()
-    results = [o for o in analysis.Group if o.isDerivedFrom("Fem::FemResultObject")]
-    if not results:
-        raise RuntimeError(f"{p.name}: CalculiX gave no result (see {work})")
-    res = results[-1]
+    res = solve_ccx(analysis, solver, work, ccx).result
     nodes = res.Mesh.FemMesh.Nodes
     ids = list(res.NodeNumbers)
     xy = np.array([[nodes[i].x, nodes[i].y] for i in ids])

@@ -31,7 +31,7 @@ PLATE_MESH = dict(h1=25.0, h2=25.0, bl_geometry=[4], bl_normal=2.0, bl_growth=1.
 def solve_plate(doc, work: str, mesh_options: dict, ccx_binary: str):
     """Build, mesh and solve the plate in ``doc`` with the CalculiX executable ``ccx_binary``;
     returns (mesh object, CalculiX peak sigma_xx at the hole in MPa)."""
-    from femtools import ccxtools
+    from anisomesh.freecad.ccx import solve_ccx
 
     sk = rectangle_with_hole(doc, W=W, L=L, d=D)
     analysis, solver = shell_analysis(doc, T)
@@ -48,18 +48,7 @@ def solve_plate(doc, work: str, mesh_options: dict, ccx_binary: str):
 
     shutil.rmtree(work, ignore_errors=True)
     os.makedirs(work)
-    fea = ccxtools.FemToolsCcx(analysis, solver)
-    fea.update_objects()
-    fea.setup_working_dir(work)
-    fea.setup_ccx(ccx_binary)
-    message = fea.check_prerequisites()
-    assert not message, message
-    fea.write_inp_file()
-    fea.ccx_run()
-    fea.load_results()
-    results = [o for o in doc.Objects if o.isDerivedFrom("Fem::FemResultObject")]
-    assert results, "CalculiX gave no results"
-    res = results[0]
+    res = solve_ccx(analysis, solver, work, ccx_binary).result     # SolveError without a result
     nodes = res.Mesh.FemMesh.Nodes
     sxx = np.asarray(res.NodeStressXX)
     ids = list(res.NodeNumbers)
