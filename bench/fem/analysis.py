@@ -4,8 +4,8 @@ The analysis holds the same objects for every mesher: a CalculiX solver (static,
 steel, the 10 mm shell thickness, a fixed constraint on the problem's fixed edge and a force
 on its loaded edge.  Constraints refer to the edges of the face object the mesh was made on
 (named ``Edge<i>`` there), so a Gmsh mesh and an anisomesh mesh of one sketch get identical
-references.  CalculiX runs headless through FEM's ccxtools (``anisomesh.freecad.ccx.solve_ccx``); the result is the peak
-nodal von Mises stress (MPa) in the problem's peak discs.
+references.  CalculiX runs headless through FEM's ccxtools (``anisomesh.freecad.ccx.solve_ccx``);
+the result is the peak nodal von Mises stress (MPa) in the problem's peak discs.
 """
 from __future__ import annotations
 
