@@ -34,10 +34,11 @@ SUBSET = (
 #: (boundary_layer) was encroached too once layers ended at their thickness (issue 14), while
 #: the engine still sampled.
 ENCROACHED = (34, 39, 41, 44, 140, 215, 249, 329)
-#: of those, the seeds whose meshes now fail the small-corner floor instead: exempt triangles
-#: below asin((sqrt 3 / 2) sin(phi / 2)), which the engine does not enforce (docs/design.md
-#: section 7.3; input angles 46 and 38 degrees in the metric)
-BELOW_FLOOR = (140, 215)
+#: of those, the seeds with exempt triangles at small input angles (14 and 6 degrees in the
+#: metric, 46 and 38 in Euclidean terms): the verifier held them to the floor of the
+#: Euclidean angle, asin((sqrt 3 / 2) sin(phi / 2)) with phi = 46 and 38 degrees, instead of
+#: the metric angle its definition names (docs/design.md section 2.3)
+SMALL_CORNER = (140, 215)
 
 
 @functools.lru_cache(maxsize=None)
@@ -64,18 +65,17 @@ def test_case_passes(seed):
 
 @pytest.mark.parametrize("seed", ENCROACHED)
 def test_formerly_encroached_case_is_not_encroached(seed):
-    """No node owns part of a curve edge; but for the floor defect below, the mesh passes."""
+    """No node owns part of a curve edge, and the mesh passes every check."""
     report = _report(seed)
     assert "curves.encroached" not in report.counts, str(report)
-    allowed = {"quality.floor"} if seed in BELOW_FLOOR else set()
-    assert set(report.counts) <= allowed, str(report)
+    assert report.ok, str(report)
 
 
-@pytest.mark.parametrize("seed", BELOW_FLOOR)
-@pytest.mark.xfail(strict=True, reason="engine defect: exempt triangles below the small-corner "
-                   "floor, which the engine does not enforce (docs/design.md section 7.3)")
+@pytest.mark.parametrize("seed", SMALL_CORNER)
 def test_case_meets_the_small_corner_floor(seed):
-    assert _report(seed).ok, str(_report(seed))
+    """Its exempt triangles keep the floor of their corner's angle in the metric."""
+    report = _report(seed)
+    assert report.figures["exempt"] > 0 and report.figures["exempt_floor_margin"] >= 0, str(report)
 
 
 def test_draw_is_deterministic():

@@ -81,6 +81,26 @@ def test_quality_exempts_the_apex_triangle_of_a_small_input_angle():
     assert poor.all() and not exempt.any()
 
 
+def test_quality_does_not_exempt_a_triangle_below_the_small_corner_floor():
+    """A 40 degree apex (floor asin((sqrt 3/2) sin 20 deg) = 17.2 deg) at 50 degrees asked:
+    the isosceles apex triangle (70 degrees at its base) is exempt; one with 15 degrees at
+    site 1, opposite the edge joining the two curves (a shell edge), would be exempt by that
+    rule but is below the floor, so it stays poor."""
+    a = math.radians(40.0)
+    small = [InputAngle(vertex=0, piece_i=0, piece_j=1, curves=(0, 1), region=0, angle=a)]
+    theta = math.radians(50.0)
+    T = np.array([[0, 1, 2]])
+    curves = lambda: np.array([[0, 0, 1]])         # noqa: E731
+    Pt, Mt = _tri((0, 0), (1, 0), (math.cos(a), math.sin(a)))
+    poor, exempt = criteria.quality(T, Pt, Mt, theta, small, curves)
+    assert poor.all() and exempt.all()
+    b = math.radians(15.0)
+    far = math.sin(b) / math.sin(math.pi - a - b)
+    Pt, Mt = _tri((0, 0), (1, 0), (far * math.cos(a), far * math.sin(a)))
+    poor, exempt = criteria.quality(T, Pt, Mt, theta, small, curves)
+    assert poor.all() and not exempt.any()
+
+
 def test_cause_and_describe_name_the_bits():
     assert criteria.cause(criteria.POOR | criteria.SIZE) == "poor"
     assert criteria.cause(criteria.SIZE) == "size"

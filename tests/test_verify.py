@@ -304,6 +304,27 @@ def test_exempt_triangle_below_the_small_corner_floor_fails():
     assert rep.figures["exempt_floor_margin"] < 0
 
 
+def test_the_floor_takes_the_input_angle_in_the_apex_metric():
+    """The same 30 degree corner under diag(1, 1/4): the corner is 16.10 degrees in the metric
+    (small both ways), so the floor is asin((sqrt 3/2) sin 8.05 deg) = 6.96 deg, not the 12.95
+    of the Euclidean angle (seeds 140 and 215 of the campaign: 14 and 6 degree corners in
+    the metric, 46 and 38 in Euclidean terms, were held to the Euclidean floor)."""
+    c30, s30 = np.cos(np.pi / 6), np.sin(np.pi / 6)
+    A, B, C = (0.0, 0.0), (1.0, 0.0), (c30, s30)
+    curves = [Segment(A, B), Segment(B, C), Segment(C, A)]
+    domain = Domain(curves)
+    P = np.array([A, B, C, curves[0].point(0.5), curves[2].point(0.95)])
+    T = np.array([[0, 3, 4], [3, 1, 2], [3, 2, 4]])
+    mesh = Mesh(points=P, triangles=T, regions=np.zeros(3, dtype=np.int64),
+                edges=np.array([[0, 3], [3, 1], [1, 2], [2, 4], [4, 0]]),
+                edge_curve=np.array([0, 0, 1, 2, 2]),
+                edge_params=np.array([[0, .5], [.5, 1], [0, 1], [0, .95], [.95, 1]]),
+                exempt=np.zeros(3, dtype=bool), curves=curves)
+    rep = verify(mesh, domain, constant(np.diag([1.0, 0.25])), min_angle=20.0, check_delaunay=False)
+    floors = [f.message for f in rep.failures if f.check == "quality.floor"]
+    assert floors and all("floor 6.96" in m and "input angle 16.10" in m for m in floors), str(rep)
+
+
 def graded_metric(xy):
     """Rotating, graded anisotropic metric: a uniform lattice is far from its Delaunay mesh."""
     xy = np.atleast_2d(xy)

@@ -28,18 +28,22 @@ def angles(P: np.ndarray, T: np.ndarray, metrics: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
 
 def small_input_angles(domain, metric) -> List[Tuple[int, int, int, float]]:
-    """Small input angles: the domain's (Euclidean) plus those small in the apex metric.
+    """Small input angles: those small in the apex metric plus the domain's (Euclidean).
 
     Each sector between consecutive pieces at a vertex, inside the domain, measured
     between the tangents mapped by the apex's F (an orientation-preserving linear map, so
-    the sectors keep their order and side).
+    the sectors keep their order and side).  A sector small in the metric carries its metric
+    angle, the phi of the small-corner floor (docs/design.md section 2.3), also when it is
+    small in Euclidean terms too; a sector small only in Euclidean terms is exempt as well
+    (more lenient than the engine) and carries its Euclidean angle.
     """
     d = domain
-    out = [tuple(s)[:4] for s in getattr(d, "small_angles", [])]
+    euclid = [tuple(s)[:4] for s in getattr(d, "small_angles", [])]
     pc, pt, pv = np.asarray(d.piece_curve), np.asarray(d.piece_t, dtype=float), np.asarray(d.piece_vertices)
     left, right = np.asarray(d.piece_left_region), np.asarray(d.piece_right_region)
     if not len(pc):
-        return out
+        return euclid
+    out: List[Tuple[int, int, int, float]] = []
     V = np.asarray(d.vertices, dtype=float).reshape(-1, 2)
     verts = np.unique(pv)
     F = sqrt_spd(np.asarray(metric(V[verts]), dtype=float).reshape(-1, 2, 2))
@@ -57,7 +61,6 @@ def small_input_angles(domain, metric) -> List[Tuple[int, int, int, float]]:
                     break
             g = Fof[v] @ g
             rays.setdefault(v, []).append((math.atan2(g[1], g[0]), k, region))
-    seen = {(s[0], s[1], s[2]) for s in out}
     for v, fan in rays.items():
         if len(fan) < 2:
             continue
@@ -65,9 +68,10 @@ def small_input_angles(domain, metric) -> List[Tuple[int, int, int, float]]:
         for i, (th_a, ka, region) in enumerate(fan):
             th_b, kb, _ = fan[(i + 1) % len(fan)]
             ang = (th_b - th_a) % (2 * math.pi)
-            if region >= 0 and ang < SMALL_INPUT_ANGLE and (v, ka, kb) not in seen:
+            if region >= 0 and ang < SMALL_INPUT_ANGLE:
                 out.append((v, ka, kb, ang))
-    return out
+    seen = {(s[0], s[1], s[2]) for s in out}
+    return out + [s for s in euclid if (s[0], s[1], s[2]) not in seen]
 
 def check_quality(topo: Topology, mesh, domain, metric, options: Options, report: Report) -> None:
     """``quality.angle``: every angle in each of the three vertex metrics reaches ``min_angle``

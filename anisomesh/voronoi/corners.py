@@ -97,30 +97,55 @@ def small_input_angles(domain, metric, limit: float = SMALL_ANGLE, outside: bool
     return [a for a in input_angles(domain, metric, outside) if a.angle < limit]
 
 
+def corner_floor(phi: np.ndarray) -> np.ndarray:
+    """The small-corner floor ``asin((sqrt 3 / 2) sin(phi / 2))`` (radians) of input angles
+    ``phi``: the smallest angle Delaunay refinement with concentric shells leaves near a corner
+    of angle phi (Shewchuk), which exempt triangles must still reach (docs/design.md 2.3)."""
+    return np.arcsin(0.5 * math.sqrt(3.0) * np.sin(0.5 * np.minimum(phi, np.pi)))
+
+
 def exempt_triangles(triangles: np.ndarray, angles: np.ndarray, theta: float, small: Sequence[InputAngle],
                      triangle_curves: np.ndarray) -> np.ndarray:
-    """Which triangles owe their poor angles to a small input angle.
+    """Which triangles owe their poor angles to a small input angle, and keep the floor.
 
     ``angles`` (n, 3 metrics, 3 vertices) are the triangles' angles in each vertex metric;
     ``triangle_curves`` (n, 3) gives the input curve of each triangle node (-1 for none).  A triangle is exempt
     when every poor angle (below ``theta``) is either at a small-angle apex, or opposite an
     edge joining nodes of the two curves that form one small angle (the edge between two
-    concentric shell nodes).
+    concentric shell nodes), and its smallest angle in every metric reaches
+    :func:`corner_floor` of the smallest input angle behind it (an apex of the triangle or a
+    curve pair one of its edges spans).  A triangle below the floor stays poor and is refined:
+    the floor is part of the guarantee, and exempting it would leave slivers next to corners
+    that refinement with shells does remove.
     """
     n = len(triangles)
     if not small or not n:
         return np.zeros(n, dtype=bool)
     poor_at = (angles < theta - 1e-12).any(axis=1)                   # (n, 3) poor at vertex i
-    apex = np.isin(triangles, np.fromiter({a.vertex for a in small}, dtype=np.int64))
+    phi = np.full(n, np.inf)
+    apex_phi: Dict[int, float] = {}
+    for a in small:
+        apex_phi[a.vertex] = min(apex_phi.get(a.vertex, math.inf), a.angle)
+    apex = np.isin(triangles, np.fromiter(apex_phi, dtype=np.int64))
     ok = apex.copy()
-    pairs = {tuple(sorted(a.curves)) for a in small if a.curves[0] != a.curves[1]}
+    for v, ang in apex_phi.items():
+        at = (triangles == v).any(axis=1)
+        phi[at] = np.minimum(phi[at], ang)
+    pairs: Dict[Tuple[int, int], float] = {}
+    for a in small:
+        if a.curves[0] != a.curves[1]:
+            p = (min(a.curves), max(a.curves))
+            pairs[p] = min(pairs.get(p, math.inf), a.angle)
     if pairs:
         cu = triangle_curves
         for i in range(3):
             c1, c2 = cu[:, (i + 1) % 3], cu[:, (i + 2) % 3]
             lo, hi = np.minimum(c1, c2), np.maximum(c1, c2)
             opp = np.zeros(n, dtype=bool)
-            for p in pairs:
-                opp |= (lo == p[0]) & (hi == p[1])
+            for p, ang in pairs.items():
+                spans = (lo == p[0]) & (hi == p[1])
+                phi[spans] = np.minimum(phi[spans], ang)
+                opp |= spans
             ok[:, i] |= opp
-    return poor_at.any(axis=1) & ~(poor_at & ~ok).any(axis=1)
+    floor_ok = angles.min(axis=(1, 2)) >= corner_floor(phi) + 1e-9
+    return poor_at.any(axis=1) & ~(poor_at & ~ok).any(axis=1) & floor_ok
