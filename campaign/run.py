@@ -76,9 +76,11 @@ def execute(seed: int) -> Dict[str, Any]:
         import anisomesh
         domain, metric, options = cases.build(case)
         stage = "generate"
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         mesh = anisomesh.generate(domain, metric, **options)
         out["mesh_s"] = time.perf_counter() - t1
+        # CPU seconds too: on a shared machine the wall clock also counts the others' work
+        out["mesh_cpu_s"] = time.process_time() - c1
         out.update(triangles=int(mesh.n_triangles), expected=float(mesh.stats["expected_triangles"]),
                    digest=mesh_digest(mesh), exempt=int(mesh.stats.get("exempt_triangles", 0)))
         out["count_ratio"] = out["triangles"] / max(out["expected"], 1e-300)

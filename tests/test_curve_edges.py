@@ -66,6 +66,22 @@ def test_split_point_is_equidistant_in_the_end_metrics():
     assert np.allclose(pts, [[3.0, 0.0]], atol=1e-9)
 
 
+def test_equidistant_points_are_kept_per_edge_and_do_not_depend_on_the_batch():
+    """Each edge is bisected once: asked again, alone or among new edges, it gives the same
+    bits as a fresh registry that bisects it in another batch."""
+    reg, P, M = _registry()
+    M = M.copy()
+    M[1] *= 9.0
+    e = reg[(0, 1)]
+    first = reg.equidistant_points([e], P, M)
+    left, right = CurveEdge(0, 0, 0, 1, e.ta, 0.5 * (e.ta + e.tb)), CurveEdge(0, 0, 0, 1, 0.5 * (e.ta + e.tb), e.tb)
+    both = reg.equidistant_points([left, e, right], P, M)
+    assert both[1].tobytes() == first[0].tobytes() and len(reg._equidistant) == 3
+    fresh, _, _ = _registry()
+    alone = fresh.equidistant_points([right, left], P, M)
+    assert alone[::-1].tobytes() == both[[0, 2]].tobytes()
+
+
 def test_split_point_near_an_apex_is_on_a_power_of_two_shell():
     """Site 0 is an apex: the edge of metric length 4 is split at radius 2 = 2^round(log2 2)."""
     reg, P, M = _registry(apexes=[0])

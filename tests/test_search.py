@@ -36,6 +36,20 @@ def test_pairs_within_finds_exactly_the_close_pairs(ratio):
     assert got == _brute(q, r2, P, M)
 
 
+def test_pairs_within_radii_spread_over_decades():
+    """Queries whose radii span a factor 1000 (searched in radius classes) give the same
+    pairs as brute force, zero radii included."""
+    rng = np.random.default_rng(3)
+    P = rng.random((1200, 2))
+    M = _rotating_metrics(P, 20.0)
+    q = rng.random((500, 2))
+    r2 = 10.0 ** rng.uniform(-6.0, 0.5, len(q))
+    r2[:5] = 0.0
+    qi, w = SiteIndex(P, M).pairs_within(q, r2)
+    got = set(zip(qi.tolist(), w.tolist()))
+    assert len(got) == len(qi) and got == _brute(q, r2, P, M)
+
+
 def test_pairs_within_degenerate_query_sets():
     rng = np.random.default_rng(3)
     P = rng.random((400, 2))

@@ -75,6 +75,10 @@ class CurveEdgeRegistry:
         self.encroached: Set[Key] = set()
         #: edge -> why its last split was refused (for the error when refinement is stuck)
         self.refusals: Dict[Key, str] = {}
+        #: (curve, a, b, ta, tb) -> the curve point equidistant from a and b
+        #: (:meth:`equidistant_points`): an edge's ends never move, so each global pass
+        #: bisects only the edges made since the last
+        self._equidistant: Dict[Tuple[int, int, int, float, float], np.ndarray] = {}
 
     # ---------------------------------------------------------------- the mapping
     def get(self, k: Key) -> Optional[CurveEdge]:
@@ -211,7 +215,21 @@ class CurveEdgeRegistry:
     def equidistant_points(self, edges: Sequence[CurveEdge], P: np.ndarray, M: np.ndarray) -> np.ndarray:
         """For many edges at once, the curve point equidistant from both ends (each in its own
         metric): vectorised bisection on the parameter, curve by curve (where the Voronoi arc
-        of a boundary edge meets the curve)."""
+        of a boundary edge meets the curve).  Each edge is bisected once per run: the sites
+        ``P``, ``M`` of an edge's ends are fixed once it is registered."""
+        out = np.zeros((len(edges), 2))
+        names = [(e.curve, e.a, e.b, e.ta, e.tb) for e in edges]
+        todo = [i for i, n in enumerate(names) if n not in self._equidistant]
+        if todo:
+            found = self._bisect_equidistant([edges[i] for i in todo], P, M)
+            for i, z in zip(todo, found):
+                self._equidistant[names[i]] = z
+        for i, n in enumerate(names):
+            out[i] = self._equidistant[n]
+        return out
+
+    def _bisect_equidistant(self, edges: Sequence[CurveEdge], P: np.ndarray, M: np.ndarray) -> np.ndarray:
+        """The bisection of :meth:`equidistant_points` for ``edges``."""
         out = np.zeros((len(edges), 2))
         if not edges:
             return out

@@ -31,6 +31,9 @@ EPS = float(np.finfo(float).eps)
 WIDE_R2 = 4.0
 #: how many Euclidean nearest sites that first test looks at
 NEAREST = 8
+#: :meth:`SiteIndex.pairs_within` searches queries whose radii are within this factor
+#: together (at the largest of them)
+RADIUS_CLASS = 2.0
 
 
 def _labels(key: np.ndarray) -> np.ndarray:
@@ -81,6 +84,22 @@ class _QueryGrid:
         c0, c1 = np.clip(f0, 0, top).astype(np.int64), np.clip(f1, 0, top).astype(np.int64)
         rows = np.arange(c0[1], c1[1] + 1) * self.nx
         return self.order[_ranges(self.start[rows + c0[0]], self.start[rows + c1[0] + 1])]
+
+
+def _radius_classes(r2: np.ndarray) -> List[np.ndarray]:
+    """The positions of ``r2`` (squared radii) grouped by factors of ``RADIUS_CLASS`` in
+    radius, largest first; one group (all, in order) when they are that close already.
+
+    A query ball of the largest radius for every query costs the area ratio in candidate
+    pairs: the padded balls of the global encroachment search under a 300:1 metric spread
+    over a factor of several hundred, so one wide query made every other query gather
+    hundreds of sites that the exact test then dropped."""
+    r2 = np.asarray(r2, dtype=float)
+    top = float(r2.max()) if len(r2) else 0.0
+    if not len(r2) or not top > 0.0 or float(r2.min()) * RADIUS_CLASS ** 2 >= top:
+        return [np.arange(len(r2))]
+    level = np.floor(0.5 * np.log2(top / np.maximum(r2, top * 1e-300)) / math.log2(RADIUS_CLASS)).astype(np.int64)
+    return [np.flatnonzero(level == v) for v in np.unique(level)]
 
 
 class SiteIndex:
@@ -177,21 +196,24 @@ class SiteIndex:
                 near = near[self._near_cells(ids, q[near], float(np.sqrt(r2[near].max()) * stretch))]
             if not len(near):
                 continue
-            # all pairs within the largest radius at once (C loop), then the exact test; the
-            # radius is padded by the rounding of mapped coordinates of the bucket's size
-            qm = (q[near] - lo) @ FB.T
-            radius = float(np.sqrt(r2[near].max() / c))
-            extent = max(float(np.abs(qm).max()), float(np.abs(tree.maxes).max()),
-                         float(np.abs(tree.mins).max()), radius)
-            radius = radius * (1 + 1e-12) + 64.0 * EPS * extent
-            pairs = cKDTree(qm).sparse_distance_matrix(tree, radius, output_type="ndarray")
-            if not len(pairs):
-                continue
-            qi = near[pairs["i"]]
-            w = ids[pairs["j"]]
-            close = dist2(q[qi], self.P[w], self.M[w]) < r2[qi]
-            out_q.append(qi[close])
-            out_w.append(w[close])
+            # all pairs within the largest radius of each radius class at once (C loop),
+            # then the exact test; the radius is padded by the rounding of mapped coordinates
+            # of the bucket's size
+            for group in _radius_classes(r2[near]):
+                sel = near[group]
+                qm = (q[sel] - lo) @ FB.T
+                radius = float(np.sqrt(r2[sel].max() / c))
+                extent = max(float(np.abs(qm).max()), float(np.abs(tree.maxes).max()),
+                             float(np.abs(tree.mins).max()), radius)
+                radius = radius * (1 + 1e-12) + 64.0 * EPS * extent
+                pairs = cKDTree(qm).sparse_distance_matrix(tree, radius, output_type="ndarray")
+                if not len(pairs):
+                    continue
+                qi = sel[pairs["i"]]
+                w = ids[pairs["j"]]
+                close = dist2(q[qi], self.P[w], self.M[w]) < r2[qi]
+                out_q.append(qi[close])
+                out_w.append(w[close])
         if not out_q:
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
         return np.concatenate(out_q), np.concatenate(out_w)
