@@ -1,6 +1,6 @@
 """Command line of the reliability campaign.
 
-    python3 -m campaign run --cases 400 --seed 1 --out campaign/results [--jobs 2]
+    python3 -m campaign run --cases 400 --seed 1 --out campaign/results [--jobs 2] [--timeout 60]
     python3 -m campaign one SEED        # rerun one case alone (capped child), print its record
     python3 -m campaign show SEED       # print the case's description only
     python3 -m campaign child SEED      # internal: run in this process, print one JSON line
@@ -27,9 +27,13 @@ def main(argv=None) -> int:
     r.add_argument("--out", default="campaign/results")
     r.add_argument("--jobs", type=int, default=2, help="concurrent case processes (at most 2 here)")
     r.add_argument("--determinism", type=int, default=6, help="meshed cases rerun to compare bit for bit")
-    for name in ("one", "show", "child"):
-        p = sub.add_parser(name)
+    parsers = {name: sub.add_parser(name) for name in ("one", "show", "child")}
+    for p in parsers.values():
         p.add_argument("seed", type=int)
+    # the hang guard, in wall seconds; on a shared machine a case's wall time also counts the
+    # other processes' work (its record keeps the CPU seconds of meshing, mesh_cpu_s)
+    for p in (r, parsers["one"]):
+        p.add_argument("--timeout", type=float, default=None, help="wall seconds before a case is killed (60)")
     args = ap.parse_args(argv)
 
     from . import run as runner
@@ -41,13 +45,14 @@ def main(argv=None) -> int:
         print(json.dumps(draw(args.seed).describe(), indent=1, default=float))
         return 0
     if args.cmd == "one":
-        rec = runner.run_isolated(args.seed)
+        rec = runner.run_isolated(args.seed, args.timeout or runner.TIMEOUT_S)
         print(json.dumps(rec, indent=1, default=float))
         return 0 if rec["outcome"] in ("meshed", "expected_error") else 1
     os.makedirs(args.out, exist_ok=True)
     t0 = time.time()
     seeds = range(args.seed, args.seed + args.cases)
-    results = runner.run_many(seeds, jobs=args.jobs, out_jsonl=os.path.join(args.out, "campaign.jsonl"))
+    results = runner.run_many(seeds, jobs=args.jobs, out_jsonl=os.path.join(args.out, "campaign.jsonl"),
+                               timeout=args.timeout or runner.TIMEOUT_S)
     det = runner.check_determinism(results, args.determinism) if args.determinism else None
     text = runner.table(results, det)
     text += f"\n{len(results)} cases (seeds {args.seed}..{args.seed + args.cases - 1}) in {time.time() - t0:.0f} s.\n"

@@ -63,6 +63,23 @@ def metric_ratio(metric, points: np.ndarray) -> float:
     return float(np.max(h1 / h2))
 
 
+def metric_width(mesh, expected: float) -> float:
+    """Mean width of the domain in metric units, ``2 A / L``: ``A`` its metric area (the
+    expected count times the unit triangle's area), ``L`` the metric length of its curves
+    (the mesh's curve edges, each in the mean tensor of its ends).  Below about 1 the domain
+    is thinner than a unit element, and a conforming mesh needs curve edges about as short
+    as the width (a site across it encroaches longer ones), so the count follows ``L`` and
+    the width, not the area: the over-counts at extreme anisotropy (README)."""
+    P, E = np.asarray(mesh.points, dtype=float), np.asarray(mesh.edges, dtype=np.int64)
+    if not len(E):
+        return float("inf")
+    M = np.asarray(mesh.metric(P), dtype=float)
+    d = P[E[:, 1]] - P[E[:, 0]]
+    Me = 0.5 * (M[E[:, 0]] + M[E[:, 1]])
+    length = float(np.sqrt(np.einsum("ei,eij,ej->e", d, Me, d)).sum())
+    return 2.0 * expected * (np.sqrt(3.0) / 4.0) / max(length, 1e-300)
+
+
 def execute(seed: int) -> Dict[str, Any]:
     """Build, mesh and verify case ``seed`` in this process; never raises."""
     from . import cases
@@ -85,6 +102,7 @@ def execute(seed: int) -> Dict[str, Any]:
                    digest=mesh_digest(mesh), exempt=int(mesh.stats.get("exempt_triangles", 0)))
         out["count_ratio"] = out["triangles"] / max(out["expected"], 1e-300)
         out["metric_ratio"] = metric_ratio(metric, mesh.points)
+        out["metric_width"] = metric_width(mesh, out["expected"])
         stage = "verify"
         t2 = time.perf_counter()
         min_angle = float(options.get("min_angle", 20.0))
@@ -164,15 +182,16 @@ def classify(r: Dict[str, Any]) -> str:
 
 
 def run_many(seeds: Iterable[int], jobs: int = 2, out_jsonl: Optional[str] = None,
-             echo: bool = True) -> List[Dict[str, Any]]:
-    """Run ``seeds`` with ``jobs`` concurrent children; append each result to ``out_jsonl``
-    as it finishes (a long campaign can be watched, and survives an interruption)."""
+             echo: bool = True, timeout: float = TIMEOUT_S) -> List[Dict[str, Any]]:
+    """Run ``seeds`` with ``jobs`` concurrent children (each killed after ``timeout`` wall
+    seconds); append each result to ``out_jsonl`` as it finishes (a long campaign can be
+    watched, and survives an interruption)."""
     seeds = list(seeds)
     results: List[Dict[str, Any]] = []
     fh = open(out_jsonl, "w") if out_jsonl else None
     try:
         with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
-            for r in pool.map(run_isolated, seeds):
+            for r in pool.map(lambda seed: run_isolated(seed, timeout), seeds):
                 results.append(r)
                 if fh:
                     fh.write(json.dumps(r, default=float) + "\n")

@@ -115,3 +115,15 @@ def _record(expect=None, **kw):
 ])
 def test_classification(record, outcome):
     assert run.classify(record) == outcome
+
+
+def test_metric_width_is_twice_the_metric_area_over_the_curve_length():
+    """A unit square at h = 0.1: 100 square units of metric area, 40 units of boundary."""
+    import anisomesh
+    from anisomesh import metric as am
+    from anisomesh.geometry import Segment
+    pts = [(0, 0), (1, 0), (1, 1), (0, 1)]
+    domain = anisomesh.Domain([Segment(pts[i], pts[(i + 1) % 4]) for i in range(4)])
+    mesh = anisomesh.generate(domain, am.constant(0.1, 0.1, 0.0))
+    width = run.metric_width(mesh, mesh.stats["expected_triangles"])
+    assert abs(width - 5.0) < 0.05, width
