@@ -284,13 +284,12 @@ def test_small_input_angle_exemptions():
     assert rep.counts.get("quality.angle") == 2 and rep.figures["exempt"] == 1
 
 
-def test_exempt_triangle_below_the_small_corner_floor_fails():
-    """An apex triangle of a 30 degree corner may be poor, but not below the shell floor
-    asin((sqrt 3/2) sin 15 deg) = 12.95 deg: a 3.1 degree sliver at the apex is reported."""
+def _thin_corner_mesh():
+    """A 30 degree corner at the origin whose apex triangle is a sliver: the node on the
+    third side sits at 0.95 of the way from C to the apex."""
     c30, s30 = np.cos(np.pi / 6), np.sin(np.pi / 6)
     A, B, C = (0.0, 0.0), (1.0, 0.0), (c30, s30)
     curves = [Segment(A, B), Segment(B, C), Segment(C, A)]
-    domain = Domain(curves)
     P = np.array([A, B, C, curves[0].point(0.5), curves[2].point(0.95)])
     T = np.array([[0, 3, 4], [3, 1, 2], [3, 2, 4]])      # thin apex triangle, far, shell
     mesh = Mesh(points=P, triangles=T, regions=np.zeros(3, dtype=np.int64),
@@ -298,6 +297,13 @@ def test_exempt_triangle_below_the_small_corner_floor_fails():
                 edge_curve=np.array([0, 0, 1, 2, 2]),
                 edge_params=np.array([[0, .5], [.5, 1], [0, 1], [0, .95], [.95, 1]]),
                 exempt=np.zeros(3, dtype=bool), curves=curves)
+    return mesh, Domain(curves)
+
+
+def test_exempt_triangle_below_the_small_corner_floor_fails():
+    """An apex triangle of a 30 degree corner may be poor, but not below the shell floor
+    asin((sqrt 3/2) sin 15 deg) = 12.95 deg: a 3.1 degree sliver at the apex is reported."""
+    mesh, domain = _thin_corner_mesh()
     rep = verify(mesh, domain, constant(np.eye(2)), min_angle=20.0, check_delaunay=False)
     assert rep.counts.get("quality.floor") == 1, str(rep)
     assert "12.95" in [f.message for f in rep.failures if f.check == "quality.floor"][0]
@@ -309,17 +315,7 @@ def test_the_floor_takes_the_input_angle_in_the_apex_metric():
     (small both ways), so the floor is asin((sqrt 3/2) sin 8.05 deg) = 6.96 deg, not the 12.95
     of the Euclidean angle (seeds 140 and 215 of the campaign: 14 and 6 degree corners in
     the metric, 46 and 38 in Euclidean terms, were held to the Euclidean floor)."""
-    c30, s30 = np.cos(np.pi / 6), np.sin(np.pi / 6)
-    A, B, C = (0.0, 0.0), (1.0, 0.0), (c30, s30)
-    curves = [Segment(A, B), Segment(B, C), Segment(C, A)]
-    domain = Domain(curves)
-    P = np.array([A, B, C, curves[0].point(0.5), curves[2].point(0.95)])
-    T = np.array([[0, 3, 4], [3, 1, 2], [3, 2, 4]])
-    mesh = Mesh(points=P, triangles=T, regions=np.zeros(3, dtype=np.int64),
-                edges=np.array([[0, 3], [3, 1], [1, 2], [2, 4], [4, 0]]),
-                edge_curve=np.array([0, 0, 1, 2, 2]),
-                edge_params=np.array([[0, .5], [.5, 1], [0, 1], [0, .95], [.95, 1]]),
-                exempt=np.zeros(3, dtype=bool), curves=curves)
+    mesh, domain = _thin_corner_mesh()
     rep = verify(mesh, domain, constant(np.diag([1.0, 0.25])), min_angle=20.0, check_delaunay=False)
     floors = [f.message for f in rep.failures if f.check == "quality.floor"]
     assert floors and all("floor 6.96" in m and "input angle 16.10" in m for m in floors), str(rep)
