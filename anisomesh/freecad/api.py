@@ -109,8 +109,10 @@ def compute_mesh(sg: SketchGeometry, settings: MeshSettings,
                  metric: Optional[Callable] = None) -> ComputedMesh:
     """The long part of meshing a sketch: its Domain, its metric and :func:`anisomesh.generate`.
 
-    ``metric`` (a callable (M, 2) sketch points -> (M, 2, 2)), when given, is the whole metric
-    in place of the one ``settings`` describe (size mode and boundary layer).
+    ``metric`` (a callable (M, 2) sketch points -> (M, 2, 2)), when given, is the base metric in
+    place of the one the size mode of ``settings`` describes; the local sizes of ``settings``
+    (curvature, mesh regions, boundary layer) are intersected with it
+    (:meth:`~anisomesh.freecad.settings.MeshSettings.metric`).
 
     Touches no document: it only evaluates the curves of ``sg``, which own copies of the
     sketch's Part geometry (``sketch.Geometry`` hands out copies), so a worker thread may run
@@ -120,7 +122,7 @@ def compute_mesh(sg: SketchGeometry, settings: MeshSettings,
 
     started = time.perf_counter()
     domain = build_domain(sg)
-    metric = settings.metric(sg) if metric is None else metric
+    metric = settings.metric(sg, base=metric)
     mesh = generate(domain, metric, min_angle=float(settings.min_angle),
                     gradation=settings.gradation_arg, max_sites=int(settings.max_sites),
                     progress=progress)
@@ -153,8 +155,9 @@ def mesh_sketch(sketch, settings: Optional[MeshSettings] = None,
     :func:`anisomesh.generate`; returning False cancels (``anisomesh.errors.Cancelled``).
     ``metric``: any metric callable ``(M, 2) -> (M, 2, 2)`` in sketch coordinates (mm), e.g.
     one of :mod:`anisomesh.metric` or the ``NodalMetric`` of a FEM result; it replaces the
-    metric of the settings (their size mode and boundary layer), while ``min_angle``,
-    ``gradation``, ``order`` and ``max_sites`` still apply.
+    base metric of the size mode, while the local sizes (curvature, mesh regions, boundary
+    layer) are intersected with it and ``min_angle``, ``gradation``, ``order`` and
+    ``max_sites`` still apply (pass ``curvature_per_turn=0`` for that metric alone).
     The phases: :func:`~anisomesh.freecad.sketch.read_sketch`, :func:`compute_mesh` (no
     document access), :func:`finish_mesh`.
 

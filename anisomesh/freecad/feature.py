@@ -22,13 +22,17 @@ import FreeCAD
 
 from ..errors import AnisomeshError
 from .result_mode import RESULT_PROPERTIES, ResultSizing, apply_sizing, metric_of
-from .settings import ELEMENT_ORDERS, SETTING_PROPERTIES, SIZE_MODES, MeshSettings, apply_settings, settings_from
+from .settings import ELEMENT_ORDERS, SETTING_PROPERTIES, SIZE_MODES, MeshSettings, apply_settings
 
 #: (property type, name, group, tooltip) of every property: links, settings, results.
 PROPERTIES = (
     ("App::PropertyLink", "Sketch", "Mesh", "Sketcher::SketchObject to mesh"),
     ("App::PropertyLinkGlobal", "Shape", "Mesh", "Face built from the sketch (FEM constraints refer to its edges)"),
-) + tuple(row[:4] for row in SETTING_PROPERTIES) + RESULT_PROPERTIES + (
+) + tuple(row[:4] for row in SETTING_PROPERTIES) + (
+    ("App::PropertyLinkList", "MeshRegionList", "Mesh region",
+     "FEM mesh regions (ObjectsFem.makeMeshRegion): the edges and vertices each References "
+     "get its CharacteristicLength, graded back to the base size"),
+) + RESULT_PROPERTIES + (
     ("App::PropertyInteger", "NodeCount", "Results", "Nodes of the mesh (read-only)"),
     ("App::PropertyInteger", "TriangleCount", "Results", "Triangles of the mesh (read-only)"),
     ("App::PropertyFloat", "MinMetricAngle", "Results",
@@ -102,15 +106,17 @@ def sketch_of(obj):
 
 
 def run(obj, progress: Optional[Callable[[float, str], Optional[bool]]] = None):
-    """Mesh ``obj.Sketch`` with ``obj``'s settings and store the result in ``obj``.
+    """Mesh ``obj.Sketch`` with ``obj``'s settings (its properties, its FEM mesh regions and,
+    in size mode "Result", its stored metric as the base) and store the result in ``obj``.
 
     Returns the :class:`~anisomesh.freecad.api.SketchMesh`.  On failure the previous
     ``FemMesh`` stays, ``Status`` and the report view say why, and the error is re-raised.
     """
     from .api import mesh_sketch
+    from .regions import object_settings
 
     try:
-        result = mesh_sketch(sketch_of(obj), settings_from(obj), progress=progress, metric=metric_of(obj))
+        result = mesh_sketch(sketch_of(obj), object_settings(obj), progress=progress, metric=metric_of(obj))
     except (AnisomeshError, ValueError) as exc:
         record_failure(obj, exc)
         raise

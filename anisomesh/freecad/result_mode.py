@@ -8,7 +8,10 @@ reads the result, calls :func:`anisomesh.metric.from_field` and stores the metri
 settings it was derived with.  Recompute meshes with that stored metric, so saving, reopening
 and recomputing reproduce the adapted mesh bit for bit after the solver's results are purged;
 it derives again only when the field, target, norm, bounds, cap or element order have changed
-since (and then needs the linked result).
+since (and then needs the linked result).  The stored metric is the *base* of the mesh: the
+object's curvature sizes, mesh regions and boundary layer are intersected with it on every
+recompute, so a mesh adapted to a result keeps them (see :mod:`anisomesh.freecad.settings`);
+``TargetNodes`` counts the nodes of the derived metric alone, and local sizes add theirs.
 
 Why an ``App::PropertyString`` holding JSON: it is written inline into the document's XML and
 read back unchanged by FreeCAD 0.20 and 1.x alike, with no file to manage (an
@@ -156,9 +159,12 @@ def stored_metric(obj: Any):
 
 
 def metric_of(obj: Any) -> Optional[Any]:
-    """The metric the mesh object ``obj`` meshes with in size mode "Result" (None in the other
+    """The base metric of the mesh object ``obj`` in size mode "Result" (None in the other
     modes): the stored one while the settings it was derived with are unchanged, else one
-    derived anew from ``ResultObject``."""
+    derived anew from ``ResultObject``.  It replaces the base sizes (H1, H2, Angle or the
+    expressions); the object's local sizes (curvature, mesh regions, boundary layer) are
+    intersected with it when meshing (:meth:`~anisomesh.freecad.settings.MeshSettings.metric`),
+    and they are not part of what is stored: they follow the sketch and the object as they are."""
     if str(obj.SizeMode) != "Result":
         return None
     metric, source = stored_metric(obj)

@@ -1,5 +1,13 @@
 """Mesh settings of a sketch mesh and the metric they define.
 
+How the sizes combine: the *base* metric comes from the size mode (Constant: ``h1``, ``h2``,
+``angle``; Expressions; Result: the metric derived from a FEM result, which replaces the base
+sizes and is bounded by the Result properties ``HMin``/``HMax`` alone).  The *local* sizes --
+curvature sizes, every mesh region (the object's own ``RegionGeometry`` and each FEM
+``MeshRegion``) and the boundary layer -- are intersected with the base in every mode
+(:func:`anisomesh.metric.intersect`): the mesh is nowhere coarser than the base nor than any
+local size, and each local size grows back at the gradation bound away from its geometry.
+
 One :class:`MeshSettings` is shared by the document object (its properties), the scripted
 :func:`anisomesh.freecad.mesh_sketch` and the task panel, so that the three build the same
 metric.  Lengths are in the sketch's units (FreeCAD: mm); ``angle`` is in degrees, as FreeCAD
@@ -12,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, List
+from typing import Any, List, Optional, Sequence, Tuple
 
 from .. import defaults
 from .. import metric as am
@@ -21,8 +29,6 @@ from ..errors import MetricError
 #: Size modes of the base metric ("Result": the metric derived from a FEM result and stored
 #: with the mesh object, :mod:`anisomesh.freecad.result_mode`).
 SIZE_MODES = ("Constant", "Expressions", "Result")
-#: Size modes in which curvature sizes refine the base (FEM's Gmsh object does so by default).
-CURVATURE_MODES = ("Constant", "Expressions")
 #: ``ElementOrder`` values of the document object, as FEM's Gmsh object spells them.
 ELEMENT_ORDERS = ("1st", "2nd")
 
@@ -62,6 +68,42 @@ SETTING_PROPERTIES = (
 )
 
 
+@dataclass(frozen=True)
+class RegionSpec:
+    """One mesh region: the size ``size`` (mm) on sketch geometry ``geometry`` (indices of
+    curves or points) and on the sketch-plane ``points``, or over the whole face (``whole_face``),
+    graded back by ``growth`` per unit length (None: the mesh's gradation bound,
+    :attr:`MeshSettings.local_growth`).  ``label`` names where it came from in error messages
+    (a FEM ``MeshRegion`` object's label, or ``RegionGeometry``)."""
+
+    geometry: Tuple[int, ...] = ()
+    size: float = 1.0
+    growth: Optional[float] = None
+    points: Tuple[Tuple[float, float], ...] = ()
+    whole_face: bool = False
+    label: str = "region"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "geometry", tuple(int(g) for g in self.geometry))
+        object.__setattr__(self, "points", tuple((float(x), float(y)) for x, y in self.points))
+        if not (math.isfinite(float(self.size)) and float(self.size) > 0.0):
+            raise MetricError(f"{self.label}: the region's size must be > 0, got {self.size!r}")
+        if self.growth is not None and not float(self.growth) > 1.0:
+            raise MetricError(f"{self.label}: the region's growth must be > 1, got {self.growth!r}")
+        if not (self.geometry or self.points or self.whole_face):
+            raise MetricError(f"{self.label}: the region refers to no sketch geometry, point or face")
+
+
+def region_spec(value: Any) -> RegionSpec:
+    """A :class:`RegionSpec` from itself or from ``(geometry, size)`` / ``(geometry, size, growth)``."""
+    if isinstance(value, RegionSpec):
+        return value
+    if isinstance(value, (tuple, list)) and len(value) in (2, 3):
+        geometry = (value[0],) if isinstance(value[0], int) else value[0]
+        return RegionSpec(tuple(geometry), float(value[1]), None if len(value) == 2 else value[2])
+    raise MetricError(f"a mesh region is a RegionSpec or (geometry indices, size[, growth]), not {value!r}")
+
+
 @dataclass
 class MeshSettings:
     """What to mesh with.
@@ -71,10 +113,14 @@ class MeshSettings:
     h1, h2: sizes along the direction at ``angle`` (degrees, CCW from the sketch x axis) and
         across it.
     curvature_per_turn: elements per full turn of the curved sketch curves
-        (:func:`anisomesh.metric.curvature`; ``0``: off), in the Constant and Expressions
-        modes; 12 by default, as FEM's Gmsh mesh object sizes curves.
+        (:func:`anisomesh.metric.curvature`; ``0``: off); 12 by default, as FEM's Gmsh mesh
+        object sizes curves.
     region_geometry: sketch geometry indices (curves or points) of a mesh region of size
-        ``region_size`` (:func:`anisomesh.metric.region`, graded back by ``gradation``).
+        ``region_size`` (:func:`anisomesh.metric.region`, graded back by ``gradation``): the
+        mesh object's own region properties, one region more than ``regions``.
+    regions: further mesh regions (:class:`RegionSpec`, or ``(geometry, size[, growth])``),
+        each with its own size and growth; the mesh object fills them from the FEM
+        ``MeshRegion`` objects in its ``MeshRegionList`` (:mod:`anisomesh.freecad.regions`).
     bl_geometry: sketch geometry indices of the curves a boundary layer grows from (empty: no
         layer); ``bl_normal`` is the first layer's thickness, ``bl_growth`` the layer growth
         factor, ``bl_tangent`` the size along the curves (and the size the layer grows to),
@@ -97,6 +143,7 @@ class MeshSettings:
     curvature_per_turn: int = 12
     region_geometry: List[int] = field(default_factory=list)
     region_size: float = 1.0
+    regions: List[RegionSpec] = field(default_factory=list)
     bl_geometry: List[int] = field(default_factory=list)
     bl_normal: float = 1.0
     bl_growth: float = 1.2
@@ -114,6 +161,7 @@ class MeshSettings:
             raise ValueError(f"element order must be 1 or 2, not {self.order!r}")
         self.bl_geometry = [int(g) for g in self.bl_geometry]
         self.region_geometry = [int(g) for g in self.region_geometry]
+        self.regions = [region_spec(r) for r in self.regions]
         if self.curvature_per_turn < 0:
             raise MetricError(f"curvature elements per turn must be >= 0 (0: off), not {self.curvature_per_turn!r}")
 
@@ -126,22 +174,30 @@ class MeshSettings:
                               "mesh object (it stores that metric) or pass metric= to mesh_sketch")
         return am.from_expressions(self.h1_expr, self.h2_expr, self.angle_expr)
 
-    def metric(self, sketch_geometry):
+    def metric(self, sketch_geometry, base: Optional[Any] = None):
         """The full metric for a :class:`~anisomesh.freecad.sketch.SketchGeometry`: the base
-        intersected with the local sizes (:meth:`local_metrics`)."""
-        base = self.base_metric()
+        (``base`` when given, e.g. the metric of a FEM result, else :meth:`base_metric`)
+        intersected with the local sizes (:meth:`local_metrics`), so that it is nowhere
+        coarser than any of them."""
+        base = self.base_metric() if base is None else base
         local = self.local_metrics(sketch_geometry)
         return am.intersect(base, *local) if local else base
 
+    def all_regions(self) -> List[RegionSpec]:
+        """``region_geometry`` (when set) as a region, then ``regions``."""
+        if not self.region_geometry:
+            return list(self.regions)
+        return [RegionSpec(tuple(self.region_geometry), self.region_size, label="RegionGeometry")] + self.regions
+
     def local_metrics(self, sketch_geometry) -> list:
-        """Curvature sizes, the mesh region and the boundary layer, as far as they are set."""
+        """Curvature sizes, each mesh region and the boundary layer, as far as they are set
+        (in every size mode, "Result" included)."""
         out = []
-        if self.curvature_per_turn and self.size_mode in CURVATURE_MODES:
+        if self.curvature_per_turn:
             out.append(am.curvature(sketch_geometry.curves, self.curvature_per_turn,
                                     gradation=self.local_growth))
-        if self.region_geometry:
-            curves, points = region_sources(sketch_geometry, self.region_geometry)
-            out.append(am.region(curves, self.region_size, self.local_growth, points=points))
+        for spec in self.all_regions():
+            out.append(region_metric(sketch_geometry, spec, self.local_growth))
         if self.bl_geometry:
             curves = [sketch_geometry.curve_of_geometry(g) for g in self.bl_geometry]
             out.append(am.boundary_layer(curves, self.bl_normal, self.bl_tangent, self.bl_growth,
@@ -161,7 +217,16 @@ class MeshSettings:
         return None if not self.gradation else float(self.gradation)
 
 
-def region_sources(sketch_geometry, geometry: List[int]):
+def region_metric(sketch_geometry, spec: RegionSpec, growth: float):
+    """The metric of one mesh region: ``spec.size`` over the whole face, or on its curves and
+    points graded back by ``spec.growth`` (None: ``growth``) (:func:`anisomesh.metric.region`)."""
+    if spec.whole_face:
+        return am.constant(spec.size, spec.size, 0.0)
+    curves, points = region_sources(sketch_geometry, list(spec.geometry))
+    return am.region(curves, spec.size, spec.growth or growth, points=list(points) + list(spec.points))
+
+
+def region_sources(sketch_geometry, geometry: Sequence[int]):
     """The curves and the ``(k, 2)`` points of the sketch geometry indices ``geometry``
     (SketchError naming an index that is neither a curve nor a point)."""
     points = [sketch_geometry.points[sketch_geometry.point_geo.index(g)]

@@ -48,14 +48,15 @@ def test_mesh_sketch_takes_any_metric_callable(doc):
 
     sk = lines_arcs_sketch(doc)
     by_settings = mesh_sketch(sk, h1=3.0, h2=1.5, angle=30.0, order=1, curvature_per_turn=0)
-    by_metric = mesh_sketch(sk, metric=am.constant(3.0, 1.5, np.radians(30.0)), order=1)
+    # metric= replaces the size mode's base; the local sizes (curvature: on by default) still apply
+    by_metric = mesh_sketch(sk, metric=am.constant(3.0, 1.5, np.radians(30.0)), order=1, curvature_per_turn=0)
     assert np.array_equal(by_settings.mesh.points, by_metric.mesh.points)
     tensor = am.constant(3.0, 1.5, np.radians(30.0)).tensor
 
     def user_metric(xy):                                 # a plain callable, sketch coordinates
         return np.broadcast_to(tensor * (1.0 + (xy[:, :1, None] > 20.0) * 3.0), (len(xy), 2, 2))
 
-    graded = mesh_sketch(sk, metric=user_metric, h1=50.0, order=1)   # overrides the size mode
+    graded = mesh_sketch(sk, metric=user_metric, h1=50.0, order=1, curvature_per_turn=0)  # not h1
     right = graded.mesh.points[:, 0] > 20.0
     assert graded.mesh.n_points > by_metric.mesh.n_points and right.sum() > (~right).sum()
     with pytest.raises(MetricError, match="Result"):
@@ -108,6 +109,23 @@ def test_adapt_analysis_two_steps_then_save_purge_reopen_recompute(doc, out_dir,
         ids2, xyz2, faces2 = femmesh_arrays(again.FemMesh)
         assert np.array_equal(ids, ids2) and np.array_equal(faces, faces2)
         assert np.array_equal(xyz, xyz2)               # bit for bit
+        # the object's other sizes intersect the stored metric: a FEM mesh region on the loaded
+        # edge refines it, and without the region the stored metric alone is back, bit for bit
+        import ObjectsFem
+        from fc_analyses import face_edge
+        from test_fc_local_sizes import verified
+        right = face_edge(again.Shape.Shape, lambda e: len(e.Vertexes) == 2
+                          and max(abs(v.X - 200.0) for v in e.Vertexes) < 1e-9)
+        region = ObjectsFem.makeMeshRegion(reopened, again, 2.0, "LoadedEdge")
+        region.References = [(again.Shape, right)]
+        refined = verified(again).points
+        on_edge = np.sort(refined[np.abs(refined[:, 0] - 200.0) < 1e-9, 1])
+        assert np.diff(on_edge).max() < 2.0 * 1.5 < np.diff(xyz[np.abs(xyz[:, 0] - 200.0) < 1e-9, 1]).max()
+        reopened.removeObject(region.Name)
+        assert not again.MeshRegionList
+        again.touch()
+        reopened.recompute()
+        assert np.array_equal(femmesh_arrays(again.FemMesh)[1], xyz)
         # a changed target cannot be derived without a result: the mesh stays, Status says why
         again.TargetNodes = 600
         reopened.recompute()

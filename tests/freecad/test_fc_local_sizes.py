@@ -83,22 +83,6 @@ def test_mesh_region_on_an_edge_grades_back_and_survives_save_reopen(doc, tmp_pa
         FreeCAD.closeDocument(d2.Name)
 
 
-def test_mesh_region_on_a_sketch_point(doc):
-    import FreeCAD
-    import Part
-    sk = rectangle_with_hole(doc, W=100.0, L=200.0, d=20.0)
-    g = sk.addGeometry(Part.Point(FreeCAD.Vector(40.0, 30.0, 0)), False)
-    sk.setConstruction(g, False)
-    doc.recompute()
-    obj = make_mesh_object(sk, h1=10.0, h2=10.0, order=1, analysis=None)
-    obj.RegionGeometry = [g]
-    obj.RegionSize = 0.5
-    mesh = verified(obj)
-    d = np.hypot(mesh.points[:, 0] - 40.0, mesh.points[:, 1] - 30.0)
-    near = np.sort(d)[1:4]                          # the point is a node; its neighbours
-    assert near.max() < 1.0
-
-
 def test_boundary_layer_on_the_object_stays_a_layer(doc):
     """Issue 14's plate (400 x 200, hole d = 50, base 8, layer 0.5 / 1.12 / 1.5): 81,000
     triangles when the layer's tangential size covered the plate; a few thousand now."""
@@ -133,5 +117,81 @@ def test_cli_sets_the_local_sizes(doc, tmp_path):
         assert o.Status.startswith("OK"), o.Status
         assert (o.CurvatureElementsPerTurn, list(o.RegionGeometry), o.RegionSize.Value,
                 o.BoundaryLayerThickness.Value) == (24, [0], 2.0, 3.0)
+    finally:
+        FreeCAD.closeDocument(d2.Name)
+
+
+def edge_spacing(P, on):
+    """Mean gap between the sorted x of the mesh points selected by ``on``."""
+    return float(np.diff(np.sort(P[on, 0])).mean())
+
+
+def test_fem_mesh_regions_each_with_its_size_survive_save_reopen(doc, tmp_path):
+    """Several FEM MeshRegion objects (made by FEM's own factory, as for its Gmsh mesh) on one
+    mesh object: an edge of the mesh's face, an edge and a vertex referred to on the sketch,
+    the object's own RegionGeometry (the hole and a sketch point) beside them; each keeps its
+    size and grades back to the base.  Bad regions fail the
+    recompute naming the region, and the previous mesh stays."""
+    import FreeCAD
+    import ObjectsFem
+    from fc_analyses import face_edge
+    from test_fc_adapt import femmesh_arrays
+
+    import Part
+    sk = rectangle_with_hole(doc, W=100.0, L=200.0, d=20.0)
+    point = sk.addGeometry(Part.Point(FreeCAD.Vector(40.0, 30.0, 0)), False)
+    sk.setConstruction(point, False)
+    obj = make_mesh_object(sk, h1=10.0, h2=10.0, order=1, analysis=None)
+    obj.CurvatureElementsPerTurn = 0
+    doc.recompute()
+    face = obj.Shape.Shape
+    bottom = face_edge(face, lambda e: len(e.Vertexes) == 2 and max(abs(v.Y) for v in e.Vertexes) < 1e-9)
+    r_bottom = ObjectsFem.makeMeshRegion(doc, obj, 2.0, "BottomRegion")
+    r_bottom.References = [(obj.Shape, bottom)]
+    r_top = ObjectsFem.makeMeshRegion(doc, obj, 4.0, "TopRegion")
+    r_top.References = [(sk, "Edge3")]                  # sketch edge 3: geometry 2, the top (y = 100)
+    r_corner = ObjectsFem.makeMeshRegion(doc, obj, 1.0, "CornerRegion")
+    r_corner.References = [(sk, "Vertex1")]             # the sketch's first vertex: (0, 0)
+    obj.RegionGeometry = [4, point]                     # the hole and a sketch point, by the object's own properties
+    obj.RegionSize = 3.0
+    assert [r.Name for r in obj.MeshRegionList] == ["BottomRegion", "TopRegion", "CornerRegion"]
+    mesh = verified(obj)
+    P = mesh.points
+    assert 1.4 < edge_spacing(P, (np.abs(P[:, 1]) < 1e-9) & (P[:, 0] > 20.0)) < 2.8
+    assert 2.8 < edge_spacing(P, np.abs(P[:, 1] - 100.0) < 1e-9) < 5.6
+    assert np.sort(np.hypot(P[:, 0], P[:, 1]))[1] < 1.5           # the corner's neighbours
+    assert 2.1 < hole_edge_lengths(mesh, (100.0, 50.0), 10.0).mean() < 4.2
+    assert np.sort(np.hypot(P[:, 0] - 40.0, P[:, 1] - 30.0))[1:4].max() < 6.0
+    left = (np.abs(P[:, 0]) < 1e-9) & (P[:, 1] > 40.0) & (P[:, 1] < 60.0)
+    assert left.sum() <= 4                                         # the base size between them
+
+    # a region without a size, or on geometry off the sketch: the recompute fails, the mesh stays
+    nodes = obj.FemMesh.NodeCount
+    r_top.CharacteristicLength = 0.0
+    doc.recompute()
+    assert not obj.isValid() and "TopRegion" in obj.Status and "CharacteristicLength" in obj.Status
+    assert obj.FemMesh.NodeCount == nodes
+    r_top.CharacteristicLength = 4.0
+    box = doc.addObject("Part::Box", "Box")           # its top edges are 10 mm above the sketch
+    r_top.References = [(box, "Edge10")]
+    doc.recompute()
+    assert not obj.isValid() and "TopRegion" in obj.Status and "Box.Edge10" in obj.Status, obj.Status
+    assert obj.FemMesh.NodeCount == nodes
+    r_top.References = [(sk, "Edge3")]
+    doc.removeObject("Box")
+
+    xyz = femmesh_arrays(obj.FemMesh)[1]
+    path = str(tmp_path / "regions.FCStd")
+    name = obj.Name
+    doc.saveAs(path)
+    FreeCAD.closeDocument(doc.Name)
+    d2 = FreeCAD.openDocument(path)
+    try:
+        o2 = d2.getObject(name)
+        assert [r.Name for r in o2.MeshRegionList] == ["BottomRegion", "TopRegion", "CornerRegion"]
+        o2.touch()
+        d2.recompute()
+        assert o2.isValid() and o2.Status.startswith("OK"), o2.Status
+        assert np.array_equal(femmesh_arrays(o2.FemMesh)[1], xyz)
     finally:
         FreeCAD.closeDocument(d2.Name)

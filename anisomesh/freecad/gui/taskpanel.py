@@ -12,16 +12,18 @@ report view.
 """
 from __future__ import annotations
 
+from dataclasses import replace
+from typing import Callable, Optional
+
 import FreeCADGui
 from PySide import QtCore, QtGui
-
-from typing import Callable, Optional
 
 from ...errors import AnisomeshError
 from .. import resources
 from ..api import finish_mesh
 from ..background import BackgroundMesh
 from ..feature import record_failure, record_result, sketch_of
+from ..regions import fem_regions, object_settings
 from ..result_mode import metric_of
 from ..settings import SIZE_MODES, MeshSettings, apply_settings, settings_from
 from ..sketch import read_sketch
@@ -162,9 +164,9 @@ class TaskPanel:
             return
         try:
             sg = read_sketch(self.obj.Sketch)
-            s = self.settings()
+            s = replace(self.settings(), regions=fem_regions(self.obj))
             stored = metric_of(self.obj) if s.size_mode == self.obj.SizeMode == "Result" else None
-            metric = stored if stored is not None else s.metric(sg)
+            metric = s.metric(sg, base=stored)
             self.obj.Shape.recompute()
             n = self.overlay.show(metric, sg, self.obj.Shape.Shape)
         except (AnisomeshError, ValueError) as exc:
@@ -191,13 +193,14 @@ class TaskPanel:
         try:
             self.obj.Shape.recompute()
             sg = read_sketch(sketch_of(self.obj))
-            metric = metric_of(self.obj)       # size mode Result: the stored metric
+            metric = metric_of(self.obj)       # size mode Result: the stored metric as the base
+            settings = object_settings(self.obj)   # with the FEM mesh regions
         except (AnisomeshError, ValueError) as exc:
             record_failure(self.obj, exc)
             self.show_error(f"Meshing failed: {exc}")
             self.show_results()
             return False
-        self.job = BackgroundMesh(sg, settings_from(self.obj), metric)
+        self.job = BackgroundMesh(sg, settings, metric)
         self.job.start()
         self.set_running(True)
         return True

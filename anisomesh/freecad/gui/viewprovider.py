@@ -22,7 +22,8 @@ class ViewProviderAnisoMesh:
         return resources.icon("mesh_object.svg")
 
     def claimChildren(self):
-        return []
+        """The FEM mesh regions of the mesh object show under it, as under FEM's Gmsh mesh."""
+        return list(getattr(self.Object, "MeshRegionList", []) or [])
 
     def setEdit(self, vobj, mode=0) -> bool:
         if mode != 0:
