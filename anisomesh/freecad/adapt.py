@@ -162,8 +162,14 @@ class _Adaptation:
         return result
 
     def solve(self, step: int) -> Solved:
+        """Solve with CalculiX; ``progress`` is told every :data:`~.ccx.POLL_INTERVAL` s while
+        ccx runs, so a GUI stays responsive, and cancelling then kills ccx."""
         self.report(step, 0.6, "solving with CalculiX")
-        solved = solve_ccx(self.analysis, self.solver, self.work_dir, self.ccx_binary)
+
+        def running(seconds: float) -> None:
+            self.report(step, 0.6 + 0.35 * seconds / (seconds + 10.0), f"CalculiX running, {seconds:.1f} s")
+
+        solved = solve_ccx(self.analysis, self.solver, self.work_dir, self.ccx_binary, poll=running)
         self.mesh_obj.ResultObject = solved.result     # the next derivation's source
         self.mesh_obj.purgeTouched()
         return solved
@@ -233,7 +239,8 @@ def adapt_analysis(analysis, field: str = DEFAULT_FIELD, target_nodes: int = 200
     the analysis' anisomesh mesh object and ccxtools solver (default: its only ones);
     ``work_dir``: CalculiX's folder (default FEM's); ``ccx_binary``: the ccx executable
     (default FEM's lookup); ``verify``: check every mesh with :func:`anisomesh.verify`;
-    ``progress(fraction, message)`` returning False cancels after the current phase;
+    ``progress(fraction, message)`` returning False cancels: at once while CalculiX runs
+    (ccx is killed) or meshes (at the engine's next report), else after the current phase;
     ``on_metric(step, metric)`` sees each derived metric before it is meshed (the GUI draws it).
 
     Step 0 meshes with the object's current settings and solves; steps 1..``iterations`` derive

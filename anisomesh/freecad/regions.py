@@ -127,8 +127,10 @@ def fem_regions(obj) -> List[RegionSpec]:
     out = []
     for region in regions:
         if getattr(getattr(region, "Proxy", None), "Type", "") != REGION_TYPE:
-            raise RegionError(f"{obj.Label}: MeshRegionList holds {region.Label!r}, which is not a FEM "
-                              f"mesh region ({REGION_TYPE})")
+            why = ("it lost its Python proxy when the document was opened (FEM's femobjects were not "
+                   "importable: put FreeCAD's Mod/Fem on sys.path)" if getattr(region, "Proxy", None) is None
+                   else f"it is not a FEM mesh region ({REGION_TYPE})")
+            raise RegionError(f"{obj.Label}: MeshRegionList holds {region.Label!r}, but {why}")
         if not getattr(region, "Suppressed", False):
             out.append(region_spec_of(region, obj, plane))
     return out

@@ -1,7 +1,7 @@
 # Run inside the real FreeCAD GUI (under xvfb-run) by test_fc_gui_adapt.py; not a pytest module.
 # Builds the plate analysis, checks when "Adapt mesh to result" is active, runs it from an
 # analysis, adapts one step in its task panel (ellipses of the derived metric drawn before
-# meshing, history table), cancels a second adaptation, and writes the findings as JSON to
+# meshing, history table), cancels a second adaptation while CalculiX runs, and writes the findings as JSON to
 # $ANISOMESH_GUI_RESULT.  Exits FreeCAD when done.
 import gc
 import os
@@ -25,6 +25,21 @@ def step(name, value=True):
 def adapt_panel():
     from anisomesh.freecad.gui.adapt_panel import AdaptPanel
     return [p for p in gc.get_objects() if isinstance(p, AdaptPanel) and getattr(p, "form", None) is not None][-1]
+
+
+def ccx_children():
+    """Process ids of the ccx processes this FreeCAD started (read from /proc)."""
+    found = []
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{pid}/stat") as fh:
+                stat = fh.read()
+        except OSError:
+            continue
+        name, rest = stat[stat.index("(") + 1:stat.rindex(")")], stat[stat.rindex(")") + 2:].split()
+        if name == "ccx" and int(rest[1]) == os.getpid() and rest[0] != "Z":
+            found.append(int(pid))
+    return found
 
 
 def table(tp):
@@ -68,13 +83,32 @@ try:
     mw = FreeCADGui.getMainWindow()
     mw.grab().save(shot)
     step("screenshot", os.path.exists(shot))
-    # cancel a second adaptation as soon as it starts: the mesh stays, the panel says why
+    # cancel a second adaptation while CalculiX runs: a timer of the event loop sees the solve
+    # in the progress bar (so the loop runs during it) and clicks Cancel; ccx is killed, the
+    # mesh and the last result stay, the panel says why
     from PySide import QtCore
     nodes_before = int(mesh.FemMesh.NodeCount)
-    QtCore.QTimer.singleShot(0, tp.form.cancelButton.click)
+    results_before = [o.Name for o in doc.Objects if o.isDerivedFrom("Fem::FemResultObject")]
+    seen_solving = []
+
+    def watch():
+        if "CalculiX running" in tp.form.progress.format() and not seen_solving:
+            seen_solving.append(ccx_children())
+            tp.form.cancelButton.click()
+            watcher.stop()
+
+    watcher = QtCore.QTimer()
+    watcher.setInterval(0)
+    watcher.timeout.connect(watch)
+    watcher.start()
     step("cancel_returned", tp.adapt())
+    watcher.stop()
+    step("ccx_seen_while_solving", seen_solving)
+    step("ccx_left_after_cancel", ccx_children())
     step("cancel_error", tp.form.error.text())
     step("nodes_after_cancel", int(mesh.FemMesh.NodeCount) == nodes_before)
+    step("results_after_cancel",
+         [o.Name for o in doc.Objects if o.isDerivedFrom("Fem::FemResultObject")] == results_before)
     tp.reject()
     FreeCADGui.updateGui()
     step("panel_closed", not FreeCADGui.Control.activeDialog())

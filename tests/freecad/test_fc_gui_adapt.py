@@ -24,5 +24,10 @@ def test_adapt_command_and_panel_in_gui(out_dir, user_home, tmp_path, ccx_binary
     assert r["size_mode"] == "Result" and r["mesh_nodes"] == r["history_nodes"][-1]
     assert r["buttons_after"] == [True, False]
     assert r["screenshot"] and os.path.getsize(shot) > 10000
-    assert r["cancel_returned"] is False and "cancelled" in r["cancel_error"] and r["nodes_after_cancel"]
+    # cancelled while CalculiX ran: the event loop ran during the solve, ccx was killed,
+    # the mesh and the last result stayed
+    assert len(r["ccx_seen_while_solving"]) == 1 and len(r["ccx_seen_while_solving"][0]) == 1
+    assert r["ccx_left_after_cancel"] == []
+    assert r["cancel_returned"] is False and "cancelled" in r["cancel_error"] and "CalculiX" in r["cancel_error"]
+    assert r["nodes_after_cancel"] and r["results_after_cancel"]
     assert r["panel_closed"] and r["active_with_result"]

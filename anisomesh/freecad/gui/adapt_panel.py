@@ -3,10 +3,12 @@
 *Adapt* runs :func:`anisomesh.freecad.adapt_analysis` on the analysis in the GUI thread (it
 builds FEM objects and runs FEM's CalculiX tools, which must happen in the thread that owns
 the document); its progress callback updates the bar and lets Qt process events, so the panel
-stays usable while a mesh is computed and *Cancel adaptation* stops after the current phase
-(CalculiX runs themselves are not interrupted).  Each derived metric is drawn as unit ellipses
-over the face before it is meshed; the steps fill the history table.  A failed or cancelled
-step keeps the last good mesh and result; the panel says why in red.  The dialog does not
+and the 3D view stay responsive while a mesh is computed and while CalculiX runs (ccx is a
+separate process, polled every 50 ms: :func:`anisomesh.freecad.ccx.run_ccx`).  *Cancel
+adaptation* stops the meshing at the engine's next report and kills a running ccx.  Each
+derived metric is drawn as unit ellipses over the face before it is meshed; the steps fill
+the history table.  A failed or cancelled step keeps the last good mesh and result; the panel
+says why in red.  The dialog does not
 close while an adaptation runs: Close/Escape ask it to cancel and close when it has stopped.
 """
 from __future__ import annotations
@@ -111,7 +113,8 @@ class AdaptPanel:
         return ok
 
     def cancel(self) -> None:
-        """Stop after the current phase (the last good mesh and result stay)."""
+        """Stop the running phase: meshing at the engine's next report, CalculiX at once (ccx
+        is killed); the last good mesh and result stay."""
         if self.running:
             self.cancel_asked = True
 
