@@ -156,6 +156,27 @@ try:
     run_events(tp)
     FreeCADGui.updateGui()
     step("panel_closed", not FreeCADGui.Control.activeDialog())
+    # "Mesh region" on the mesh object: a FEM MeshRegion in its MeshRegionList, FEM's own panel
+    region_cmd = FreeCADGui.Command.get("Anisomesh_MeshRegion")
+    FreeCADGui.Selection.clearSelection()
+    FreeCADGui.Selection.addSelection(obj)
+    FreeCADGui.updateGui()
+    step("region_command_active", region_cmd.isActive())
+    FreeCADGui.runCommand("Anisomesh_MeshRegion")
+    FreeCADGui.updateGui()
+    region = obj.MeshRegionList[-1] if obj.MeshRegionList else None
+    step("region_made", [region.Proxy.Type, float(region.CharacteristicLength.Value)] if region else None)
+    step("region_panel_open", bool(FreeCADGui.Control.activeDialog()))
+    FreeCADGui.ActiveDocument.resetEdit()
+    FreeCADGui.updateGui()
+    step("region_under_mesh", [o.Name for o in obj.ViewObject.claimChildren()] == [region.Name])
+    if mesh_too:
+        region.References = [(sk, "Edge3")]               # the top edge (y = 30)
+        region.CharacteristicLength = 0.75
+        obj.touch()
+        doc.recompute()
+        P = [v for v in obj.FemMesh.Nodes.values() if abs(v.y - 30.0) < 1e-9]
+        step("region_nodes_on_top", [obj.Status.startswith("OK"), len(P)])
     if mesh_too:
         # Close the dialog while a mesh runs: Close (the dialog's button box) and Escape
         # (reject) must not close it under the running mesh; Escape cancels the mesh, and the

@@ -30,6 +30,11 @@ def test_workbench_command_and_mesh_in_gui(out_dir, user_home, tmp_path):
     assert r["screenshot"] and os.path.getsize(shot) > 10000
     assert r["view_image"] and os.path.getsize(shot.replace(".png", "_3dview.png")) > 3000
     assert r["panel_closed"]
+    # "Mesh region": FEM's region object under the mesh object, FEM's panel, its size applied
+    assert r["region_command_active"] and r["region_made"] == ["Fem::MeshRegion", 0.75]
+    assert r["region_panel_open"] and r["region_under_mesh"]
+    ok, top_nodes = r["region_nodes_on_top"]
+    assert ok and top_nodes >= 60 / (0.75 * 2) * 2              # tria6: corners and mid-side nodes
     # closing the dialog under a running mesh: refused until the worker has stopped
     c = r["close_attempt"]
     assert c["worker_alive_at_reject"], c            # the attempt came while the mesh ran
