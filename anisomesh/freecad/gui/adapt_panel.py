@@ -6,10 +6,11 @@ the document); its progress callback updates the bar and lets Qt process events,
 and the 3D view stay responsive while a mesh is computed and while CalculiX runs (ccx is a
 separate process, polled every 50 ms: :func:`anisomesh.freecad.ccx.run_ccx`).  *Cancel
 adaptation* stops the meshing at the engine's next report and kills a running ccx.  Each
-derived metric is drawn as unit ellipses over the face before it is meshed; the steps fill
-the history table.  A failed or cancelled step keeps the last good mesh and result; the panel
-says why in red.  The dialog does not
-close while an adaptation runs: Close/Escape ask it to cancel and close when it has stopped.
+metric is drawn as unit ellipses over the face before it is meshed (derived from the result and
+intersected with the object's local sizes); the steps fill the history table.  A failed or
+cancelled step keeps the last good mesh and result; the panel says why in red.  The dialog
+does not close while an adaptation runs: Close/Escape ask it to cancel and close when it has
+stopped.
 """
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ from PySide import QtGui
 from ...errors import AnisomeshError
 from .. import resources
 from ..adapt import AdaptError, AdaptHistory, AdaptStep, adapt_analysis, anisomesh_mesh_of
+from ..regions import object_settings
 from ..result_field import DISPLACEMENT_COMPONENTS
 from ..result_mode import sizing_from
 from ..sketch import read_sketch
@@ -68,12 +70,15 @@ class AdaptPanel:
         return not self.cancel_asked
 
     def _show_metric(self, step: int, metric) -> None:
-        """Draw the metric derived in ``step`` over the face, before it is meshed."""
+        """Draw the metric step ``step`` meshes with over the face, before it is meshed: the one
+        derived from the result, intersected with the object's local sizes."""
         self.overlay.remove()
         if not self.form.showEllipses.isChecked():
             return
         try:
-            drawn = self.overlay.show(metric, read_sketch(self.mesh.Sketch), self.mesh.Shape.Shape)
+            sg = read_sketch(self.mesh.Sketch)
+            combined = object_settings(self.mesh).metric(sg, base=metric)
+            drawn = self.overlay.show(combined, sg, self.mesh.Shape.Shape)
         except (AnisomeshError, ValueError, RuntimeError) as exc:   # drawing is not worth a failed step
             self.form.error.setText(f"cannot draw the metric of step {step}: {exc}")
             return
