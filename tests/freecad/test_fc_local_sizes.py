@@ -22,6 +22,14 @@ def verified(obj):
     return result.mesh
 
 
+def save_and_reopen(doc, path: str):
+    """Save ``doc`` to ``path``, close it and open it again; returns the reopened document."""
+    import FreeCAD
+    doc.saveAs(path)
+    FreeCAD.closeDocument(doc.Name)
+    return FreeCAD.openDocument(path)
+
+
 def nodes_on_hole(mesh, centre, radius):
     P = mesh.points
     return int(np.sum(np.abs(np.hypot(P[:, 0] - centre[0], P[:, 1] - centre[1]) - radius) < 1e-7))
@@ -69,11 +77,8 @@ def test_mesh_region_on_an_edge_grades_back_and_survives_save_reopen(doc, tmp_pa
     assert np.diff(top).mean() > 7.0                # the base size far from it
     # graded, not faded across the face: far fewer than the region's size everywhere
     assert base < mesh.n_triangles < 0.2 * 20000.0 / (np.sqrt(3) / 4)
-    path = str(tmp_path / "region.FCStd")
     name = obj.Name
-    doc.saveAs(path)
-    FreeCAD.closeDocument(doc.Name)
-    d2 = FreeCAD.openDocument(path)
+    d2 = save_and_reopen(doc, str(tmp_path / "region.FCStd"))
     try:
         o2 = d2.getObject(name)
         assert list(o2.RegionGeometry) == [0] and o2.RegionSize.Value == 1.0
@@ -181,11 +186,8 @@ def test_fem_mesh_regions_each_with_its_size_survive_save_reopen(doc, tmp_path):
     doc.removeObject("Box")
 
     xyz = femmesh_arrays(obj.FemMesh)[1]
-    path = str(tmp_path / "regions.FCStd")
     name = obj.Name
-    doc.saveAs(path)
-    FreeCAD.closeDocument(doc.Name)
-    d2 = FreeCAD.openDocument(path)
+    d2 = save_and_reopen(doc, str(tmp_path / "regions.FCStd"))
     try:
         o2 = d2.getObject(name)
         assert [r.Name for r in o2.MeshRegionList] == ["BottomRegion", "TopRegion", "CornerRegion"]
