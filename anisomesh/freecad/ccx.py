@@ -29,8 +29,10 @@ POLL_INTERVAL = 0.05
 
 
 #: proxy types of the CalculiX solver objects handed to ccxtools: the ccxtools solver (0.20,
-#: 1.x; the one tested), the 0.20 solver framework's and 1.x's newer one (not tried here; they
-#: carry the same CalculiX properties, and ccxtools reads the .frd into a Fem::FemResultObject)
+#: 1.x; the one the tests use), the solver framework's (``ObjectsFem.makeSolverCalculix``, 0.20
+#: and 1.0; an adaptation with it ran on 1.0) and the newer ``Fem::SolverCalculiX`` of 1.1+
+#: (``makeSolverCalculiX``; absent from 1.0, not tried here: it carries the same CalculiX
+#: properties the input writer reads, and ccxtools reads the .frd into a Fem::FemResultObject)
 CALCULIX_SOLVER_TYPES = ("Fem::SolverCcxTools", "Fem::SolverCalculix", "Fem::SolverCalculiX")
 
 
@@ -50,17 +52,26 @@ class Solved:
 
 
 def ccx_solver_of(analysis):
-    """The analysis' one CalculiX ccxtools solver object (SolveError when none or several)."""
+    """The analysis' one CalculiX solver object (:data:`CALCULIX_SOLVER_TYPES`); SolveError
+    when it holds none or several, naming the other solvers it holds (e.g. Elmer's, which
+    adaptation cannot run) and passing ``solver=`` to choose one of several."""
     found = [o for o in analysis.Group
              if getattr(getattr(o, "Proxy", None), "Type", "") in CALCULIX_SOLVER_TYPES
              and hasattr(o, "AnalysisType")]
     if len(found) != 1:
-        bare = [o.Label for o in analysis.Group
-                if o.isDerivedFrom("Fem::FemSolverObjectPython") and getattr(o, "Proxy", None) is None]
-        hint = (f"; solver {bare[0]!r} lost its Python proxy when the document was opened "
-                f"(import femobjects.solver_ccxtools first: compat.load_fem_solver_proxies)") if bare else ""
+        solvers = [o for o in analysis.Group if o.isDerivedFrom("Fem::FemSolverObject")]
+        bare = [o.Label for o in solvers if getattr(o, "Proxy", None) is None]
+        others = [o.Label for o in solvers if o not in found and o.Label not in bare]
+        hint = ""
+        if bare:
+            hint = (f"; solver {bare[0]!r} lost its Python proxy when the document was opened "
+                    f"(import femobjects.solver_ccxtools first: compat.load_fem_solver_proxies)")
+        elif others and not found:
+            hint = f"; its other solvers ({', '.join(map(repr, others))}) are not CalculiX"
+        elif found:
+            hint = f" ({', '.join(repr(o.Label) for o in found)}): pass solver= to choose one"
         raise SolveError(f"analysis {analysis.Label!r} must hold exactly one CalculiX solver "
-                         f"(ccxtools), it holds {len(found)}{hint}")
+                         f"({', '.join(CALCULIX_SOLVER_TYPES)}), it holds {len(found)}{hint}")
     return found[0]
 
 

@@ -176,3 +176,10 @@ def test_failed_step_keeps_last_mesh_and_result_and_result_field(doc, ccx_binary
         read_result_field(result, placement, "vonMises + nosuchfield")
     with pytest.raises(ResultFieldError, match="constant"):
         read_result_field(result, placement, "0 * vonMises + 3")
+
+    # a second CalculiX solver (the solver framework's): which one to use must be said
+    import ObjectsFem
+    from anisomesh.freecad.ccx import SolveError, ccx_solver_of
+    analysis.addObject(ObjectsFem.makeSolverCalculix(doc, "FrameworkCcx"))
+    with pytest.raises(SolveError, match="exactly one CalculiX solver.*holds 2.*FrameworkCcx.*pass solver="):
+        ccx_solver_of(analysis)
