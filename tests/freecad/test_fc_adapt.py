@@ -56,11 +56,17 @@ def test_mesh_sketch_takes_any_metric_callable(doc):
     def user_metric(xy):                                 # a plain callable, sketch coordinates
         return np.broadcast_to(tensor * (1.0 + (xy[:, :1, None] > 20.0) * 3.0), (len(xy), 2, 2))
 
-    # a region of the settings intersects the callable: size 0.5 on the bottom line (y = 0)
-    refined = mesh_sketch(sk, metric=am.constant(3.0, 1.5, np.radians(30.0)), order=1, curvature_per_turn=0,
-                          regions=[([0], 0.5)]).mesh.points
+    # a region of the settings intersects the callable: size 1 on the bottom line (y = 0), where
+    # the callable's size along x is 2.27
+    with_region = mesh_sketch(sk, metric=am.constant(3.0, 1.5, np.radians(30.0)), order=1, curvature_per_turn=0,
+                              regions=[([0], 1.0)])
+    from anisomesh.freecad.sketch import build_domain
+    from anisomesh.verify import verify
+    report = verify(with_region.mesh, build_domain(with_region.sketch_geometry), with_region.mesh.metric)
+    assert report.ok, report.failures[:3]
+    refined = with_region.mesh.points
     bottom = np.sort(refined[np.abs(refined[:, 1]) < 1e-9, 0])
-    assert np.diff(bottom).max() < 0.75 and len(refined) > by_metric.mesh.n_points
+    assert np.diff(bottom).max() < 1.5 and len(refined) > by_metric.mesh.n_points
     graded = mesh_sketch(sk, metric=user_metric, h1=50.0, order=1, curvature_per_turn=0)  # not h1
     right = graded.mesh.points[:, 0] > 20.0
     assert graded.mesh.n_points > by_metric.mesh.n_points and right.sum() > (~right).sum()
