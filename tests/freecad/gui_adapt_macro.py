@@ -52,7 +52,9 @@ try:
     step("command_registered", "Anisomesh_AdaptToResult" in FreeCADGui.listCommands())
     from fc_analyses import plate_analysis
     doc = FreeCAD.newDocument("AdaptGui")
-    analysis, mesh = plate_analysis(doc, h1=20.0, h2=20.0, order=2)
+    # curvature sizes off: in Result mode they would be intersected too (tested headless in
+    # test_fc_adapt.py with a mesh region), and their evaluation costs this test 12 s
+    analysis, mesh = plate_analysis(doc, h1=20.0, h2=20.0, order=2, curvature_per_turn=0)
     FreeCADGui.SendMsgToActiveView("ViewFit")
     cmd = FreeCADGui.Command.get("Anisomesh_AdaptToResult")
     FreeCADGui.Selection.clearSelection()
