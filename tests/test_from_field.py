@@ -136,6 +136,35 @@ def test_several_fields_are_intersected(square):
     assert only_a.tensors[j, 1, 1] < 2 * only_a.tensors[j, 0, 0]
 
 
+def test_goal_weights_scale_the_metric_by_w_to_the_p_over_p_plus_1(square):
+    """On x^2 + y^2 (Hessian 2I everywhere, recovered exactly) the L^p metric of w|H| is
+    isotropic with density sqrt(det M) proportional to w^(p/(p+1)); peak weights are
+    (|v| / max|v|)^power of the first field."""
+    _, mesh = square
+    p = mesh.points
+    u = p[:, 0] ** 2 + p[:, 1] ** 2
+    w = am.peak_weights(np.stack([1.0 + p[:, 0] + p[:, 1], u], axis=1), 2.0)
+    assert np.allclose(w, ((1.0 + p[:, 0] + p[:, 1]) / 3.0) ** 2, rtol=1e-12) and w.max() == 1.0
+    assert np.array_equal(am.peak_weights(-u, 0.0), np.ones(len(u)))
+    for norm in (1.0, 2.0):
+        plain = from_field(p, mesh.triangles, u, target=800, norm=norm)
+        aimed = from_field(p, mesh.triangles, u, target=800, norm=norm, weights=w)
+        ratio = np.sqrt(np.linalg.det(aimed.tensors) / np.linalg.det(plain.tensors))
+        expected = w ** (norm / (norm + 1.0))
+        assert np.allclose(ratio / ratio[0], expected / expected[0], rtol=1e-6)
+        lo, hi = eig_bounds(aimed.tensors)
+        assert np.allclose(lo, hi, rtol=1e-6)
+    with pytest.raises(MetricError, match="weights must have shape"):
+        from_field(p, mesh.triangles, u, target=800, weights=w[:5])
+    with pytest.raises(MetricError, match="weights must be finite"):
+        from_field(p, mesh.triangles, u, target=800, weights=-w)
+    for bad in (-1.0, math.inf, True):
+        with pytest.raises(MetricError, match="power"):
+            am.peak_weights(u, bad)
+    with pytest.raises(MetricError, match="zero everywhere"):
+        am.peak_weights(0.0 * u)
+
+
 def test_bad_input_raises_metric_errors(square):
     _, mesh = square
     p, t = mesh.points, mesh.triangles

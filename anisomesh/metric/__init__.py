@@ -13,7 +13,8 @@ A metric is any callable ``(N, 2) points -> (N, 2, 2)`` symmetric positive defin
 - :func:`expected_count` (the number of unit triangles a metric asks for over a domain)
 - :func:`from_field` (the adapted metric of nodal solution fields on a mesh, for a target
   triangle count: Hessian recovery by :func:`recover_hessian`, Lp normalisation), returning
-  a :class:`NodalMetric` (nodal tensors interpolated anywhere; ``to_dict``/``from_dict``)
+  a :class:`NodalMetric` (nodal tensors interpolated anywhere; ``to_dict``/``from_dict``);
+  :func:`peak_weights` (the goal weights of a field's peak, for ``from_field(weights=...)``)
 
 Tensor algebra (vectorised, closed form) is in :mod:`anisomesh.metric.tensors`.
 """
@@ -27,7 +28,7 @@ from .gradation import Graded, graded
 from .nodal import NodalMetric
 from .recovery import recover_hessian
 from .region import Region, region
-from .solution import from_field
+from .solution import from_field, peak_weights
 from .tensors import (deformation, eig_bounds, exp_tensor, intersect_tensors, log_tensor,
                       sizes_to_tensor, tensor_to_sizes)
 
@@ -37,5 +38,6 @@ __all__ = [
     "graded", "expected_count", "check_metric", "check_vanishing",
     "sizes_to_tensor", "tensor_to_sizes", "deformation", "eig_bounds", "intersect_tensors",
     "log_tensor", "exp_tensor",
-    "Curvature", "curvature", "Region", "region", "from_field", "NodalMetric", "recover_hessian",
+    "Curvature", "curvature", "Region", "region", "from_field", "peak_weights", "NodalMetric",
+    "recover_hessian",
 ]

@@ -27,6 +27,18 @@ eigenvalue: 1e-4 capped the size ratio at 22 for p = 2 and cost the exponential 
 the accuracy study a third of its accuracy).  Sizes are also capped at the source mesh's
 bounding-box diagonal when ``h_max`` is not given.
 
+Goal weights (``weights``): nodal weights ``w >= 0`` multiply every field's ``|H|`` before the
+L^p factor, so the metric minimises the L^p norm of ``w`` times the interpolation error: the
+goal-oriented form of the continuous-mesh metric (Loseille, Dervieux & Alauzet, "Fully
+anisotropic goal-oriented mesh adaptation for 3D steady Euler equations", J. Comput. Phys.
+2010, weight the Hessian by the adjoint the same way).  :func:`peak_weights` are the weights of
+a *peak* goal, the largest value of the field (a peak stress): ``(|v| / max|v|)^power``, large
+where the field is near its peak and small where it is far below it; no length scale, so
+several peaks of about the same height (symmetric notches) are all weighted.  Why a power of
+the value and not an adjoint: the error of a peak comes from where the field is near the peak
+(its neighbourhood, the load path into it), and a FEM result gives no adjoint; ``power`` sets
+how strongly the nodes gather there (:data:`PEAK_POWER`, measured in ``bench/fem``).
+
 Normalisation: ``target`` is a number of triangles, counted as
 :func:`anisomesh.metric.expected_count` counts them (unit triangles of the metric over the
 source mesh's region).  :func:`anisomesh.generate` grades the metric (``gradation``, default
@@ -53,6 +65,10 @@ from .nodal import NodalMetric
 from .recovery import check_mesh, recover_hessian
 from .tensors import eig_abc, intersect_abc, join, split
 
+#: default exponent of :func:`peak_weights`: on the FEM bench's three problems (tria6, peak
+#: von Mises) 2 and 4 both gathered the adaptive meshes' nodes at the peaks and cut the nodes
+#: needed for 0.5% error against no weights; 2 is the milder (keeps more nodes on the load path)
+PEAK_POWER = 2.0
 #: eigenvalue floor relative to the field's largest eigenvalue over the mesh
 EIG_FLOOR_REL = 1e-9
 #: absolute eigenvalue floor, in units of (field range) / (mesh diameter)^2
@@ -81,13 +97,15 @@ def _rotate(l1: np.ndarray, l2: np.ndarray, theta: np.ndarray):
     return l1 * co * co + l2 * si * si, (l1 - l2) * co * si, l1 * si * si + l2 * co * co
 
 
-def _shape_metric(H: np.ndarray, vals: np.ndarray, p: float, diameter: float):
-    """The unscaled metric ``det|H|^(-1/(2p+2)) |H|`` of every field, intersected; (a, b, c)."""
+def _shape_metric(H: np.ndarray, vals: np.ndarray, p: float, diameter: float,
+                  weights: Optional[np.ndarray] = None):
+    """The unscaled metric ``det|wH|^(-1/(2p+2)) |wH|`` of every field, intersected; (a, b, c)."""
     abc = None
     for j in range(vals.shape[1]):
         span = float(vals[:, j].max() - vals[:, j].min())
         span = span if span > 0.0 else max(float(np.abs(vals[:, j]).max()), 1.0)
-        l1, l2, theta = _abs_hessian(H[:, j], span, diameter)
+        Hj = H[:, j] if weights is None else H[:, j] * weights[:, None, None]
+        l1, l2, theta = _abs_hessian(Hj, span, diameter)
         factor = 1.0 if math.isinf(p) else (l1 * l2) ** (-1.0 / (2.0 * p + 2.0))
         cur = _rotate(l1 * factor, l2 * factor, theta)
         abc = cur if abc is None else intersect_abc(*abc, *cur)
@@ -133,9 +151,39 @@ def _check_options(target, norm, h_min, h_max, max_ratio):
     return target, float(norm), h_min, h_max, max_ratio
 
 
+def peak_weights(values: ArrayLike, power: float = PEAK_POWER) -> np.ndarray:
+    """Nodal weights of a peak goal for :func:`from_field`: ``(|v| / max|v|)^power`` of the
+    first field ``v`` of ``values`` ((N,) or (N, k): its first column), in [0, 1], 1 at the peak.
+
+    ``power`` >= 0 (0: all weights 1, no goal).  Raises :class:`MetricError` for a power that
+    is not a finite number >= 0, non-finite values, or a field that is zero everywhere.
+    """
+    if isinstance(power, bool) or not isinstance(power, (int, float, np.integer, np.floating)) \
+            or not (math.isfinite(float(power)) and float(power) >= 0.0):
+        raise MetricError(f"peak_weights: power must be a finite number >= 0, got {power!r}")
+    v = np.asarray(values, dtype=float)
+    v = np.abs(v if v.ndim == 1 else v[:, 0])
+    top = float(v.max()) if v.size else 0.0
+    if not (np.isfinite(v).all() and top > 0.0):
+        raise MetricError("peak_weights: the field must be finite and not zero everywhere")
+    return (v / top) ** float(power)
+
+
+def _check_weights(weights, n: int) -> Optional[np.ndarray]:
+    """``weights`` as a float (n,) array of finite values >= 0, not all zero (None stays None)."""
+    if weights is None:
+        return None
+    w = np.asarray(weights, dtype=float)
+    if w.shape != (n,):
+        raise MetricError(f"from_field: weights must have shape ({n},) (one per point), got {w.shape}")
+    if not (np.isfinite(w).all() and (w >= 0.0).all() and (w > 0.0).any()):
+        raise MetricError("from_field: weights must be finite, >= 0 and not all zero")
+    return w
+
+
 def from_field(points: ArrayLike, triangles: ArrayLike, values: ArrayLike, *, target: float,
                norm: float = 2.0, h_min: Optional[float] = None, h_max: Optional[float] = None,
-               max_ratio: Optional[float] = None) -> NodalMetric:
+               max_ratio: Optional[float] = None, weights: Optional[ArrayLike] = None) -> NodalMetric:
     """The adapted metric of nodal fields on a mesh, for about ``target`` triangles.
 
     Parameters
@@ -158,6 +206,8 @@ def from_field(points: ArrayLike, triangles: ArrayLike, values: ArrayLike, *, ta
         bounding-box diagonal.
     max_ratio : cap of the anisotropy, largest over smallest size (>= 1; 1 gives an
         isotropic metric); the small eigenvalue is raised.
+    weights : optional (N,) nodal weights >= 0 of the error (a goal, see the module docstring
+        and :func:`peak_weights`); None weighs the whole mesh alike.
 
     Returns a :class:`NodalMetric` on the source mesh (tensors at every node, mid-side nodes
     included), ready for :func:`anisomesh.generate`.  Deterministic.  Raises
@@ -172,7 +222,8 @@ def from_field(points: ArrayLike, triangles: ArrayLike, values: ArrayLike, *, ta
         raise MetricError("from_field: all points coincide")
     if h_max is None:
         h_max = diameter if h_min is None else max(diameter, h_min)
-    abc = _shape_metric(recover_hessian(pts, tri, vals), vals, p, diameter)
+    w = _check_weights(weights, len(pts))
+    abc = _shape_metric(recover_hessian(pts, tri, vals), vals, p, diameter, w)
     e1, e2 = pts[corners[:, 1]] - pts[corners[:, 0]], pts[corners[:, 2]] - pts[corners[:, 0]]
     areas = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
     bounds = (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
