@@ -18,6 +18,7 @@ from dataclasses import field as dataclass_field
 from typing import Callable, List, Optional
 
 from ..errors import AnisomeshError, Cancelled
+from ..metric.solution import PEAK_POWER
 from .ccx import Solved, ccx_solver_of, remove_objects, solve_ccx
 from .result_field import DEFAULT_FIELD, read_result_field
 from .result_mode import ResultSizing, apply_sizing, derive_result_metric
@@ -149,6 +150,7 @@ class _Adaptation:
             return True
 
         obj.Shape.recompute()
+        obj.Shape.purgeTouched()    # else ccxtools' document recompute remeshes the object
         result = run(obj, progress=engine_progress)
         obj.purgeTouched()
         if self.verify:
@@ -219,6 +221,7 @@ class _Adaptation:
 
 def adapt_analysis(analysis, field: str = DEFAULT_FIELD, target_nodes: int = 2000, iterations: int = 3, *,
                    norm: float = 2.0, h_min: float = 0.0, h_max: float = 0.0, max_ratio: float = 0.0,
+                   peak_weight: float = PEAK_POWER,
                    mesh=None, solver=None, work_dir: Optional[str] = None,
                    ccx_binary: Optional[str] = None, verify: bool = True,
                    progress: Optional[Progress] = None,
@@ -229,7 +232,12 @@ def adapt_analysis(analysis, field: str = DEFAULT_FIELD, target_nodes: int = 200
     ``"vonMises"``, ``"PrincipalMax"``, ``"DisplacementLengths"``, ``"DisplacementX"``, an
     expression of them, ``;`` between several); ``target_nodes``: nodes of each adapted mesh
     asked for; ``norm`` (p of the Lp norm), ``h_min``/``h_max`` (mm, 0: none) and ``max_ratio``
-    (anisotropy cap, 0: default) go to :func:`anisomesh.metric.from_field`.  ``mesh``/``solver``:
+    (anisotropy cap, 0: default) go to :func:`anisomesh.metric.from_field`; ``peak_weight``: the
+    goal, the error weighted by ``(|field| / its peak)^peak_weight``
+    (:func:`anisomesh.metric.peak_weights`; 0: the whole field alike).  The default
+    (:data:`anisomesh.metric.solution.PEAK_POWER`) aims at the peak of the field, the value the
+    history reports: on the FEM bench it needs fewer nodes for a given peak error than
+    weighing the whole field alike.  ``mesh``/``solver``:
     the analysis' anisomesh mesh object and ccxtools solver (default: its only ones);
     ``work_dir``: CalculiX's folder (default FEM's); ``ccx_binary``: the ccx executable
     (default FEM's lookup); ``verify``: check every mesh with :func:`anisomesh.verify`;
@@ -252,7 +260,7 @@ def adapt_analysis(analysis, field: str = DEFAULT_FIELD, target_nodes: int = 200
     if mesh_obj.ResultObject is not None:     # a bad field fails now, not after a solve
         read_result_field(mesh_obj.ResultObject, mesh_obj.Sketch.getGlobalPlacement(), field)
     apply_sizing(mesh_obj, ResultSizing(field, int(target_nodes), float(norm), float(h_min),
-                                        float(h_max), float(max_ratio)))
+                                        float(h_max), float(max_ratio), float(peak_weight)))
     mesh_obj.purgeTouched()
     run = _Adaptation(analysis, mesh_obj, solver, int(iterations), work_dir, ccx_binary, verify,
                       progress, on_metric)

@@ -21,6 +21,8 @@ import json
 import os
 import sys
 
+from ..metric.solution import PEAK_POWER
+
 #: adapt_analysis keyword -> (option, type, default, help)
 _OPTIONS = {
     "field": ("--field", str, "vonMises", "result field or expression (';' between several)"),
@@ -30,6 +32,8 @@ _OPTIONS = {
     "h_min": ("--h-min", float, 0.0, "smallest element size, mm (0: none)"),
     "h_max": ("--h-max", float, 0.0, "largest element size, mm (0: none)"),
     "max_ratio": ("--max-ratio", float, 0.0, "anisotropy cap (0: default)"),
+    "peak_weight": ("--peak-weight", float, PEAK_POWER,
+                    "goal: weight the error by (|field| / peak)^W, nodes at the peak (0: none)"),
 }
 
 

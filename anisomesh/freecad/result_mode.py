@@ -7,7 +7,7 @@ reads the result, calls :func:`anisomesh.metric.from_field` and stores the metri
 (``NodalMetric.to_dict()`` as JSON) in the hidden ``ResultMetric`` string, together with the
 settings it was derived with.  Recompute meshes with that stored metric, so saving, reopening
 and recomputing reproduce the adapted mesh bit for bit after the solver's results are purged;
-it derives again only when the field, target, norm, bounds, cap or element order have changed
+it derives again only when the field, target, norm, bounds, cap, peak weight or element order have changed
 since (and then needs the linked result).
 
 Why an ``App::PropertyString`` holding JSON: it is written inline into the document's XML and
@@ -23,6 +23,7 @@ from dataclasses import asdict, dataclass
 from typing import Any, Optional
 
 from ..errors import MetricError
+from ..metric.solution import PEAK_POWER
 from .result_field import DEFAULT_FIELD, read_result_field
 
 #: (property type, name, group, tooltip) of the Result size mode's properties.
@@ -36,6 +37,9 @@ RESULT_PROPERTIES = (
     ("App::PropertyLength", "HMin", "Result", "Smallest element size of the derived metric (0: no bound)"),
     ("App::PropertyLength", "HMax", "Result", "Largest element size of the derived metric (0: no bound)"),
     ("App::PropertyFloat", "MaxAnisotropy", "Result", "Largest ratio of element sizes (0: from_field's default)"),
+    ("App::PropertyFloat", "PeakWeight", "Result",
+     "Goal: the error is weighted by (|field| / its peak)^PeakWeight, so nodes gather where the field is "
+     "near its peak (a peak stress); 0: the whole field alike"),
     ("App::PropertyString", "ResultMetric", "Result",
      "The derived metric and what it was derived with, as JSON (read-only; kept when results are purged)"),
 )
@@ -50,7 +54,9 @@ class ResultSizing:
     field: see :mod:`anisomesh.freecad.result_field`; target_nodes: nodes of the mesh asked
     for (converted to triangles by the element order, :func:`target_triangles`); norm: p of
     the Lp norm; h_min, h_max: size bounds in mm (0: none); max_ratio: anisotropy cap
-    (0: from_field's default).
+    (0: from_field's default); peak_weight: the power of
+    :func:`anisomesh.metric.peak_weights` (0: no goal weights; documents saved before it
+    existed read 0, so their metrics stay as derived).
     """
 
     field: str = DEFAULT_FIELD
@@ -59,6 +65,7 @@ class ResultSizing:
     h_min: float = 0.0
     h_max: float = 0.0
     max_ratio: float = 0.0
+    peak_weight: float = PEAK_POWER
 
     def __post_init__(self) -> None:
         if int(self.target_nodes) < 10:
@@ -67,6 +74,8 @@ class ResultSizing:
             raise MetricError(f"the norm p must be > 0, got {self.norm}")
         if self.h_min < 0 or self.h_max < 0 or (self.h_min and self.h_max and self.h_min > self.h_max):
             raise MetricError(f"size bounds must satisfy 0 <= HMin <= HMax, got {self.h_min}, {self.h_max}")
+        if not 0.0 <= float(self.peak_weight) < float("inf"):
+            raise MetricError(f"the peak weight must be a finite number >= 0, got {self.peak_weight}")
         if self.max_ratio and self.max_ratio < 1.0:
             raise MetricError(f"the anisotropy cap must be >= 1 (0: default), got {self.max_ratio}")
 
@@ -80,14 +89,15 @@ def target_triangles(target_nodes: int, order: int) -> int:
 def derive_metric(result, placement, sizing: ResultSizing, order: int):
     """The ``NodalMetric`` of ``sizing.field`` of ``result`` in the sketch plane of
     ``placement``, asking for ``sizing.target_nodes`` nodes of element order ``order``."""
-    from ..metric import from_field
+    from ..metric import from_field, peak_weights
 
     field = read_result_field(result, placement, sizing.field)
     values = field.values[:, 0] if field.values.shape[1] == 1 else field.values
+    weights = peak_weights(field.values, float(sizing.peak_weight)) if sizing.peak_weight else None
     return from_field(field.points, field.triangles, values,
                       target=target_triangles(sizing.target_nodes, order), norm=float(sizing.norm),
                       h_min=sizing.h_min or None, h_max=sizing.h_max or None,
-                      max_ratio=sizing.max_ratio or None)
+                      max_ratio=sizing.max_ratio or None, weights=weights)
 
 
 def sizing_from(obj: Any) -> ResultSizing:
@@ -95,7 +105,7 @@ def sizing_from(obj: Any) -> ResultSizing:
     return ResultSizing(field=str(obj.ResultField), target_nodes=int(obj.TargetNodes),
                         norm=float(obj.ResultNorm), h_min=float(getattr(obj.HMin, "Value", obj.HMin)),
                         h_max=float(getattr(obj.HMax, "Value", obj.HMax)),
-                        max_ratio=float(obj.MaxAnisotropy))
+                        max_ratio=float(obj.MaxAnisotropy), peak_weight=float(obj.PeakWeight))
 
 
 def apply_sizing(obj: Any, sizing: ResultSizing) -> None:
@@ -106,6 +116,7 @@ def apply_sizing(obj: Any, sizing: ResultSizing) -> None:
     obj.HMin = float(sizing.h_min)
     obj.HMax = float(sizing.h_max)
     obj.MaxAnisotropy = float(sizing.max_ratio)
+    obj.PeakWeight = float(sizing.peak_weight)
 
 
 def _order(obj: Any) -> int:
@@ -162,7 +173,7 @@ def metric_of(obj: Any) -> Optional[Any]:
     if str(obj.SizeMode) != "Result":
         return None
     metric, source = stored_metric(obj)
-    if metric is not None and source == _source(obj, sizing_from(obj)):
+    if metric is not None and dict({"peak_weight": 0.0}, **source) == _source(obj, sizing_from(obj)):
         return metric
     if obj.ResultObject is None:
         why = ("no metric is stored" if metric is None else

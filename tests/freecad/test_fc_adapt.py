@@ -8,6 +8,7 @@ stress at the hole (where sigma_yy = 0) is about 100.4 MPa.
 """
 from __future__ import annotations
 
+import json
 import os
 
 import numpy as np
@@ -18,6 +19,7 @@ import FreeCAD
 from anisomesh.errors import Cancelled
 from anisomesh.freecad.adapt import AdaptError, adapt_analysis
 from anisomesh.freecad.result_field import ResultFieldError, read_result_field
+from anisomesh.metric.solution import PEAK_POWER
 
 from fc_analyses import plate_analysis
 
@@ -108,6 +110,15 @@ def test_adapt_analysis_two_steps_then_save_purge_reopen_recompute(doc, out_dir,
         ids2, xyz2, faces2 = femmesh_arrays(again.FemMesh)
         assert np.array_equal(ids, ids2) and np.array_equal(faces, faces2)
         assert np.array_equal(xyz, xyz2)               # bit for bit
+        # a document saved before PeakWeight existed (no peak_weight in the stored source, the
+        # property added as 0 on restore) keeps meshing from its stored metric
+        stored = json.loads(again.ResultMetric)
+        assert stored["source"]["peak_weight"] == again.PeakWeight == PEAK_POWER
+        del stored["source"]["peak_weight"]
+        again.ResultMetric, again.PeakWeight = json.dumps(stored), 0.0
+        again.touch()
+        reopened.recompute()
+        assert again.isValid() and np.array_equal(femmesh_arrays(again.FemMesh)[1], xyz), again.Status
         # a changed target cannot be derived without a result: the mesh stays, Status says why
         again.TargetNodes = 600
         reopened.recompute()
