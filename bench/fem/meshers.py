@@ -17,7 +17,10 @@ runs at (``sizes(problem)``: tuples of lengths in mm, coarse to fine, in steps o
 
 * ``anisomesh_adapt``: anisomesh's mesh object at the base size, adapted to the CalculiX
   von Mises field by :func:`anisomesh.freecad.adapt_analysis` (:data:`ADAPT_ITERATIONS`
-  adaptations, every mesh verified there) for a series of target node counts.
+  adaptations with its defaults, every mesh verified there) for a series of target node
+  counts; its "mesh s" is the whole loop's meshing, its "solve s" all its solves;
+* ``anisomesh_adapt_field``: the same without the peak goal (``peak_weight=0``: the error
+  of the whole von Mises field weighed alike, the adaptive loop as it was before the goal).
 
 The region and boundary-layer settings keep the mesh object's default curvature sizes.
 
@@ -27,6 +30,7 @@ anisomesh mesh is checked with :func:`anisomesh.verify` before it is solved.
 """
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 import time
@@ -43,20 +47,22 @@ BL_GROWTH = 1.2
 #: mesh region / boundary layer sizes, as fractions of the feature radius, before refining
 FEATURE_SHARE = 0.4
 ADAPT_ITERATIONS = 3
-#: target node counts of the adaptive series
-ADAPT_TARGETS = (1000, 2000, 4000, 8000)
+#: target node counts of the adaptive series: steps of sqrt 2, as the size series
+ADAPT_TARGETS = (700, 1000, 1400, 2000, 2800, 4000, 5600, 8000)
 
 
 @dataclass
 class Meshed:
     """A mesh object in a document: the object, the Part object FEM constraints refer to, the
-    node count, meshing seconds, and the :func:`anisomesh.verify` figures (anisomesh only)."""
+    node count, meshing seconds, the :func:`anisomesh.verify` figures (anisomesh only), and
+    the seconds of the solves made before the bench's own (the adaptive loop's)."""
 
     mesh_obj: object
     face_obj: object
     nodes: int
     seconds: float
     verified: Dict
+    solve_seconds: float = 0.0
 
 
 def refined(size: float, steps: int = STEPS) -> List[float]:
@@ -118,7 +124,8 @@ def mesh_anisomesh(doc, sketch, p: Problem, **options) -> Meshed:
 
     mesh = make_mesh_object(sketch, "AnisoMesh", analysis=None, order=2, **options)
     mesh.Shape.recompute()          # the face; meshing runs here, not in doc.recompute,
-    result = run(mesh)              # to keep the engine's mesh for verify
+    mesh.Shape.purgeTouched()       # to keep the engine's mesh for verify (and a touched face
+    result = run(mesh)              # would have the solver's document recompute remesh)
     mesh.purgeTouched()
     report = verify(result.mesh, build_domain(result.sketch_geometry), result.mesh.metric,
                     min_angle=result.settings.min_angle)
@@ -146,16 +153,22 @@ class Setting:
     prepare: Optional[Callable[..., None]] = None
 
 
-def adapt(analysis, solver, meshed: Meshed, size: Tuple[float, ...], ccx: str, folder: str) -> None:
+def adapt(analysis, solver, meshed: Meshed, size: Tuple[float, ...], ccx: str, folder: str,
+          peak_weight: Optional[float] = None) -> None:
     """Adapt ``meshed``'s mesh object to the von Mises field: :data:`ADAPT_ITERATIONS` steps
-    of :func:`anisomesh.freecad.adapt_analysis` for ``size[0]`` target nodes."""
+    of :func:`anisomesh.freecad.adapt_analysis` for ``size[0]`` target nodes (its defaults
+    otherwise; ``peak_weight`` None: its default, the peak goal).  ``meshed.seconds`` becomes
+    the loop's meshing time (every step's derivation, meshing and verification; step 0
+    remeshes the start, so the start's own meshing is not counted twice) and
+    ``meshed.solve_seconds`` its CalculiX solves."""
     from anisomesh.freecad import adapt_analysis
 
-    started = time.perf_counter()
-    adapt_analysis(analysis, field="vonMises", target_nodes=int(size[0]), iterations=ADAPT_ITERATIONS,
-                   mesh=meshed.mesh_obj, solver=solver, work_dir=folder, ccx_binary=ccx)
+    goal = {} if peak_weight is None else {"peak_weight": peak_weight}
+    history = adapt_analysis(analysis, field="vonMises", target_nodes=int(size[0]), iterations=ADAPT_ITERATIONS,
+                             mesh=meshed.mesh_obj, solver=solver, work_dir=folder, ccx_binary=ccx, **goal)
     meshed.nodes = int(meshed.mesh_obj.FemMesh.NodeCount)
-    meshed.seconds += time.perf_counter() - started
+    meshed.seconds = sum(s.mesh_seconds for s in history.steps)
+    meshed.solve_seconds = sum(s.solve_seconds for s in history.steps)
 
 
 def _feature(p: Problem) -> List[Tuple[float, float]]:
@@ -186,6 +199,11 @@ SETTINGS: Dict[str, Setting] = {s.name: s for s in (
             lambda p: [(float(n),) for n in ADAPT_TARGETS],
             lambda doc, sk, p, size: mesh_anisomesh(doc, sk, p, h1=p.base_size, h2=p.base_size),
             lambda size: f"target {int(size[0])} nodes, {ADAPT_ITERATIONS} adaptations", adapt),
+    Setting("anisomesh_adapt_field", f"anisomesh adaptive, no peak goal ({ADAPT_ITERATIONS} steps)", False,
+            lambda p: [(float(n),) for n in ADAPT_TARGETS],
+            lambda doc, sk, p, size: mesh_anisomesh(doc, sk, p, h1=p.base_size, h2=p.base_size),
+            lambda size: f"target {int(size[0])} nodes, {ADAPT_ITERATIONS} adaptations, peak weight 0",
+            functools.partial(adapt, peak_weight=0.0)),
     Setting("anisomesh_bl", "anisomesh boundary layer", False, _feature,
             lambda doc, sk, p, size: mesh_anisomesh(
                 doc, sk, p, h1=size[0], h2=size[0], bl_geometry=list(p.features),

@@ -60,7 +60,8 @@ def solve_once(p: Problem, make: Callable, size: tuple, ccx: str, work: str,
             prepare(analysis, solver, meshed, size, ccx, folder)
         s = solve(doc, analysis, solver, meshed.mesh_obj, p, folder, ccx)
         return {"size": list(size), "nodes": s.nodes, "peak": s.peak, "peak_at": list(s.peak_at),
-                "mesh_seconds": meshed.seconds, "solve_seconds": s.seconds, "verified": meshed.verified}
+                "mesh_seconds": meshed.seconds, "solve_seconds": meshed.solve_seconds + s.seconds,
+                "verified": meshed.verified}
     finally:
         FreeCAD.closeDocument(doc.Name)
         shutil.rmtree(folder, ignore_errors=True)
