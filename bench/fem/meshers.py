@@ -195,7 +195,7 @@ SETTINGS: Dict[str, Setting] = {s.name: s for s in (
             lambda doc, sk, p, size: mesh_anisomesh(doc, sk, p, h1=size[0], h2=size[0],
                                                     region_geometry=list(p.features), region_size=size[1]),
             lambda size: f"h {size[0]:.3g}, region {size[1]:.3g}"),
-    Setting("anisomesh_adapt", f"anisomesh adaptive ({ADAPT_ITERATIONS} steps)", False,
+    Setting("anisomesh_adapt", f"anisomesh adaptive, peak goal ({ADAPT_ITERATIONS} steps)", False,
             lambda p: [(float(n),) for n in ADAPT_TARGETS],
             lambda doc, sk, p, size: mesh_anisomesh(doc, sk, p, h1=p.base_size, h2=p.base_size),
             lambda size: f"target {int(size[0])} nodes, {ADAPT_ITERATIONS} adaptations", adapt),
