@@ -66,8 +66,8 @@ from .recovery import check_mesh, recover_hessian
 from .tensors import eig_abc, intersect_abc, join, split
 
 #: default exponent of :func:`peak_weights`: on the FEM bench's three problems (tria6, peak
-#: von Mises) 2 and 4 both gathered the adaptive meshes' nodes at the peaks and cut the nodes
-#: needed for 0.5% error against no weights; 2 is the milder (keeps more nodes on the load path)
+#: von Mises, 700-1000 nodes) 2 and 4 gave peak errors alike and far below those without
+#: weights (README, "FEM accuracy per node"); 2 is the milder (more nodes stay on the load path)
 PEAK_POWER = 2.0
 #: eigenvalue floor relative to the field's largest eigenvalue over the mesh
 EIG_FLOOR_REL = 1e-9
