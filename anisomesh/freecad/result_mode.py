@@ -7,7 +7,7 @@ reads the result, calls :func:`anisomesh.metric.from_field` and stores the metri
 (``NodalMetric.to_dict()`` as JSON) in the hidden ``ResultMetric`` string, together with the
 settings it was derived with.  Recompute meshes with that stored metric, so saving, reopening
 and recomputing reproduce the adapted mesh bit for bit after the solver's results are purged;
-it derives again only when the field, target, norm, bounds, cap, peak weight or element order have changed
+it derives again only when the field, target, norm, bounds, cap or element order have changed
 since (and then needs the linked result).
 
 Why an ``App::PropertyString`` holding JSON: it is written inline into the document's XML and

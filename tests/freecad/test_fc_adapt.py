@@ -107,9 +107,6 @@ def test_adapt_analysis_two_steps_then_save_purge_reopen_recompute(doc, out_dir,
         again.touch()
         reopened.recompute()
         assert again.isValid() and again.Status.startswith("OK"), again.Status
-        ids2, xyz2, faces2 = femmesh_arrays(again.FemMesh)
-        assert np.array_equal(ids, ids2) and np.array_equal(faces, faces2)
-        assert np.array_equal(xyz, xyz2)               # bit for bit
         # a document saved before PeakWeight existed (no peak_weight in the stored source, the
         # property added as 0 on restore) keeps meshing from its stored metric
         stored = json.loads(again.ResultMetric)
@@ -119,6 +116,9 @@ def test_adapt_analysis_two_steps_then_save_purge_reopen_recompute(doc, out_dir,
         again.touch()
         reopened.recompute()
         assert again.isValid() and np.array_equal(femmesh_arrays(again.FemMesh)[1], xyz), again.Status
+        ids2, xyz2, faces2 = femmesh_arrays(again.FemMesh)
+        assert np.array_equal(ids, ids2) and np.array_equal(faces, faces2)
+        assert np.array_equal(xyz, xyz2)               # bit for bit
         # a changed target cannot be derived without a result: the mesh stays, Status says why
         again.TargetNodes = 600
         reopened.recompute()
