@@ -4,12 +4,22 @@ A :class:`PartCurve` wraps one sketch geometry (``Part.LineSegment``, ``Part.Arc
 ``Part.Circle``, ``Part.Ellipse``, ``Part.ArcOfEllipse``, ``Part.ArcOfParabola``,
 ``Part.ArcOfHyperbola``, ``Part.BSplineCurve``) in *sketch* coordinates (z = 0).  Its parameter
 is the Part curve's own parameter on ``[FirstParameter, LastParameter]``, and every evaluation
-goes to the OpenCASCADE curve (``value``, ``getD1``, ``parameter``): split points, encroachment
-tests and mid-edge nodes all lie on the exact sketch curve, never on a polyline.
+is of the exact sketch curve, never of a polyline: split points, encroachment tests and
+mid-edge nodes all lie on it.
+
+Lines, circles, ellipses and their arcs are evaluated in closed form with numpy from the Part
+geometry's own frame (``StartPoint`` and direction; ``Center``, ``XAxis``, ``YAxis`` and radii),
+the formulas OpenCASCADE's ``ElCLib`` evaluates, checked against Part's ``value``/``getD1``/
+``getD2`` when the curve is made (:data:`CLOSED_FORM_TOL`).  Part costs about 1-2 us per
+parameter in a Python loop, and the metric's distance-to-curve Newton steps on a gradation
+grid ask for about a million of them on a sketch with a mesh region: the closed form made a
+plate-with-hole mesh 2-3 times faster.  Other types (and a frame that fails the check) go to
+the OpenCASCADE curve (``value``, ``getD1``, ``getD2``); projection always does
+(``parameter``).
 """
 from __future__ import annotations
 
-from typing import Callable, List
+from typing import Callable, List, Optional, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -19,6 +29,70 @@ import FreeCAD
 #: Part geometry type names a sketch may hold that are meshed as curves.
 CURVE_TYPES = ("LineSegment", "ArcOfCircle", "Circle", "Ellipse", "ArcOfEllipse",
                "ArcOfParabola", "ArcOfHyperbola", "BSplineCurve")
+#: largest difference (relative to the curve's size) between the closed form and Part's own
+#: evaluation at the check parameters for the closed form to be used
+CLOSED_FORM_TOL = 1e-12
+
+#: a closed-form evaluator: (parameters (N,), derivative order 0/1/2) -> (N, 2)
+ClosedForm = Callable[[np.ndarray, int], np.ndarray]
+
+
+def _xy_of(v) -> np.ndarray:
+    return np.array([float(v.x), float(v.y)])
+
+
+def _line_form(g) -> ClosedForm:
+    """``StartPoint + (t - t0) e`` with ``e`` the unit direction (Part's line parameter is arc length)."""
+    a, b, t0 = _xy_of(g.StartPoint), _xy_of(g.EndPoint), float(g.FirstParameter)
+    e = (b - a) / float(np.hypot(*(b - a)))
+
+    def form(t: np.ndarray, order: int) -> np.ndarray:
+        if order == 0:
+            return a + (t - t0)[:, None] * e
+        return np.broadcast_to(e if order == 1 else np.zeros(2), (len(t), 2)).copy()
+    return form
+
+
+def _conic_form(g, rx: float, ry: float) -> ClosedForm:
+    """``Center + rx cos(t) XAxis + ry sin(t) YAxis`` (circle: rx = ry = Radius) and its derivatives."""
+    c, x, y = _xy_of(g.Center), _xy_of(g.XAxis), _xy_of(g.YAxis)
+    x, y = rx * x, ry * y
+
+    def form(t: np.ndarray, order: int) -> np.ndarray:
+        co, si = np.cos(t)[:, None], np.sin(t)[:, None]
+        if order == 0:
+            return c + co * x + si * y
+        if order == 1:
+            return -si * x + co * y
+        return -co * x - si * y
+    return form
+
+
+def _closed_form(g) -> Optional[ClosedForm]:
+    """The closed-form evaluator of a Part line, circle, ellipse or arc of one, or None for
+    other types or when it disagrees with Part's ``value``/``getD1``/``getD2`` at a few
+    parameters by more than :data:`CLOSED_FORM_TOL` of the curve's size."""
+    name = type(g).__name__
+    try:
+        if name == "LineSegment":
+            form = _line_form(g)
+        elif name in ("Circle", "ArcOfCircle"):
+            form = _conic_form(g, float(g.Radius), float(g.Radius))
+        elif name in ("Ellipse", "ArcOfEllipse"):
+            form = _conic_form(g, float(g.MajorRadius), float(g.MinorRadius))
+        else:
+            return None
+        t = np.linspace(float(g.FirstParameter), float(g.LastParameter), 7)
+        d = [g.getD2(float(u)) for u in t]
+        want: Tuple[np.ndarray, ...] = tuple(np.array([_xy_of(v[k]) for v in d]) for k in range(3))
+    except (AttributeError, ArithmeticError, ValueError):
+        return None
+    size = max(float(np.abs(want[0]).max()), float(np.abs(want[1]).max()), 1e-300)
+    for order in range(3):
+        got = form(t, order)
+        if not (np.isfinite(got).all() and np.abs(got - want[order]).max() <= CLOSED_FORM_TOL * size):
+            return None
+    return form
 
 
 class PartCurve:
@@ -34,6 +108,7 @@ class PartCurve:
         self.type_name = type(geometry).__name__
         self.t0 = float(geometry.FirstParameter)
         self.t1 = float(geometry.LastParameter)
+        self._form = _closed_form(geometry)
 
     def breaks(self) -> np.ndarray:
         """Interior knots of a B-spline, where it is less smooth (quadrature panels end there:
@@ -60,18 +135,27 @@ class PartCurve:
         out = np.array([[v.x for v in vs], [v.y for v in vs]], dtype=float).T
         return out[0] if arr.ndim == 0 else out.reshape(arr.shape + (2,))
 
+    def _eval(self, t: ArrayLike, order: int, vectors: Callable[[List[float]], List["FreeCAD.Vector"]]
+              ) -> np.ndarray:
+        """Derivative ``order`` at ``t``: the closed form when the curve has one, else Part's ``vectors``."""
+        if self._form is None:
+            return self._xy(t, vectors)
+        arr = np.asarray(t, dtype=float)
+        out = self._form(np.atleast_1d(arr).ravel(), order)
+        return out[0] if arr.ndim == 0 else out.reshape(arr.shape + (2,))
+
     def point(self, t: ArrayLike) -> np.ndarray:
-        """Point(s) ``(x, y)`` in the sketch plane at parameter(s) ``t`` (Part ``value``)."""
-        return self._xy(t, lambda us: list(map(self.geometry.value, us)))
+        """Point(s) ``(x, y)`` in the sketch plane at parameter(s) ``t`` (closed form or Part ``value``)."""
+        return self._eval(t, 0, lambda us: list(map(self.geometry.value, us)))
 
     def derivative(self, t: ArrayLike) -> np.ndarray:
-        """First derivative d(point)/dt at parameter(s) ``t`` (Part ``getD1``)."""
-        return self._xy(t, lambda us: [d[1] for d in map(self.geometry.getD1, us)])
+        """First derivative d(point)/dt at parameter(s) ``t`` (closed form or Part ``getD1``)."""
+        return self._eval(t, 1, lambda us: [d[1] for d in map(self.geometry.getD1, us)])
 
     def second_derivative(self, t: ArrayLike) -> np.ndarray:
-        """Second derivative d^2(point)/dt^2 at parameter(s) ``t`` (Part ``getD2``); used by
-        projections onto the curve (e.g. the boundary-layer metric) when present."""
-        return self._xy(t, lambda us: [d[2] for d in map(self.geometry.getD2, us)])
+        """Second derivative d^2(point)/dt^2 at parameter(s) ``t`` (closed form or Part ``getD2``);
+        used by projections onto the curve (e.g. the boundary-layer metric) when present."""
+        return self._eval(t, 2, lambda us: [d[2] for d in map(self.geometry.getD2, us)])
 
     def project(self, xy: ArrayLike) -> np.ndarray:
         """Parameter(s) of the curve point(s) closest to ``xy`` (Part ``parameter``), clamped to [t0, t1]."""

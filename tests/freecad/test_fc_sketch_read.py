@@ -143,3 +143,27 @@ def test_part_bspline_area_is_exact_across_its_knots():
     curve = PartCurve(spline, 0)
     assert list(curve.breaks()) == [1.0, 2.0, 3.0]
     assert abs(anisomesh.Domain([curve]).area - math.pi * 25.0) < 1e-11 * math.pi * 25.0
+
+
+def test_part_conics_and_lines_evaluate_in_closed_form_as_part_does():
+    """Lines, circles, ellipses and their arcs (one arc on a reversed axis) take the numpy
+    closed form, and it agrees with Part's value/getD1/getD2 to round-off off the check
+    parameters; a B-spline keeps Part's own evaluation."""
+    import Part
+    from anisomesh.freecad.curves import PartCurve
+
+    V = FreeCAD.Vector
+    circle = Part.Circle(V(2, 1, 0), V(0, 0, 1), 3)
+    geometries = [Part.LineSegment(V(1, 2, 0), V(4, -1, 0)), circle, Part.ArcOfCircle(circle, 0.3, 2.0),
+                  Part.ArcOfCircle(Part.Circle(V(2, 1, 0), V(0, 0, -1), 3), 0.3, 2.0),
+                  Part.Ellipse(V(0, 0, 0), 5, 2), Part.ArcOfEllipse(Part.Ellipse(V(1, 1, 0), 5, 2), 0.2, 1.5)]
+    for g in geometries:
+        curve = PartCurve(g, 0)
+        assert curve._form is not None, curve
+        t = np.random.default_rng(1).uniform(curve.t0, curve.t1, 50)
+        for k, ours in enumerate((curve.point, curve.derivative, curve.second_derivative)):
+            part = np.array([[v.x, v.y] for v in (g.getD2(float(u))[k] for u in t)])
+            assert np.abs(ours(t) - part).max() <= 1e-12 * 10.0, (curve, k)
+        assert ours(t[0]).shape == (2,)
+    spline = Part.BSplineCurve([V(0, 0, 0), V(1, 2, 0), V(3, 1, 0), V(4, 3, 0)])
+    assert PartCurve(spline, 0)._form is None
