@@ -288,3 +288,21 @@ def test_green_area_and_describe():
         t0, t1 = 0.0, 1.0
 
     assert ops.describe(Bare()) == "Bare"
+
+
+def test_split_by_metric_length_stops_at_converged_roots(monkeypatch):
+    """Cut parameters whose Newton step rounds to nothing are converged: they stay put
+    instead of bisecting back from the far end of their bracket (the arc of the ``curves``
+    example took 40 quadrature rounds for three such roots, 6 now), and every piece has the
+    same metric length."""
+    from anisomesh import metric as am
+
+    arc = CircularArc((3.0, 1.0), 1.0, -0.5 * np.pi, 0.5 * np.pi)
+    metric = am.constant(0.25, 0.025, np.radians(30.0))
+    rounds = []
+    gl = ops._gl
+    monkeypatch.setattr(ops, "_gl", lambda *args: rounds.append(1) or gl(*args))
+    t = ops.split_by_metric_length(arc, metric)
+    assert len(rounds) <= 10
+    pieces = np.array([ops.metric_length(arc, metric, a, b) for a, b in zip(t[:-1], t[1:])])
+    assert np.abs(pieces - pieces.mean()).max() < 1e-9 * pieces.mean()

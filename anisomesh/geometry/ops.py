@@ -172,7 +172,9 @@ def split_by_metric_length(curve, metric: Metric, ta: Optional[float] = None,
         hi = np.where(g > 0, t, hi)
         step = np.where(dg > 0, g / np.where(dg > 0, dg, 1.0), 0.0)
         new = t - step
-        out = ~((new > lo) & (new < hi)) | (dg <= 0)
+        # a step that rounds to nothing lands on the bracket end just set to t: that root is
+        # converged, not out (bisecting it sent it back from the far end, ~25 more rounds)
+        out = ~((new >= lo) & (new <= hi)) | (dg <= 0)
         new = np.where(out, 0.5 * (lo + hi), new)
         moved = np.abs(new - t)
         t = new
