@@ -295,6 +295,10 @@ def test_expected_count_constant_and_holes():
         regions = [box(0, 0, 1, 1), box(1, 0, 2, 1)]   # adjacent regions
         bbox = (0, 0, 2, 1)
     assert am.expected_count(m, Dom()) == pytest.approx(n, rel=1e-9)
+    # the closed form for a Constant agrees with the quadrature of the same tensor as a plain
+    # callable (which knows nothing of it)
+    quad = am.expected_count(lambda p: m(p), [holed])
+    assert n2 == pytest.approx(quad, rel=1e-3)
 
 
 def test_expected_count_variable_metric_converges():

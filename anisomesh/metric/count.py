@@ -22,7 +22,7 @@ from typing import List, Sequence
 import numpy as np
 
 from .check import check_metric
-from .fields import MetricFn
+from .fields import Constant, MetricFn
 
 UNIT_TRIANGLE_AREA = np.sqrt(3.0) / 4.0
 
@@ -183,12 +183,17 @@ def expected_count(metric: MetricFn, domain_or_polygons, n: int = 16, rtol: floa
     iterable of them.  The quadrature follows the metric (:func:`quadrature_lines`, merged
     with ``n`` uniform intervals per polygon), from about ``START_LINES`` of them per axis;
     the lines double until two levels agree within ``rtol``, or until a level would pass
-    ``max_n`` lines per axis (then the finest value is returned).
+    ``max_n`` lines per axis (then the finest value is returned).  A :class:`Constant`
+    metric needs no quadrature: ``sqrt(det M)`` times the polygons' area (the limit the lines
+    converge to; the quadrature levels took 0.04-0.1 s, a tenth of meshing a 2.7k-triangle
+    domain).
     """
     polys = _polygons_of(domain_or_polygons)
     valid = [p for p in polys if p.bounds[2] > p.bounds[0] and p.bounds[3] > p.bounds[1]]
     if not valid:
         return 0.0
+    if isinstance(metric, Constant):
+        return float(np.sqrt(np.linalg.det(metric.tensor)) * sum(p.area for p in valid)) / UNIT_TRIANGLE_AREA
     b = np.array([p.bounds for p in valid])
     lines = quadrature_lines(metric, (b[:, 0].min(), b[:, 1].min(), b[:, 2].max(), b[:, 3].max()))
     widest = max(len(lines[0]), len(lines[1])) + n
