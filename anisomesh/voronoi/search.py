@@ -12,6 +12,7 @@ metric the ball is exact.  Candidates are then tested exactly.
 """
 from __future__ import annotations
 
+import itertools
 import math
 from typing import List, Optional, Tuple
 
@@ -31,6 +32,13 @@ EPS = float(np.finfo(float).eps)
 WIDE_R2 = 4.0
 #: how many Euclidean nearest sites that first test looks at
 NEAREST = 8
+#: buckets of fewer sites than this are searched together (see :class:`SiteIndex`): on the
+#: shock example 80 % of the bucket visits of a query batch were of buckets of 1-15 sites,
+#: each paying the per-bucket numpy and k-d tree overhead for a handful of pairs
+SMALL_BUCKET = 16
+#: the small buckets' sites are grouped by their smallest eigenvalue, in steps of this
+#: factor (their Euclidean search radius uses the group's smallest one)
+GROUP_STEP = 4.0
 
 
 def _labels(key: np.ndarray) -> np.ndarray:
@@ -88,6 +96,11 @@ class SiteIndex:
 
     A tensor class is split into square tiles of ``TILE`` times its largest size, so that
     every bucket is compact and a query batch visits each bucket's neighbourhood only.
+    Buckets of fewer than :data:`SMALL_BUCKET` sites (a varying field makes many: the shock
+    example's 4k seeds fell into 100 buckets, 80 of them under 16 sites) are not searched one
+    by one: their sites go into a few groups of similar smallest eigenvalue, each searched
+    with Euclidean balls (``|q - w| <= d_w(q) / sqrt(lmin(M_w))``) and the same exact test, so
+    that a query batch returns the same pairs.
     """
 
     TILE = 32.0
@@ -99,6 +112,11 @@ class SiteIndex:
         #: sqrt of the largest eigenvalue of the bucket's tensors)
         self.buckets: List[Tuple[np.ndarray, np.ndarray, float, cKDTree, np.ndarray, np.ndarray, float,
                                  float]] = []
+        #: the sites of the small buckets in groups of similar smallest eigenvalue: (site ids,
+        #: Euclidean k-d tree of them, Euclidean reach per unit metric radius, the sites'
+        #: bucket bounds sqrt(lmax) for ``pad``, their largest)
+        self.groups: List[Tuple[np.ndarray, cKDTree, float, np.ndarray, float]] = []
+        self._extent = float(np.abs(P).max()) if len(P) else 0.0
         if not len(P):
             return
         la, lb, lc = spectral_abc(M[:, 0, 0], 0.5 * (M[:, 0, 1] + M[:, 1, 0]), M[:, 1, 1], np.log)
@@ -139,9 +157,23 @@ class SiteIndex:
         # Euclidean reach per unit metric radius: |x| <= |F_B^-1| |F_B x| <= |F_B x| / sqrt(lmin)
         stretch = np.exp(-0.5 * log_lmin[k]) / np.sqrt(cb) * (1 + 1e-12)
         FB = np.stack([np.stack([fa, fb], -1), np.stack([fb, fc], -1)], -2)
+        small, small_root = [], []
         for j, ids in enumerate(np.split(order, first[1:])):
+            if len(ids) < SMALL_BUCKET:
+                small.append(ids)
+                small_root.append(np.full(len(ids), root_lmax[j]))
+                continue
             self.buckets.append((ids, FB[k[j]], float(cb[j]), cKDTree(Q[ids]), lo[j], hi[j], float(stretch[j]),
                                  float(root_lmax[j])))
+        if small:
+            ids, root = np.concatenate(small), np.concatenate(small_root)
+            lam_min = eig_abc(a[ids], b[ids], c[ids])[1]
+            step = np.floor(np.log(lam_min) / np.log(GROUP_STEP)).astype(np.int64)
+            for g in np.unique(step):
+                sel = step == g
+                # |q - w| <= d_w(q) / sqrt(lmin(M_w)); the margin covers the rounding of both
+                reach = float(1.0 / np.sqrt(lam_min[sel].min())) * (1 + 1e-9)
+                self.groups.append((ids[sel], cKDTree(P[ids[sel]]), reach, root[sel], float(root[sel].max())))
 
     def pairs_within(self, q: np.ndarray, r2: np.ndarray, pad: Optional[np.ndarray] = None
                      ) -> Tuple[np.ndarray, np.ndarray]:
@@ -158,8 +190,9 @@ class SiteIndex:
         r2 = np.maximum(np.asarray(r2, dtype=float), 0.0)
         if not np.isfinite(r2).all():
             raise ValueError("pairs_within: the squared radii must be finite")
-        if not len(q) or not self.buckets:
+        if not len(q) or not (self.buckets or self.groups):
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        self._small_pairs(q, r2, pad, out_q, out_w)
         grid = _QueryGrid(q)
         r_max, all_r2 = float(np.sqrt(r2.max())), r2
         for ids, FB, c, tree, lo, hi, stretch, root_lmax in self.buckets:
@@ -195,6 +228,31 @@ class SiteIndex:
         if not out_q:
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
         return np.concatenate(out_q), np.concatenate(out_w)
+
+    def _small_pairs(self, q: np.ndarray, r2: np.ndarray, pad: Optional[np.ndarray], out_q: list, out_w: list
+                     ) -> None:
+        """:meth:`pairs_within` over the sites of the small buckets, a group at a time:
+        Euclidean ball queries around every query (radius from the group's smallest
+        eigenvalue, and with ``pad`` its sites' largest bucket bound), then the same exact test
+        with the same radius per site as the bucket search would use."""
+        if not self.groups:
+            return
+        extent = float(np.abs(q).max()) + self._extent
+        root_r2 = np.sqrt(r2)
+        for ids, tree, reach, root, root_max in self.groups:
+            radius = root_r2 if pad is None else root_r2 + root_max * pad
+            radius = radius * reach + 64.0 * EPS * extent
+            hits = tree.query_ball_point(q, radius, return_sorted=False)
+            count = np.fromiter(map(len, hits), dtype=np.int64, count=len(hits))
+            if not count.any():
+                continue
+            qi = np.repeat(np.arange(len(q)), count)
+            j = np.fromiter(itertools.chain.from_iterable(hits), dtype=np.int64, count=int(count.sum()))
+            w = ids[j]
+            bound = r2[qi] if pad is None else (root_r2[qi] + root[j] * pad[qi]) ** 2
+            close = dist2(q[qi], self.P[w], self.M[w]) < bound
+            out_q.append(qi[close])
+            out_w.append(w[close])
 
     def _near_cells(self, ids: np.ndarray, q: np.ndarray, reach: float) -> np.ndarray:
         """Mask of the queries within ``reach`` (Euclidean, up to a cell) of a site of ``ids``.
