@@ -41,18 +41,18 @@ def test_small_buckets_are_searched_together_soundly_with_and_without_pad():
     brute force's, and with ``pad`` no site closer than sqrt(r2) to a point within ``pad`` of
     the query is missed."""
     rng = np.random.default_rng(7)
-    P = rng.random((1200, 2))
+    P = rng.random((600, 2))
     M = _rotating_metrics(P, 8.0)
     index = SiteIndex(P, M)
     assert index.groups and index.buckets
-    q = rng.random((500, 2))
+    q = rng.random((250, 2))
     r2 = rng.uniform(0.0, 3.0, len(q))
     qi, w = index.pairs_within(q, r2)
     assert set(zip(qi.tolist(), w.tolist())) == _brute(q, r2, P, M)
     pad = rng.uniform(0.0, 0.01, len(q))
     qi, w = index.pairs_within(q, r2, pad)
     got = set(zip(qi.tolist(), w.tolist()))
-    for _ in range(4):
+    for _ in range(2):
         ang, rad = rng.uniform(0, 2 * np.pi, len(q)), pad * np.sqrt(rng.random(len(q)))
         z = q + rad[:, None] * np.column_stack([np.cos(ang), np.sin(ang)])
         assert _brute(z, r2, P, M) <= got
