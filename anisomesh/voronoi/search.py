@@ -39,6 +39,14 @@ SMALL_BUCKET = 16
 #: the small buckets' sites are grouped by their smallest eigenvalue, in steps of this
 #: factor (their Euclidean search radius uses the group's smallest one)
 GROUP_STEP = 4.0
+#: queries whose small-site search radius exceeds this multiple of the batch's median are
+#: searched one by one (see :meth:`SiteIndex._small_pairs`)
+WIDE_RADIUS = 4.0
+#: the groups serve a query batch of at most this many queries per small bucket; a larger
+#: batch visits the small buckets one by one (same pairs: a group's search costs about its
+#: queries, a bucket visit a fixed overhead; shock_fine's 100k-query batches against 30 small
+#: buckets took 0.2 s grouped, the shock example's 4k against 80 a third of it bucket by bucket)
+QUERIES_PER_SMALL_BUCKET = 2000
 
 
 def _labels(key: np.ndarray) -> np.ndarray:
@@ -51,6 +59,13 @@ def _labels(key: np.ndarray) -> np.ndarray:
     for k in range(1, key.shape[1]):
         flat = flat * span[k] + key[:, k]
     return np.unique(flat, return_inverse=True)[1].reshape(-1)
+
+
+def _flatten(hits) -> Tuple[np.ndarray, np.ndarray]:
+    """``(row, item)`` index arrays of a k-d tree ball query's lists (one list per row)."""
+    count = np.fromiter(map(len, hits), dtype=np.int64, count=len(hits))
+    items = np.fromiter(itertools.chain.from_iterable(hits), dtype=np.int64, count=int(count.sum()))
+    return np.repeat(np.arange(len(hits)), count), items
 
 
 def _ranges(start: np.ndarray, stop: np.ndarray) -> np.ndarray:
@@ -100,7 +115,8 @@ class SiteIndex:
     example's 4k seeds fell into 100 buckets, 80 of them under 16 sites) are not searched one
     by one: their sites go into a few groups of similar smallest eigenvalue, each searched
     with Euclidean balls (``|q - w| <= d_w(q) / sqrt(lmin(M_w))``) and the same exact test, so
-    that a query batch returns the same pairs.
+    that a query batch returns the same pairs; batches of more than
+    :data:`QUERIES_PER_SMALL_BUCKET` queries per small bucket visit them one by one instead.
     """
 
     TILE = 32.0
@@ -116,6 +132,8 @@ class SiteIndex:
         #: Euclidean k-d tree of them, Euclidean reach per unit metric radius, the sites'
         #: bucket bounds sqrt(lmax) for ``pad``, their largest)
         self.groups: List[Tuple[np.ndarray, cKDTree, float, np.ndarray, float]] = []
+        #: the small buckets themselves, searched one by one for large query batches
+        self.small_buckets: list = []
         self._extent = float(np.abs(P).max()) if len(P) else 0.0
         if not len(P):
             return
@@ -159,12 +177,14 @@ class SiteIndex:
         FB = np.stack([np.stack([fa, fb], -1), np.stack([fb, fc], -1)], -2)
         small, small_root = [], []
         for j, ids in enumerate(np.split(order, first[1:])):
+            bucket = (ids, FB[k[j]], float(cb[j]), cKDTree(Q[ids]), lo[j], hi[j], float(stretch[j]),
+                      float(root_lmax[j]))
             if len(ids) < SMALL_BUCKET:
                 small.append(ids)
                 small_root.append(np.full(len(ids), root_lmax[j]))
-                continue
-            self.buckets.append((ids, FB[k[j]], float(cb[j]), cKDTree(Q[ids]), lo[j], hi[j], float(stretch[j]),
-                                 float(root_lmax[j])))
+                self.small_buckets.append(bucket)
+            else:
+                self.buckets.append(bucket)
         if small:
             ids, root = np.concatenate(small), np.concatenate(small_root)
             lam_min = eig_abc(a[ids], b[ids], c[ids])[1]
@@ -192,10 +212,14 @@ class SiteIndex:
             raise ValueError("pairs_within: the squared radii must be finite")
         if not len(q) or not (self.buckets or self.groups):
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-        self._small_pairs(q, r2, pad, out_q, out_w)
+        buckets = self.buckets
+        if len(q) <= QUERIES_PER_SMALL_BUCKET * len(self.small_buckets):
+            self._small_pairs(q, r2, pad, out_q, out_w)
+        else:
+            buckets = self.buckets + self.small_buckets
         grid = _QueryGrid(q)
         r_max, all_r2 = float(np.sqrt(r2.max())), r2
-        for ids, FB, c, tree, lo, hi, stretch, root_lmax in self.buckets:
+        for ids, FB, c, tree, lo, hi, stretch, root_lmax in buckets:
             if pad is not None:
                 r2 = (np.sqrt(all_r2) + root_lmax * pad) ** 2
                 r_max = float(np.sqrt(r2.max()))
@@ -231,23 +255,46 @@ class SiteIndex:
 
     def _small_pairs(self, q: np.ndarray, r2: np.ndarray, pad: Optional[np.ndarray], out_q: list, out_w: list
                      ) -> None:
-        """:meth:`pairs_within` over the sites of the small buckets, a group at a time:
-        Euclidean ball queries around every query (radius from the group's smallest
-        eigenvalue, and with ``pad`` its sites' largest bucket bound), then the same exact test
-        with the same radius per site as the bucket search would use."""
+        """:meth:`pairs_within` over the sites of the small buckets, a group at a time, by
+        Euclidean balls (radius from the group's smallest eigenvalue, and with ``pad`` its
+        sites' largest bucket bound), then the same exact test with the same radius per site
+        as the bucket search would use.
+
+        The balls go around the queries into the group's sites when there are fewer queries,
+        else around the sites into a k-d tree of the queries (100k queries against 163 small
+        sites: 0.2 s the first way), with the largest radius of the queries up to
+        ``WIDE_RADIUS`` times the median; the queries beyond it take the first way, so that
+        one wide query does not widen every site's ball.
+        """
         if not self.groups:
             return
         extent = float(np.abs(q).max()) + self._extent
         root_r2 = np.sqrt(r2)
+        q_tree: Optional[cKDTree] = None
         for ids, tree, reach, root, root_max in self.groups:
             radius = root_r2 if pad is None else root_r2 + root_max * pad
             radius = radius * reach + 64.0 * EPS * extent
-            hits = tree.query_ball_point(q, radius, return_sorted=False)
-            count = np.fromiter(map(len, hits), dtype=np.int64, count=len(hits))
-            if not count.any():
+            around_q = np.arange(len(q))
+            qi_parts, j_parts = [], []
+            if len(q) > len(ids):
+                wide = radius > WIDE_RADIUS * float(np.median(radius))
+                around_q = np.flatnonzero(wide)
+                if not wide.all():
+                    if q_tree is None:
+                        q_tree = cKDTree(q)
+                    hits = q_tree.query_ball_point(self.P[ids], float(radius[~wide].max()), return_sorted=False)
+                    j, qi = _flatten(hits)
+                    keep = ~wide[qi]
+                    qi_parts.append(qi[keep])
+                    j_parts.append(j[keep])
+            if len(around_q):
+                hits = tree.query_ball_point(q[around_q], radius[around_q], return_sorted=False)
+                qi, j = _flatten(hits)
+                qi_parts.append(around_q[qi])
+                j_parts.append(j)
+            qi, j = np.concatenate(qi_parts), np.concatenate(j_parts)
+            if not len(qi):
                 continue
-            qi = np.repeat(np.arange(len(q)), count)
-            j = np.fromiter(itertools.chain.from_iterable(hits), dtype=np.int64, count=int(count.sum()))
             w = ids[j]
             bound = r2[qi] if pad is None else (root_r2[qi] + root[j] * pad[qi]) ** 2
             close = dist2(q[qi], self.P[w], self.M[w]) < bound
