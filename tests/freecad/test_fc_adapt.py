@@ -8,6 +8,7 @@ stress at the hole (where sigma_yy = 0) is about 100.4 MPa.
 """
 from __future__ import annotations
 
+import json
 import os
 
 import numpy as np
@@ -18,6 +19,7 @@ import FreeCAD
 from anisomesh.errors import Cancelled
 from anisomesh.freecad.adapt import AdaptError, adapt_analysis
 from anisomesh.freecad.result_field import ResultFieldError, read_result_field
+from anisomesh.metric.solution import PEAK_POWER
 
 from fc_analyses import plate_analysis
 
@@ -48,14 +50,26 @@ def test_mesh_sketch_takes_any_metric_callable(doc):
 
     sk = lines_arcs_sketch(doc)
     by_settings = mesh_sketch(sk, h1=3.0, h2=1.5, angle=30.0, order=1, curvature_per_turn=0)
-    by_metric = mesh_sketch(sk, metric=am.constant(3.0, 1.5, np.radians(30.0)), order=1)
+    # metric= replaces the size mode's base; the local sizes (curvature: on by default) still apply
+    by_metric = mesh_sketch(sk, metric=am.constant(3.0, 1.5, np.radians(30.0)), order=1, curvature_per_turn=0)
     assert np.array_equal(by_settings.mesh.points, by_metric.mesh.points)
     tensor = am.constant(3.0, 1.5, np.radians(30.0)).tensor
 
     def user_metric(xy):                                 # a plain callable, sketch coordinates
         return np.broadcast_to(tensor * (1.0 + (xy[:, :1, None] > 20.0) * 3.0), (len(xy), 2, 2))
 
-    graded = mesh_sketch(sk, metric=user_metric, h1=50.0, order=1)   # overrides the size mode
+    # a region of the settings intersects the callable: size 1 on the bottom line (y = 0), where
+    # the callable's size along x is 2.27
+    with_region = mesh_sketch(sk, metric=am.constant(3.0, 1.5, np.radians(30.0)), order=1, curvature_per_turn=0,
+                              regions=[([0], 1.0)])
+    from anisomesh.freecad.sketch import build_domain
+    from anisomesh.verify import verify
+    report = verify(with_region.mesh, build_domain(with_region.sketch_geometry), with_region.mesh.metric)
+    assert report.ok, report.failures[:3]
+    refined = with_region.mesh.points
+    bottom = np.sort(refined[np.abs(refined[:, 1]) < 1e-9, 0])
+    assert np.diff(bottom).max() < 1.5 and len(refined) > by_metric.mesh.n_points
+    graded = mesh_sketch(sk, metric=user_metric, h1=50.0, order=1, curvature_per_turn=0)  # not h1
     right = graded.mesh.points[:, 0] > 20.0
     assert graded.mesh.n_points > by_metric.mesh.n_points and right.sum() > (~right).sum()
     with pytest.raises(MetricError, match="Result"):
@@ -105,9 +119,35 @@ def test_adapt_analysis_two_steps_then_save_purge_reopen_recompute(doc, out_dir,
         again.touch()
         reopened.recompute()
         assert again.isValid() and again.Status.startswith("OK"), again.Status
+        # a document saved before PeakWeight existed (no peak_weight in the stored source, the
+        # property added as 0 on restore) keeps meshing from its stored metric
+        stored = json.loads(again.ResultMetric)
+        assert stored["source"]["peak_weight"] == again.PeakWeight == PEAK_POWER
+        del stored["source"]["peak_weight"]
+        again.ResultMetric, again.PeakWeight = json.dumps(stored), 0.0
+        again.touch()
+        reopened.recompute()
+        assert again.isValid() and np.array_equal(femmesh_arrays(again.FemMesh)[1], xyz), again.Status
         ids2, xyz2, faces2 = femmesh_arrays(again.FemMesh)
         assert np.array_equal(ids, ids2) and np.array_equal(faces, faces2)
         assert np.array_equal(xyz, xyz2)               # bit for bit
+        # the object's other sizes intersect the stored metric: a FEM mesh region on the loaded
+        # edge refines it, and without the region the stored metric alone is back, bit for bit
+        import ObjectsFem
+        from fc_analyses import face_edge
+        from test_fc_local_sizes import verified
+        right = face_edge(again.Shape.Shape, lambda e: len(e.Vertexes) == 2
+                          and max(abs(v.X - 200.0) for v in e.Vertexes) < 1e-9)
+        region = ObjectsFem.makeMeshRegion(reopened, again, 2.0, "LoadedEdge")
+        region.References = [(again.Shape, right)]
+        refined = verified(again).points
+        on_edge = np.sort(refined[np.abs(refined[:, 0] - 200.0) < 1e-9, 1])
+        assert np.diff(on_edge).max() < 2.0 * 1.5 < np.diff(xyz[np.abs(xyz[:, 0] - 200.0) < 1e-9, 1]).max()
+        reopened.removeObject(region.Name)
+        assert not again.MeshRegionList
+        again.touch()
+        reopened.recompute()
+        assert np.array_equal(femmesh_arrays(again.FemMesh)[1], xyz)
         # a changed target cannot be derived without a result: the mesh stays, Status says why
         again.TargetNodes = 600
         reopened.recompute()
@@ -153,3 +193,10 @@ def test_failed_step_keeps_last_mesh_and_result_and_result_field(doc, ccx_binary
         read_result_field(result, placement, "vonMises + nosuchfield")
     with pytest.raises(ResultFieldError, match="constant"):
         read_result_field(result, placement, "0 * vonMises + 3")
+
+    # a second CalculiX solver (the solver framework's): which one to use must be said
+    import ObjectsFem
+    from anisomesh.freecad.ccx import SolveError, ccx_solver_of
+    analysis.addObject(ObjectsFem.makeSolverCalculix(doc, "FrameworkCcx"))
+    with pytest.raises(SolveError, match="exactly one CalculiX solver.*holds 2.*FrameworkCcx.*pass solver="):
+        ccx_solver_of(analysis)
