@@ -197,6 +197,8 @@ def test_failed_step_keeps_last_mesh_and_result_and_result_field(doc, ccx_binary
     # a second CalculiX solver (the solver framework's): which one to use must be said
     import ObjectsFem
     from anisomesh.freecad.ccx import SolveError, ccx_solver_of
-    analysis.addObject(ObjectsFem.makeSolverCalculix(doc, "FrameworkCcx"))
+    # (0.20 and 1.0 spell its factory makeSolverCalculix; 1.1 makeSolverCalculiX, Fem::SolverCalculiX)
+    make_framework_solver = getattr(ObjectsFem, "makeSolverCalculiX", None) or ObjectsFem.makeSolverCalculix
+    analysis.addObject(make_framework_solver(doc, "FrameworkCcx"))
     with pytest.raises(SolveError, match="exactly one CalculiX solver.*holds 2.*FrameworkCcx.*pass solver="):
         ccx_solver_of(analysis)
