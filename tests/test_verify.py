@@ -257,7 +257,8 @@ def test_site_index_equals_brute_force(aniso_ratio):
     ids, best = index.nearest(Q)
     np.testing.assert_array_equal(ids, np.argmin(d2, axis=1))
     np.testing.assert_allclose(best, d2.min(axis=1), rtol=1e-12)
-    r2 = np.sort(d2, axis=1)[:, 5]                             # the 5 nearest are strictly closer
+    s2 = np.sort(d2, axis=1)
+    r2 = 0.5 * (s2[:, 4] + s2[:, 5])        # the 5 nearest inside, no rank on the radius (no rounding ties)
     qi, si, dd = index.candidates(Q, r2)
     got = set(zip(qi.tolist(), si.tolist()))
     want = set(zip(*np.nonzero(d2 < r2[:, None])))
@@ -454,7 +455,8 @@ def test_site_index_equals_brute_force_for_stretched_turning_tensors(ratio, turn
     index = SiteIndex(P, M)
     ids, best = index.nearest(Q)
     np.testing.assert_array_equal(ids, np.argmin(d2, axis=1))
-    r2 = np.sort(d2, axis=1)[:, 8]
+    s2 = np.sort(d2, axis=1)
+    r2 = 0.5 * (s2[:, 7] + s2[:, 8])                           # between ranks: no rounding ties
     qi, si, _ = index.candidates(Q, r2)
     assert set(zip(qi.tolist(), si.tolist())) == {(int(a), int(b)) for a, b in zip(*np.nonzero(d2 < r2[:, None]))}
 

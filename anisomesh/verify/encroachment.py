@@ -136,15 +136,22 @@ def _encroachers(topo: Topology, index: SiteIndex, curve,
     return who, where, len(ei), margin
 
 
-def _excess(topo: Topology, curve, k: np.ndarray, w: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """``max(q_a, q_b) / d_w^2`` scale-free at the fractions u (pairs, m) of the edges k: < 0
-    where w is closer than both ends."""
-    P, M, E, EP = topo.P, topo.M, topo.E, topo.EP
-    ta, tb = EP[k, :1], EP[k, 1:]
-    z = np.asarray(curve.point((ta + u * (tb - ta)).ravel()), dtype=float).reshape(u.shape + (2,))
-    dw = d2(z, P[w][:, None], M[w][:, None])
-    da = d2(z, P[E[k, 0]][:, None], M[E[k, 0]][:, None])
-    db = d2(z, P[E[k, 1]][:, None], M[E[k, 1]][:, None])
+class _Pairs:
+    """The (edge k, site w) pairs of one chunk with their sites' positions and metrics gathered
+    once (shaped (pairs, 1, ...) to broadcast over the fractions tested), since the refinement
+    evaluates the same pairs many times."""
+
+    def __init__(self, topo: Topology, k: np.ndarray, w: np.ndarray) -> None:
+        P, M, E, EP = topo.P, topo.M, topo.E, topo.EP
+        self.ta, self.tb = EP[k, :1], EP[k, 1:]
+        self.sites = [(P[x][:, None], M[x][:, None]) for x in (w, E[k, 0], E[k, 1])]
+
+
+def _excess(pairs: _Pairs, curve, u: np.ndarray) -> np.ndarray:
+    """``max(q_a, q_b) / d_w^2`` scale-free at the fractions u (pairs, m) of the pairs' edges:
+    < 0 where w is closer than both ends."""
+    z = np.asarray(curve.point((pairs.ta + u * (pairs.tb - pairs.ta)).ravel()), dtype=float).reshape(u.shape + (2,))
+    dw, da, db = (d2(z, p, m) for p, m in pairs.sites)
     return (dw - KAPPA * np.minimum(da, db)) / np.maximum(dw, 1e-300)
 
 
@@ -160,7 +167,8 @@ def _worst_point(topo: Topology, curve, k: np.ndarray, w: np.ndarray) -> Tuple[n
         splits = np.broadcast_to(np.linspace(0, 1, GENERIC_SAMPLES + 1), (len(k), GENERIC_SAMPLES + 1))
     splits = np.sort(np.where(np.isfinite(splits), np.clip(splits, 0.0, 1.0), 1.0), axis=1)
     u = 0.5 * (splits[:, 1:] + splits[:, :-1])                      # the middle of each interval
-    h = _excess(topo, curve, k, w, u)
+    pairs = _Pairs(topo, k, w)
+    h = _excess(pairs, curve, u)
     j = np.argmin(h, axis=1)
     rows = np.arange(len(k))
     best_u, best_h = u[rows, j], h[rows, j]
@@ -172,7 +180,7 @@ def _worst_point(topo: Topology, curve, k: np.ndarray, w: np.ndarray) -> Tuple[n
     g = 0.5 * (math.sqrt(5.0) - 1.0)
     for _ in range(REFINE_STEPS):
         x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
-        h12 = _excess(topo, curve, k, w, np.column_stack([x1, x2]))
+        h12 = _excess(pairs, curve, np.column_stack([x1, x2]))
         left = h12[:, 0] < h12[:, 1]
         hi, lo = np.where(left, x2, hi), np.where(left, lo, x1)
         better = h12.min(axis=1) < best_h

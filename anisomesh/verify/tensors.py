@@ -14,9 +14,14 @@ TIE = 1e-9
 
 
 def d2(q: np.ndarray, w: np.ndarray, M: np.ndarray) -> np.ndarray:
-    """(q - w)^T M (q - w), batched over leading axes."""
+    """(q - w)^T M (q - w), batched over leading axes (broadcast as numpy does).
+
+    Written out term by term: numpy's einsum over broadcast axes is several times slower, and
+    this is the verifier's innermost evaluation (the encroachment test calls it millions of
+    times on large meshes)."""
     d = q - w
-    return np.einsum("...i,...ij,...j->...", d, M, d)
+    d0, d1 = d[..., 0], d[..., 1]
+    return d0 * (M[..., 0, 0] * d0 + M[..., 0, 1] * d1) + d1 * (M[..., 1, 0] * d0 + M[..., 1, 1] * d1)
 
 
 def smallest_eigenvalue(M: np.ndarray) -> np.ndarray:
