@@ -3,7 +3,8 @@
 The test side (:func:`run_gui_macro`) starts ``freecad`` on a macro with the environment the
 macros read (``ANISOMESH_GUI_RESULT``, ``ANISOMESH_GUI_SHOT``, ``ANISOMESH_TEST_DIR``) and
 returns the JSON the macro wrote; the macro side (:func:`write_and_exit`) writes it and ends
-FreeCAD.  No pytest at import: the macros import this module inside FreeCAD.
+FreeCAD, and :func:`active_when_selected` checks when a command is active.  No pytest at
+import: the macros import this module inside FreeCAD.
 """
 from __future__ import annotations
 
@@ -33,6 +34,18 @@ def run_gui_macro(macro: str, user_home: str, result: str, shot: str, timeout: f
         r = json.load(fh)
     assert "error" not in r, r.get("error")
     return r
+
+
+def active_when_selected(cmd, *selection) -> bool:
+    """Macro side: whether the GUI command ``cmd`` is active once exactly ``selection`` (objects,
+    or ``(object, subelement)`` pairs; none: an empty selection) is selected."""
+    import FreeCADGui
+
+    FreeCADGui.Selection.clearSelection()
+    for item in selection:
+        FreeCADGui.Selection.addSelection(*(item if isinstance(item, tuple) else (item,)))
+    FreeCADGui.updateGui()
+    return bool(cmd.isActive())
 
 
 def write_and_exit(result: dict, path: str) -> None:

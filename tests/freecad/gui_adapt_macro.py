@@ -12,6 +12,7 @@ import FreeCAD
 import FreeCADGui
 
 sys.path.insert(0, os.environ["ANISOMESH_TEST_DIR"])
+from fc_gui import active_when_selected  # noqa: E402  (found through ANISOMESH_TEST_DIR)
 result = {"steps": []}
 out = os.environ["ANISOMESH_GUI_RESULT"]
 shot = os.environ["ANISOMESH_GUI_SHOT"]
@@ -57,16 +58,9 @@ try:
     analysis, mesh = plate_analysis(doc, h1=20.0, h2=20.0, order=2, curvature_per_turn=0)
     FreeCADGui.SendMsgToActiveView("ViewFit")
     cmd = FreeCADGui.Command.get("Anisomesh_AdaptToResult")
-    FreeCADGui.Selection.clearSelection()
-    FreeCADGui.updateGui()
-    step("inactive_without_selection", not cmd.isActive())
-    FreeCADGui.Selection.addSelection(mesh.Sketch)
-    FreeCADGui.updateGui()
-    step("inactive_on_sketch", not cmd.isActive())
-    FreeCADGui.Selection.clearSelection()
-    FreeCADGui.Selection.addSelection(analysis)
-    FreeCADGui.updateGui()
-    step("active_with_analysis", cmd.isActive())
+    step("inactive_without_selection", not active_when_selected(cmd))
+    step("inactive_on_sketch", not active_when_selected(cmd, mesh.Sketch))
+    step("active_with_analysis", active_when_selected(cmd, analysis))
     FreeCADGui.runCommand("Anisomesh_AdaptToResult")
     FreeCADGui.updateGui()
     step("panel_open", bool(FreeCADGui.Control.activeDialog()))
@@ -115,10 +109,7 @@ try:
     FreeCADGui.updateGui()
     step("panel_closed", not FreeCADGui.Control.activeDialog())
     results = [o for o in doc.Objects if o.isDerivedFrom("Fem::FemResultObject")]
-    FreeCADGui.Selection.clearSelection()
-    FreeCADGui.Selection.addSelection(results[0])
-    FreeCADGui.updateGui()
-    step("active_with_result", len(results) == 1 and cmd.isActive())
+    step("active_with_result", len(results) == 1 and active_when_selected(cmd, results[0]))
 except Exception:  # report everything to the test
     result["error"] = traceback.format_exc()
 finally:

@@ -11,6 +11,9 @@ import traceback
 import FreeCAD
 import FreeCADGui
 
+sys.path.insert(0, os.environ["ANISOMESH_TEST_DIR"])
+from fc_gui import active_when_selected  # noqa: E402  (found through ANISOMESH_TEST_DIR)
+
 result = {"steps": []}
 out = os.environ["ANISOMESH_GUI_RESULT"]
 shot = os.environ["ANISOMESH_GUI_SHOT"]
@@ -74,13 +77,9 @@ try:
     sk.addGeometry(Part.Circle(V(30, 15, 0), V(0, 0, 1), 6), False)
     doc.recompute()
     FreeCADGui.SendMsgToActiveView("ViewFit")
-    FreeCADGui.Selection.clearSelection()
     cmd = FreeCADGui.Command.get("Anisomesh_MeshFromSketch")
-    FreeCADGui.updateGui()
-    step("inactive_without_selection", not cmd.isActive())
-    FreeCADGui.Selection.addSelection(sk)
-    FreeCADGui.updateGui()
-    step("active_with_sketch", cmd.isActive())
+    step("inactive_without_selection", not active_when_selected(cmd))
+    step("active_with_sketch", active_when_selected(cmd, sk))
     FreeCADGui.runCommand("Anisomesh_MeshFromSketch")
     FreeCADGui.updateGui()
     meshes = [o for o in doc.Objects if type(getattr(o, "Proxy", None)).__name__ == "AnisoMesh"]
@@ -158,10 +157,7 @@ try:
     step("panel_closed", not FreeCADGui.Control.activeDialog())
     # "Mesh region" on the mesh object: a FEM MeshRegion in its MeshRegionList, FEM's own panel
     region_cmd = FreeCADGui.Command.get("Anisomesh_MeshRegion")
-    FreeCADGui.Selection.clearSelection()
-    FreeCADGui.Selection.addSelection(obj)
-    FreeCADGui.updateGui()
-    step("region_command_active", region_cmd.isActive())
+    step("region_command_active", active_when_selected(region_cmd, obj))
     FreeCADGui.runCommand("Anisomesh_MeshRegion")
     FreeCADGui.updateGui()
     region = obj.MeshRegionList[-1] if obj.MeshRegionList else None
