@@ -11,9 +11,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from anisomesh.geometry import CircularArc, EllipticalArc, Segment
+from anisomesh.geometry import Bezier, BSpline, CircularArc, EllipticalArc, Segment
 from anisomesh.verify import SiteIndex, verify
-from anisomesh.verify.encroachment import check_encroachment
+from anisomesh.verify.encroachment import _sampled_box, check_encroachment
 from anisomesh.verify.report import Report
 from anisomesh.verify.topology import build_topology
 
@@ -112,36 +112,58 @@ def _random_spd(rng, n, ratio):
     return np.einsum("kij,kj,klj->kil", R, lam, R)
 
 
-@pytest.mark.parametrize("kind", ["segment", "circle", "ellipse"])
-def test_exact_encroachment_matches_dense_sampling(kind):
-    """Random edges, sites and 1:100 metrics: the exact test agrees with 200k samples wherever
-    the sampled margin is not a near-tie."""
-    rng = np.random.default_rng({"segment": 1, "circle": 2, "ellipse": 3}[kind])
+def _random_edge(rng, kind):
+    """A random curve of ``kind`` and the parameters (t0, t1) of an edge on it, of size ~1:
+    a segment, a circular or elliptical arc, a cubic Bezier or a rational cubic B-spline with
+    interior knots."""
+    if kind == "segment":
+        return Segment(rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2)), sorted(rng.uniform(0, 1, 2))
+    if kind in ("bezier", "bspline"):
+        return _generic_curve(rng, kind), sorted(rng.uniform(0, 1, 2))
+    t0 = rng.uniform(0, 2 * np.pi)
+    if kind == "circle":
+        curve = CircularArc(rng.uniform(-1, 1, 2), rng.uniform(0.2, 2), t0, t0 + 2 * np.pi)
+    else:
+        curve = EllipticalArc(rng.uniform(-1, 1, 2), rng.uniform(0.2, 2), rng.uniform(0.2, 2),
+                              rng.uniform(0, np.pi), t0, t0 + 2 * np.pi)
+    return curve, sorted(t0 + rng.uniform(0, 2 * np.pi, 2))
+
+
+def _generic_curve(rng, kind):
+    """A random cubic Bezier, or a rational cubic B-spline with interior knots, of size ~1."""
+    ctrl = np.cumsum(rng.uniform(-0.6, 0.6, (4 if kind == "bezier" else 7, 2)), axis=0)
+    if kind == "bezier":
+        return Bezier(ctrl)
+    knots = np.concatenate([[0.0] * 4, np.sort(rng.uniform(0.1, 0.9, 3)), [1.0] * 4])
+    return BSpline(ctrl, knots, 3, weights=rng.uniform(0.5, 2.0, len(ctrl)))
+
+
+def _check_agreement(kind, seed, samples, near_tie):
+    """60 random edges of ``kind`` with three sites under 1:100 metrics: the verifier's test
+    agrees with ``samples`` brute-force points on every edge whose sampled margin is not within
+    ``near_tie`` of 0, and both verdicts occur often."""
+    rng = np.random.default_rng(seed)
     agree = found = 0
     for trial in range(60):
-        if kind == "segment":
-            curve, t = Segment(rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2)), sorted(rng.uniform(0, 1, 2))
-        elif kind == "circle":
-            t0 = rng.uniform(0, 2 * np.pi)
-            curve = CircularArc(rng.uniform(-1, 1, 2), rng.uniform(0.2, 2), t0, t0 + 2 * np.pi)
-            t = sorted(t0 + rng.uniform(0, 2 * np.pi, 2))
-        else:
-            t0 = rng.uniform(0, 2 * np.pi)
-            curve = EllipticalArc(rng.uniform(-1, 1, 2), rng.uniform(0.2, 2), rng.uniform(0.2, 2),
-                                  rng.uniform(0, np.pi), t0, t0 + 2 * np.pi)
-            t = sorted(t0 + rng.uniform(0, 2 * np.pi, 2))
+        curve, t = _random_edge(rng, kind)
         ends = curve.point(np.asarray(t))
         span = float(np.hypot(*(ends[1] - ends[0]))) + 0.1
         sites = 0.5 * ends.sum(axis=0) + rng.normal(0, 0.6 * span, (3, 2))
         topo, rep = _single_edge_case(curve, t, sites, _random_spd(rng, 5, 100.0))
-        margin = _brute_force_margin(topo, curve, t)
+        margin = _brute_force_margin(topo, curve, t, n=samples)
         hit = "curves.encroached" in rep.counts
-        if abs(margin) < 1e-6:
+        if abs(margin) < near_tie:
             continue
         assert hit == (margin < 0), (trial, margin)
         agree += 1
         found += hit
     assert agree > 50 and 5 < found < agree - 5
+
+
+@pytest.mark.parametrize("kind", ["segment", "circle", "ellipse"])
+def test_exact_encroachment_matches_dense_sampling(kind):
+    """Segments and arcs: the exact test agrees with 200k samples away from near-ties."""
+    _check_agreement(kind, {"segment": 1, "circle": 2, "ellipse": 3}[kind], 200001, 1e-6)
 
 
 def test_circular_arc_sliver_between_the_old_samples():
@@ -166,3 +188,39 @@ def test_circular_arc_sliver_between_the_old_samples():
     assert rep.counts.get("curves.encroached") == 1
     loc = next(f for f in rep.failures if f.check == "curves.encroached").location
     assert abs(math.atan2(loc[1], loc[0]) - tie) < 1e-2
+
+
+def _inside_box(z, box):
+    """Whether the points z (n, 2) lie in the parallelogram of the four corners box (4, 2),
+    corners ordered (lo u, lo v), (lo u, hi v), (hi u, lo v), (hi u, hi v)."""
+    o, e1, e2 = box[0], box[2] - box[0], box[1] - box[0]
+    A = np.column_stack([e1, e2])
+    st = np.linalg.solve(A, (z - o).T)
+    return bool(np.all((st > -1e-9) & (st < 1 + 1e-9)))
+
+
+@pytest.mark.parametrize("kind", ["bezier", "bspline"])
+def test_sampled_box_holds_the_curve_piece_and_is_thin(kind):
+    """The generic curves' box holds 20,001 points of each random piece, and for a short piece
+    of a smooth curve it is far thinner across than the piece is long (the square of the edge's
+    length it replaces made thin-layer meshes test 50 times more candidates)."""
+    rng = np.random.default_rng({"bezier": 7, "bspline": 8}[kind])
+    for _ in range(40):
+        curve = _generic_curve(rng, kind)
+        ta, tb = np.sort(rng.uniform(0.0, 1.0, 2))
+        if kind == "bspline" and rng.uniform() < 0.3:
+            tb = min(1.0, ta + 0.02)
+        box = _sampled_box(curve, np.array([ta]), np.array([tb]))[0]
+        z = curve.point(np.linspace(ta, tb, 20001))
+        assert _inside_box(z, box), (ta, tb)
+        if tb - ta <= 0.02:
+            length = float(np.sum(np.hypot(*np.diff(z, axis=0).T)))
+            width = float(np.hypot(*(box[1] - box[0])))
+            assert width < 0.05 * length + 1e-12, (width, length)
+
+
+@pytest.mark.parametrize("kind", ["bezier", "bspline"])
+def test_generic_encroachment_matches_dense_sampling(kind):
+    """Beziers and rational B-splines: the sampled generic test (its box hull, its samples and
+    golden-section refinement) agrees with 20k samples away from near-ties."""
+    _check_agreement(kind, {"bezier": 4, "bspline": 5}[kind], 20001, 1e-4)

@@ -15,8 +15,13 @@ The test is the verifier's own and does not sample the engine's points:
   real roots of q_a and q_b neither changes sign, so testing one point of each interval (its
   middle) decides exactly whether ``max(q_a, q_b) < 0`` anywhere on c;
 - other curves (Bezier, B-splines, wrapped or FreeCAD curves): ``GENERIC_SAMPLES`` points per
-  edge (the engine uses 15), then a golden-section refinement of ``max(q_a, q_b)`` around the
-  best sample.  A sampled claim still, but denser than and independent of the engine's.
+  edge (the engine uses 15), evaluated once per edge, then a golden-section refinement of
+  ``max(q_a, q_b)`` around the best sample.  A sampled claim still, but denser than and
+  independent of the engine's.  Their hull is a box along the chord from the same samples,
+  widened by a sampled curvature bound: as thin as the piece is straight, so a thin boundary
+  layer's B-spline edge has few candidates (campaign seed 9, 26k triangles at 114:1: 36
+  thousand (edge, site) pairs instead of 1.85 million with a square hull; ``verify`` 2.6 s
+  of CPU instead of 66 s, the same verdict and margin).
 """
 from __future__ import annotations
 
@@ -65,46 +70,79 @@ def check_encroachment(topo: Topology, index: SiteIndex, domain, report: Report)
                     lambda i: where[i], lambda i: (E[i, 0], E[i, 1], who[i]))
 
 
-def _speed_bound(curve, ta: np.ndarray, tb: np.ndarray) -> np.ndarray:
-    """An upper bound of ``|c'(t)|`` on each [ta, tb] of a curve without an exact test: 1.5
-    times the largest of ``GENERIC_SAMPLES + 1`` sampled speeds."""
-    s = np.linspace(0.0, 1.0, GENERIC_SAMPLES + 1)
-    t = ta[:, None] + (tb - ta)[:, None] * s
-    g = np.asarray(curve.derivative(t.ravel()), dtype=float).reshape(len(ta), -1, 2)
-    return 1.5 * np.hypot(g[..., 0], g[..., 1]).max(axis=1)
-
-
 #: an elliptical arc edge spanning at most this angle is bounded by the triangle of its chord
 #: and end tangents; a longer one by a square about its middle
 TANGENT_HULL_SPAN = 2.0 * math.pi / 3.0
+#: safety factor on the sampled bound of |c''| in the generic hull's padding (see
+#: :func:`_sampled_box`)
+CURVATURE_SAFETY = 4.0
+
+
+def _sample_fractions() -> np.ndarray:
+    """The ``GENERIC_SAMPLES + 1`` equally spaced fractions of an edge sampled on generic curves."""
+    return np.linspace(0.0, 1.0, GENERIC_SAMPLES + 1)
+
+
+def _sampled_box(curve, ta: np.ndarray, tb: np.ndarray) -> np.ndarray:
+    """Four corners per edge (k, 4, 2) of a box holding a generic curve between ta and tb: the
+    box, aligned with the edge's chord, of ``GENERIC_SAMPLES + 1`` sampled points, widened on
+    every side by the most the curve can stray from the polyline through them.
+
+    Between samples ``dt`` apart the curve stays within ``K dt^2 / 8`` of their chord when
+    ``|c''| <= K``; K is estimated from the sampled derivatives as ``max |c'(t_i+1) - c'(t_i)|
+    / dt`` times ``CURVATURE_SAFETY`` (a sampled bound, like the rest of the generic path).  A
+    box along the chord is as thin as the curve piece is straight: under a strongly anisotropic
+    metric its far corners stay a few metric units away, where a square of the edge's length
+    (the bound before) reached across dozens of thin cells and made its candidates many."""
+    k, s = len(ta), _sample_fractions()
+    t = (ta[:, None] + (tb - ta)[:, None] * s).ravel()
+    z = np.asarray(curve.point(t), dtype=float).reshape(k, len(s), 2)
+    g = np.asarray(curve.derivative(t), dtype=float).reshape(k, len(s), 2)
+    dg = np.diff(g, axis=1)
+    dt = np.abs(tb - ta) / GENERIC_SAMPLES
+    pad = CURVATURE_SAFETY * np.hypot(dg[..., 0], dg[..., 1]).max(axis=1) * dt / 8.0
+    axis = z[:, -1] - z[:, 0]
+    short = np.hypot(axis[:, 0], axis[:, 1]) <= 1e-12 * np.abs(z).max(axis=(1, 2)).clip(1.0)
+    axis[short] = g[short, GENERIC_SAMPLES // 2]        # a closed piece: the middle tangent
+    axis /= np.maximum(np.hypot(axis[:, 0], axis[:, 1]), 1e-300)[:, None]
+    axis[np.hypot(axis[:, 0], axis[:, 1]) < 0.5] = (1.0, 0.0)
+    normal = np.column_stack([-axis[:, 1], axis[:, 0]])
+    along = np.einsum("kni,ki->kn", z, axis)
+    across = np.einsum("kni,ki->kn", z, normal)
+    # the rounding of the projections, about the coordinates' size
+    pad = pad + 1e-12 * np.abs(z).max(axis=(1, 2))
+    lo_u, hi_u = along.min(axis=1) - pad, along.max(axis=1) + pad
+    lo_v, hi_v = across.min(axis=1) - pad, across.max(axis=1) + pad
+    corners = [(u, v) for u in (lo_u, hi_u) for v in (lo_v, hi_v)]
+    return np.stack([u[:, None] * axis + v[:, None] * normal for u, v in corners], axis=1)
 
 
 def _hulls(curve, ta: np.ndarray, tb: np.ndarray) -> np.ndarray:
     """Four points per edge (k, 4, 2) whose convex hull holds the curve between ta and tb: the
     chord of a segment; for an elliptical arc spanning at most ``TANGENT_HULL_SPAN`` the chord
     and the meeting point of the end tangents (an affine image of a circular arc below pi
-    lies in that triangle); else the square about ``c((ta + tb) / 2)`` whose half side is
-    ``max|c'| (tb - ta) / 2`` (exact speed for arcs, sampled for other curves)."""
+    lies in that triangle), for a longer one the square about ``c((ta + tb) / 2)`` whose half
+    side is ``max|c'| (tb - ta) / 2``; for other curves the sampled box of
+    :func:`_sampled_box`."""
+    if not isinstance(curve, (Segment, EllipticalArc)):
+        return _sampled_box(curve, ta, tb)
     za = np.asarray(curve.point(ta), dtype=float).reshape(-1, 2)
     zb = np.asarray(curve.point(tb), dtype=float).reshape(-1, 2)
     if isinstance(curve, Segment):
         return np.stack([za, zb, za, zb], axis=1)
     mid = np.asarray(curve.point(0.5 * (ta + tb)), dtype=float).reshape(-1, 2)
-    speed = np.full(len(ta), max(curve.a, curve.b)) if isinstance(curve, EllipticalArc) \
-        else _speed_bound(curve, ta, tb)
-    rho = 0.5 * speed * (tb - ta) * (1 + 1e-9)
+    rho = 0.5 * max(curve.a, curve.b) * (tb - ta) * (1 + 1e-9)
     corners = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]])
     out = mid[:, None] + rho[:, None, None] * corners
-    if isinstance(curve, EllipticalArc):
-        short = np.flatnonzero(tb - ta <= TANGENT_HULL_SPAN)
-        ga = np.asarray(curve.derivative(ta[short]), dtype=float).reshape(-1, 2)
-        gb = np.asarray(curve.derivative(tb[short]), dtype=float).reshape(-1, 2)
-        # za + s ga = zb - u gb, solved by Cramer's rule
-        det = ga[:, 0] * gb[:, 1] - ga[:, 1] * gb[:, 0]
-        rhs = zb[short] - za[short]
-        s_ = (rhs[:, 0] * gb[:, 1] - rhs[:, 1] * gb[:, 0]) / det
-        apex = za[short] + s_[:, None] * ga
-        out[short] = np.stack([za[short], zb[short], apex, apex], axis=1)
+    short = np.flatnonzero(tb - ta <= TANGENT_HULL_SPAN)
+    ga = np.asarray(curve.derivative(ta[short]), dtype=float).reshape(-1, 2)
+    gb = np.asarray(curve.derivative(tb[short]), dtype=float).reshape(-1, 2)
+    # za + s ga = zb - u gb, solved by Cramer's rule
+    det = ga[:, 0] * gb[:, 1] - ga[:, 1] * gb[:, 0]
+    rhs = zb[short] - za[short]
+    s_ = (rhs[:, 0] * gb[:, 1] - rhs[:, 1] * gb[:, 0]) / det
+    apex = za[short] + s_[:, None] * ga
+    out[short] = np.stack([za[short], zb[short], apex, apex], axis=1)
     return out
 
 
@@ -147,28 +185,45 @@ class _Pairs:
         self.sites = [(P[x][:, None], M[x][:, None]) for x in (w, E[k, 0], E[k, 1])]
 
 
-def _excess(pairs: _Pairs, curve, u: np.ndarray) -> np.ndarray:
-    """``max(q_a, q_b) / d_w^2`` scale-free at the fractions u (pairs, m) of the pairs' edges:
+def _excess_at(pairs: _Pairs, z: np.ndarray) -> np.ndarray:
+    """``max(q_a, q_b) / d_w^2`` scale-free at the points z (pairs, m, 2) of the pairs' edges:
     < 0 where w is closer than both ends."""
-    z = np.asarray(curve.point((pairs.ta + u * (pairs.tb - pairs.ta)).ravel()), dtype=float).reshape(u.shape + (2,))
     dw, da, db = (d2(z, p, m) for p, m in pairs.sites)
     return (dw - KAPPA * np.minimum(da, db)) / np.maximum(dw, 1e-300)
+
+
+def _excess(pairs: _Pairs, curve, u: np.ndarray) -> np.ndarray:
+    """:func:`_excess_at` at the fractions u (pairs, m) of the pairs' edges."""
+    z = np.asarray(curve.point((pairs.ta + u * (pairs.tb - pairs.ta)).ravel()), dtype=float).reshape(u.shape + (2,))
+    return _excess_at(pairs, z)
+
+
+def _edge_samples(topo: Topology, curve, k: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """The points (len(k), len(u), 2) at the fractions u of the edges k, the curve evaluated
+    once per distinct edge (the pairs of one edge share them)."""
+    edges, inv = np.unique(k, return_inverse=True)
+    ta, tb = topo.EP[edges, :1], topo.EP[edges, 1:]
+    z = np.asarray(curve.point((ta + u * (tb - ta)).ravel()), dtype=float).reshape(len(edges), len(u), 2)
+    return z[inv.ravel()]
 
 
 def _worst_point(topo: Topology, curve, k: np.ndarray, w: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     """Per pair (edge k, site w): the fraction u in (0, 1) of the edge where w is closest
     relative to the ends among the points tested, and the excess there (< 0: encroached)."""
     exact = isinstance(curve, (Segment, EllipticalArc))
+    pairs = _Pairs(topo, k, w)
     if exact:
         guard = np.linspace(0.0, 1.0, EXACT_GUARD_SAMPLES + 1)
         splits = np.concatenate([_root_fractions(topo, curve, k, w), np.broadcast_to(guard, (len(k), len(guard)))],
                                 axis=1)
+        splits = np.sort(np.where(np.isfinite(splits), np.clip(splits, 0.0, 1.0), 1.0), axis=1)
+        u = 0.5 * (splits[:, 1:] + splits[:, :-1])                  # the middle of each interval
+        h = _excess(pairs, curve, u)
     else:
-        splits = np.broadcast_to(np.linspace(0, 1, GENERIC_SAMPLES + 1), (len(k), GENERIC_SAMPLES + 1))
-    splits = np.sort(np.where(np.isfinite(splits), np.clip(splits, 0.0, 1.0), 1.0), axis=1)
-    u = 0.5 * (splits[:, 1:] + splits[:, :-1])                      # the middle of each interval
-    pairs = _Pairs(topo, k, w)
-    h = _excess(pairs, curve, u)
+        s = _sample_fractions()
+        middles = 0.5 * (s[1:] + s[:-1])
+        u = np.broadcast_to(middles, (len(k), len(middles)))
+        h = _excess_at(pairs, _edge_samples(topo, curve, k, middles))
     j = np.argmin(h, axis=1)
     rows = np.arange(len(k))
     best_u, best_h = u[rows, j], h[rows, j]
