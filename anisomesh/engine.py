@@ -129,7 +129,10 @@ def generate(domain, metric, min_angle: float = MIN_ANGLE, gradation: Optional[f
         proven up to 14.4 degrees; above, ``max_sites`` bounds the run.
     gradation : bound (>= 1) on size growth per unit metric length (``None`` leaves the metric as
         is: fields that turn or change size fast may then need far more sites than they ask
-        for, or stall); the mesh is made for the graded metric, available as ``mesh.metric``
+        for, or stall); the mesh is made for the graded metric, available as ``mesh.metric``,
+        after a tangential size bound where a thin metric meets a tight curve
+        (:func:`anisomesh.metric.conform_to_curves`: a curve edge one unit long would bulge
+        more than a unit across, which straight edges cannot follow at that thinness)
     max_sites : site budget (an integer >= 1); exceeding it raises :class:`SiteBudgetError`
         (with the partial mesh)
     progress : ``progress(fraction, message)``; returning False cancels (:class:`Cancelled`)
@@ -146,7 +149,7 @@ def generate(domain, metric, min_angle: float = MIN_ANGLE, gradation: Optional[f
     below ``MIN_SIZE`` times the domain's size (found by a local search from the samples
     with the smallest sizes: a size that vanishes along a line no sample hits is found too).
     """
-    from .metric import Constant, check_metric, check_vanishing, expected_count, graded
+    from .metric import Constant, check_metric, check_vanishing, conform_to_curves, expected_count, graded
 
     t0 = time.perf_counter()
     timings = {}
@@ -154,7 +157,7 @@ def generate(domain, metric, min_angle: float = MIN_ANGLE, gradation: Optional[f
         metric, min_angle, gradation, max_sites, progress, h_min, h_max, seed, size_bound)
     samples = _sample_domain(domain)
     check_metric(np.asarray(metric(samples), dtype=float), samples)
-    field = _clamped(metric, h_min, h_max)
+    field = _clamped(conform_to_curves(metric, domain.curves, gradation), h_min, h_max)
     check_vanishing(field, samples, domain.bbox, MIN_SIZE * domain.size, describe=metric)
     timings["check_s"] = time.perf_counter() - t0
     if gradation is not None and not isinstance(field, Constant):  # a constant needs no grading

@@ -10,6 +10,8 @@ A metric is any callable ``(N, 2) points -> (N, 2, 2)`` symmetric positive defin
 - :func:`curvature` (elements per turn of curved curves), :func:`region` (a finer size on
   chosen curves and points), both graded back by the gradation bound's growth
 - :func:`graded` (Borouchaki-Hecht-Frey gradation control on a background grid)
+- :func:`conform_to_curves` (a tangential size bound where a thin metric meets a tight curve,
+  so that straight edges can follow it; ``generate`` applies it itself)
 - :func:`expected_count` (the number of unit triangles a metric asks for over a domain)
 - :func:`from_field` (the adapted metric of nodal solution fields on a mesh, for a target
   triangle count: Hessian recovery by :func:`recover_hessian`, Lp normalisation), returning
@@ -20,6 +22,7 @@ Tensor algebra (vectorised, closed form) is in :mod:`anisomesh.metric.tensors`.
 """
 from .boundary import BoundaryLayer, boundary_layer
 from .check import check_metric, check_vanishing
+from .conformity import conform_to_curves
 from .count import expected_count
 from .curvature import Curvature, curvature
 from .fields import (Constant, FromSizes, Intersection, Metric, as_metric, constant,
@@ -35,7 +38,7 @@ from .tensors import (deformation, eig_bounds, exp_tensor, intersect_tensors, lo
 __all__ = [
     "Metric", "Constant", "FromSizes", "Intersection", "BoundaryLayer", "Graded",
     "as_metric", "constant", "from_sizes", "from_expressions", "intersect", "boundary_layer",
-    "graded", "expected_count", "check_metric", "check_vanishing",
+    "graded", "conform_to_curves", "expected_count", "check_metric", "check_vanishing",
     "sizes_to_tensor", "tensor_to_sizes", "deformation", "eig_bounds", "intersect_tensors",
     "log_tensor", "exp_tensor",
     "Curvature", "curvature", "Region", "region", "from_field", "peak_weights", "NodalMetric",

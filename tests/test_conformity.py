@@ -1,0 +1,92 @@
+"""Curve-conforming tangential sizes (anisomesh/metric/conformity.py) and their effect on meshes
+of boundary layers along tightly curved walls."""
+import numpy as np
+
+import anisomesh
+from anisomesh import metric as am
+from anisomesh.geometry import Bezier, CircularArc, Domain
+from anisomesh.metric.conformity import APPLY_ABOVE, SAGITTA, conform_to_curves
+from anisomesh.metric.curvature import curvature_of
+
+
+def _bulge(metric, curve, t):
+    """Largest bulge (metric units across) of a unit edge along ``curve`` at parameters t."""
+    z = curve.point(t)
+    d = curve.derivative(t)
+    tan = d / np.hypot(d[:, 0], d[:, 1])[:, None]
+    nor = np.column_stack([-tan[:, 1], tan[:, 0]])
+    M = metric(z)
+    along = np.einsum("ki,kij,kj->k", tan, M, tan)
+    across = np.einsum("ki,kij,kj->k", nor, M, nor)
+    return curvature_of(curve, t) * np.sqrt(across) / (8.0 * along)
+
+
+def _layer_disk(radius=0.2, h_normal=1e-3, h_tangent=0.05):
+    circle = CircularArc((0.0, 0.0), radius, 0.0, 2 * np.pi)
+    base = am.intersect(am.constant(h_tangent, h_tangent),
+                        am.boundary_layer([circle], h_normal=h_normal, h_tangent=h_tangent, growth=1.2))
+    return circle, base
+
+
+def test_bound_straightens_unit_edges_and_never_coarsens():
+    """A 50:1 layer on a circle of radius 0.2 (unit edges bulging 1.6 layers): conformed, no
+    unit edge bulges more than SAGITTA anywhere on the circle, and the metric is at least as
+    fine as the base everywhere (Loewner order) near the wall and far from it."""
+    circle, base = _layer_disk()
+    t = np.linspace(0.0, 2 * np.pi, 997)
+    assert _bulge(base, circle, t).max() > APPLY_ABOVE
+    conformed = conform_to_curves(base, [circle])
+    assert _bulge(conformed, circle, t).max() <= SAGITTA * 1.05
+    rng = np.random.default_rng(3)
+    r = 0.2 * np.sqrt(rng.uniform(0, 1, 2000))
+    a = rng.uniform(0, 2 * np.pi, 2000)
+    pts = np.column_stack([r * np.cos(a), r * np.sin(a)])
+    gap = np.linalg.eigvalsh(conformed(pts) - base(pts))[:, 0]
+    scale = np.linalg.eigvalsh(base(pts))[:, 1]
+    assert np.all(gap >= -1e-9 * scale)
+
+
+def test_bound_is_local_to_the_wall():
+    """Away from the circle the bound grows at the gradation rate: at the centre (0.2 from the
+    wall) the conformed metric equals the base one."""
+    circle, base = _layer_disk()
+    conformed = conform_to_curves(base, [circle])
+    centre = np.zeros((1, 2))
+    assert np.allclose(conformed(centre), base(centre), rtol=1e-9)
+
+
+def test_bound_of_a_uniformly_thin_metric_fades_within_rows():
+    """A constant 400:1 metric around a hole of radius 0.3: the bound binds where the circle runs
+    along the long axis (its top), and, the metric not being a layer, it grows by the gradation
+    law counted in sizes across: gone 120 of them away (0.3 above the top), where a bound
+    grown in plain length would still ask for 0.12 along x instead of the base's 1."""
+    circle = CircularArc((0.0, 0.0), 0.3, 0.0, 2 * np.pi)
+    thin = am.constant(1.0, 0.0025)
+    conformed = conform_to_curves(thin, [circle])
+    assert conformed is not thin
+    top, above = np.array([[0.0, 0.3]]), np.array([[0.0, 0.6]])
+    assert conformed(top)[0, 0, 0] > 20.0 * thin(top)[0, 0, 0]
+    assert np.allclose(conformed(above), thin(above), rtol=1e-9)
+
+
+def test_metrics_the_refiner_follows_are_returned_untouched():
+    """Isotropic sizes, and an anisotropic metric along gentle curves, get no bound: the very
+    object comes back (the mesh is then exactly the one made before the bound existed)."""
+    circle = CircularArc((0.0, 0.0), 1.0, 0.0, 2 * np.pi)
+    iso = am.constant(0.05, 0.05)
+    assert conform_to_curves(iso, [circle]) is iso
+    bez = Bezier([(0.0, 0.0), (1.0, 0.3), (2.0, -0.3), (3.0, 0.0)])
+    thin = am.constant(0.25, 0.025, np.radians(30.0))
+    assert conform_to_curves(thin, [bez, circle]) is thin
+
+
+def test_boundary_layer_on_a_tight_wall_meshes_at_its_count():
+    """The layer disk meshed end to end: without the bound the refiner split the circle into
+    pieces of a fraction of the tangential size and made 13,850 triangles, 4.3x the expected
+    count, in 10 s; with it about its expected count, verified."""
+    circle, base = _layer_disk()
+    domain = Domain([circle])
+    mesh = anisomesh.generate(domain, base)
+    ratio = mesh.n_triangles / mesh.stats["expected_triangles"]
+    assert ratio < 1.5, ratio
+    assert anisomesh.verify(mesh, domain, mesh.metric).ok
