@@ -69,6 +69,18 @@ def test_bound_of_a_uniformly_thin_metric_fades_within_rows():
     assert np.allclose(conformed(above), thin(above), rtol=1e-9)
 
 
+def test_a_layer_is_bounded_from_a_smaller_bulge_than_a_uniformly_thin_metric():
+    """Unit edges bulging about 0.6 across: a layer on the circle (rows that follow it) gets the
+    bound, a constant metric as thin at the circle's top does not."""
+    circle, layer = _layer_disk(radius=2.0, h_normal=7.4e-4, h_tangent=0.087)
+    t = np.linspace(0.0, 2 * np.pi, 997)
+    assert SAGITTA < _bulge(layer, circle, t).max() < APPLY_ABOVE
+    assert conform_to_curves(layer, [circle]) is not layer
+    thin = am.constant(0.087, 7.4e-4)
+    assert SAGITTA < _bulge(thin, circle, t).max() < APPLY_ABOVE
+    assert conform_to_curves(thin, [circle]) is thin
+
+
 def test_metrics_the_refiner_follows_are_returned_untouched():
     """Isotropic sizes, and an anisotropic metric along gentle curves, get no bound: the very
     object comes back (the mesh is then exactly the one made before the bound existed)."""

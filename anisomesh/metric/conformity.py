@@ -56,10 +56,12 @@ from .tensors import sizes_to_tensor
 #: bound asks for (campaign seed 9, whose unit edges bulged up to 4.8, with the bound grown in
 #: plain length: 1.5x its expected count at 0.25, 2.8x at 0.5, 4.7x at 1, 7.1x without it)
 SAGITTA = 0.25
-#: the bound is set only on curves where some unit edge would bulge more than this: below it
-#: the refiner follows the curve without a cascade of splits (the bench's ``curves``, 0.78 on
-#: its inner circle, and ``plate_with_hole``, 0.4, mesh at 1.0x and 1.5x their expected
-#: counts), and a constant metric stays constant (its meshing is then 2x faster)
+#: a uniformly thin metric gets the bound only on curves where some unit edge would bulge more
+#: than this: below it the refiner follows the curve without a cascade of splits (the bench's
+#: ``curves``, 0.78 on its inner circle, meshes at 1.0x its expected count), and a constant
+#: metric stays constant (its meshing is then 2x faster).  A layer gets it from ``SAGITTA`` on:
+#: its rows follow the curve, and seed 345 (a 117:1 layer on an arc of radius 2, bulge 0.63)
+#: made 5,857 triangles, 4.8x its expected count, without the bound and 1,681 with it
 APPLY_ABOVE = 1.0
 #: samples of each curve on which the bound is set: about this many per tangential size the
 #: bound asks for, clipped to [MIN_SAMPLES, MAX_SAMPLES]
@@ -88,9 +90,11 @@ def _frames(curve, t: np.ndarray):
 def _bound_on(metric: Metric, curve, t: np.ndarray, box: np.ndarray):
     """At parameters ``t`` of ``curve``: the tangential size ``h`` the bound asks for (inf
     where the metric's own tangential size is already within it), the length over which it
-    grows by ``1 + ln(beta)`` (see the module docstring), and the largest bulge of a unit edge
-    there under ``metric`` (metric units).  The metric is asked for nothing outside ``box``
-    (lower and upper corners: the curves' bounding box)."""
+    grows by ``1 + ln(beta)`` (see the module docstring), and the largest ratio of a unit
+    edge's bulge there under ``metric`` to the bulge that sets the bound (``APPLY_ABOVE`` for
+    a uniformly thin metric, ``SAGITTA`` for a layer, interpolated in log between).  The
+    metric is asked for nothing outside ``box`` (lower and upper corners: the curves' bounding
+    box)."""
     z, tangent, normal, kappa = _frames(curve, t)
     M = check_metric(metric(z), z)
     along = np.einsum("ki,kij,kj->k", tangent, M, tangent)
@@ -105,7 +109,9 @@ def _bound_on(metric: Metric, curve, t: np.ndarray, box: np.ndarray):
              for q in (np.clip(z + step, *box), np.clip(z - step, *box))]
     layer = np.clip(np.log(np.maximum(*grown) / h_n) / np.log(2.0), 0.0, 1.0)
     reach = np.exp((1.0 - layer) * np.log(h_n) + layer * np.log(np.minimum(h, 1.0 / np.sqrt(along))))
-    return h, reach, float(bulge.max())
+    # how far past the bulge that starts the bound it goes: > 1 somewhere sets the bound
+    threshold = np.exp((1.0 - layer) * np.log(APPLY_ABOVE) + layer * np.log(SAGITTA))
+    return h, reach, float((bulge / threshold).max())
 
 
 class CurveBound(Metric):
@@ -149,7 +155,7 @@ def _samples_for(metric: Metric, curve, box: np.ndarray) -> Optional[np.ndarray]
     if curvature_of(curve, probe).max() * length <= STRAIGHT_TURN:
         return None
     h, _, bulge = _bound_on(metric, curve, probe, box)
-    if bulge <= APPLY_ABOVE:
+    if bulge <= 1.0:
         return None
     n = int(np.clip(np.ceil(SAMPLES_PER_SIZE * length / h.min()) + 1, MIN_SAMPLES, MAX_SAMPLES))
     return np.linspace(t0, t1, n)
@@ -174,7 +180,7 @@ def conform_to_curves(metric: MetricFn, curves: Sequence, gradation: Optional[fl
         if t is None:
             continue
         h, h_reach, bulge = _bound_on(base, curve, t, box)
-        if bulge > APPLY_ABOVE:
+        if bulge > 1.0:
             bound_curves.append(curve)
             samples.append(t)
             sizes.append(h)
