@@ -44,9 +44,38 @@ def grid(nx, ny, w=1.3, h=1.0):
     return abc, xs, ys
 
 
+def reference_relax(line, source, v, log_beta, keep_directions):
+    """Bound ``line`` (three component arrays, in place) by grow(source, v) with the reference
+    algebra: the change test on ``D = (1 + CHANGE_RTOL) target - grown`` (not positive
+    semidefinite: a change) and ``tensors.intersect_abc`` (or the eigenvector-keeping
+    reduction, written out); returns whether something changed."""
+    a, b, c = line
+    vx, vy = v
+    d = np.sqrt(source[0] * vx * vx + 2 * source[1] * vx * vy + source[2] * vy * vy)
+    ga, gb, gc = (x / (1.0 + log_beta * d) ** 2 for x in source)
+    if keep_directions:
+        lmax, lmin, th = T.eig_abc(a, b, c)
+        co, si = np.cos(th), np.sin(th)
+        q1 = ga * co * co + 2 * gb * co * si + gc * si * si
+        q2 = ga * si * si - 2 * gb * co * si + gc * co * co
+        change = (q1 > lmax * (1 + G.CHANGE_RTOL)) | (q2 > lmin * (1 + G.CHANGE_RTOL))
+        l1, l2 = np.maximum(lmax, q1), np.maximum(lmin, q2)
+        new = (l1 * co * co + l2 * si * si, (l1 - l2) * co * si, l1 * si * si + l2 * co * co)
+    else:
+        f = 1.0 + G.CHANGE_RTOL
+        da, db, dc = f * a - ga, f * b - gb, f * c - gc
+        change = (np.minimum(da, dc) < 0) | (da * dc < db * db)
+        new = T.intersect_abc(a, b, c, ga, gb, gc)
+    for x, y in zip(line, new):
+        x[change] = y[change]
+    return bool(change.any())
+
+
 def plain_pass(A, B, C, xs, ys, log_beta, keep_directions):
-    """One pass relaxing every line of every sweep in turn (the reference), in place; returns
-    the number of lines updated."""
+    """One pass relaxing every line of every sweep in turn, in the order of ``_OFFSETS``,
+    through the columns for a column offset and the rows otherwise (the reference: no
+    skipping, no choice of direction for the diagonals), in place; returns the number of
+    line relaxations that changed something."""
     ny, nx = A.shape
     changed = 0
     for di, dj in G._OFFSETS:
@@ -54,50 +83,117 @@ def plain_pass(A, B, C, xs, ys, log_beta, keep_directions):
             tr = slice(max(0, -di), ny - max(0, di))
             sr = slice(max(0, di), ny - max(0, -di))
             cols = range(1, nx) if dj < 0 else range(nx - 2, -1, -1)
-            steps = [((tr, k), (sr, k + dj), xs[k] - xs[k + dj], ys[tr] - ys[sr] if di else 0.0)
+            steps = [((tr, k), (sr, k + dj), (xs[k] - xs[k + dj], ys[tr] - ys[sr] if di else 0.0))
                      for k in cols]
         else:
-            steps = [(k, k + di, 0.0, ys[k] - ys[k + di])
+            steps = [(k, k + di, (0.0, ys[k] - ys[k + di]))
                      for k in (range(1, ny) if di < 0 else range(ny - 2, -1, -1))]
-        for t, s, vx, vy in steps:
+        for t, s, v in steps:
             line = [X[t].copy() for X in (A, B, C)]
-            source = [X[s] for X in (A, B, C)]
-            if G._relax(*line, *source, vx, vy, log_beta, keep_directions) is not None:
+            if reference_relax(line, [X[s] for X in (A, B, C)], v, log_beta, keep_directions):
                 A[t], B[t], C[t] = line
                 changed += 1
     return changed
 
 
 @pytest.mark.parametrize("keep_directions", [False, True])
-@pytest.mark.parametrize("nx, ny", [(41, 31), (160, 6)])
+@pytest.mark.parametrize("nx, ny", [(41, 31), (31, 41), (160, 6)])
 def test_sweeps_match_plain_sweeps(nx, ny, keep_directions):
-    """Same tensors and the same number of line updates after every pass."""
+    """The same tensors (within rounding: another closed form of the intersection) after
+    every pass as the plain reference, and the same number of changing line relaxations (when
+    the diagonals are swept through the columns too, nx <= ny; through the rows, nx > ny, the
+    changed lines are rows, so only "none" must agree)."""
     (A, B, C), xs, ys = grid(nx, ny)
     ref = [X.copy() for X in (A, B, C)]
     log_beta = np.log(1.3)
     sweeps = G._Sweeps(A, B, C, xs, ys, log_beta, keep_directions)
+    assert [c for _, c in sweeps.schedule][4:] == [nx <= ny] * 4
     for passes in range(1, 21):   # noqa: B007 (read after the loop)
         changed = plain_pass(*ref, xs, ys, log_beta, keep_directions)
-        assert sum(sweeps.sweep(di, dj) for di, dj in G._OFFSETS) == changed
-        for X, Y, R in zip(sweeps.rows, sweeps.cols, ref):
-            np.testing.assert_array_equal(X, R)
-            np.testing.assert_array_equal(Y, X.T)
+        mine = sweeps.sweep_pass()
+        assert mine == changed if nx <= ny else bool(mine) == bool(changed)
+        for X, R in zip(sweeps.tensors(), ref):
+            np.testing.assert_allclose(X, R, rtol=1e-9)
+        np.testing.assert_array_equal(sweeps.cols.lines[:, :, 1:-1],
+                                      sweeps.rows.lines[:, :, 1:-1].transpose(0, 2, 1))
         if not changed:
             break
-    assert passes > 3   # the case exercises repeated passes
+    assert passes >= 3   # the case exercises repeated passes
+    for lay in (sweeps.rows, sweeps.cols):   # the padding asks nothing and stays zero
+        assert not lay.lines[:, :, [0, -1]].any()
+
+
+@pytest.mark.parametrize("diagonal_columns", [False, True])
+def test_diagonals_through_rows_or_columns_agree(monkeypatch, diagonal_columns):
+    """A diagonal sweep relaxes each node once, after its source: through the rows or the
+    columns the graded field is the same (within rounding)."""
+    (A, B, C), xs, ys = grid(50, 40)
+    out = []
+    for flag in (diagonal_columns, not diagonal_columns):
+        monkeypatch.setattr(G, "_schedule", lambda nx, ny, f=flag: tuple(
+            (off, off[1] != 0 if 0 in off else f) for off in G._OFFSETS))
+        sweeps = G._Sweeps(A.copy(), B.copy(), C.copy(), xs, ys, np.log(1.3), False)
+        while sweeps.sweep_pass():
+            pass
+        out.append(np.stack(sweeps.tensors()))
+    np.testing.assert_allclose(out[0], out[1], rtol=1e-9)
+    assert not np.array_equal(out[0], np.stack(grid(50, 40)[0]))
 
 
 def test_confirming_pass_relaxes_nothing(monkeypatch):
     """Once a pass changed nothing, a further pass finds no line whose source changed."""
     (A, B, C), xs, ys = grid(80, 60)
     sweeps = G._Sweeps(A, B, C, xs, ys, np.log(1.3), False)
-    while sum(sweeps.sweep(di, dj) for di, dj in G._OFFSETS):
+    while sweeps.sweep_pass():
         pass
     calls = []
-    monkeypatch.setattr(G, "_relax", lambda *args: calls.append(1))
-    monkeypatch.setattr(G, "_changes", lambda *args: calls.append(1))
-    assert sum(sweeps.sweep(di, dj) for di, dj in G._OFFSETS) == 0
+    monkeypatch.setattr(G, "_grown", lambda *args: calls.append(1))
+    sweeps.reduce = lambda *args: calls.append(1)
+    assert sweeps.sweep_pass() == 0
     assert not calls
+
+
+def _random_pairs(rng, n):
+    """Target and grown tensors (components) from sizes 1e-6..1 with ratios up to 1e4 at
+    random angles, the grown ones scaled so that they exceed the targets by up to 20x (in
+    squared length) or fall short; some grown tensors are multiples of their target."""
+    def tensors():
+        h1 = np.exp(rng.uniform(-14, 0, n))
+        return T.split(T.sizes_to_tensor(h1, h1 * np.exp(rng.uniform(0, 9, n)), rng.uniform(0, np.pi, n)))
+    t, g = tensors(), tensors()
+    _, gain = T.intersect_abc(*t, *g, return_gain=True)
+    g = [x * np.exp(rng.uniform(-3, 3, n)) / gain for x in g]
+    multiple = rng.random(n) < 0.1
+    scale = np.exp(rng.uniform(-1, 1, n))
+    g = [np.where(multiple, y * scale, x) for x, y in zip(g, t)]
+    return np.stack(t)[:, None], np.stack(g)[:, None]
+
+
+def test_intersect_where_is_the_intersection():
+    """The closed form used by the sweeps changes exactly the targets that the reference
+    change test changes (away from the threshold) and gives intersect_abc's result there,
+    within 1e-9 of the tensor's size; the others are left bit for bit.  The result is at
+    least as fine as both arguments within 1e-8 (intersect_abc's own result: 6e-9 on these
+    ill-conditioned pairs)."""
+    rng = np.random.default_rng(11)
+    target, grown = _random_pairs(rng, 100_000)
+    out = target.copy()
+    with np.errstate(all="ignore"):   # as in the sweeps: masked lanes may divide by 0
+        change = G._intersect_where(out, grown)[0]
+    assert np.isfinite(out).all()
+    (ra, rb, rc), gain = T.intersect_abc(*target[:, 0], *grown[:, 0], return_gain=True)
+    clear = np.abs(gain - (1 + G.CHANGE_RTOL)) > 1e-6
+    np.testing.assert_array_equal(change[clear], (gain > 1 + G.CHANGE_RTOL)[clear])
+    assert 0.2 < change.mean() < 0.8
+    np.testing.assert_array_equal(out[:, 0, ~change], target[:, 0, ~change])
+    scale = np.sqrt(ra * rc)
+    for x, r in zip(out[:, 0], (ra, rb, rc)):
+        assert (np.abs(x - r)[change] <= 1e-9 * scale[change]).all()
+    # never coarser than either argument
+    a, b, c = out[:, 0]
+    for other in (target, grown):
+        _, excess = T.intersect_abc(a, b, c, *other[:, 0], return_gain=True)
+        assert excess[change].max() < 1 + 1e-8
 
 
 # ----------------------------------------------------------------------------- lines
@@ -145,10 +241,9 @@ def graded_shock():
     return raw, am.graded(raw, 1.3, (0.0, 0.0, 1.0, 1.0))
 
 
-def test_bound_holds_on_every_grid_edge(graded_shock):
-    """Along every edge of the 8-neighbour grid, both ways: grow(M_j, x_i - x_j) <= M_i up to
-    the change tolerance."""
-    _, g = graded_shock
+def worst_edge_gain(g):
+    """The largest gain of ``grow(M_j, x_i - x_j)`` over ``M_i`` (squared length) along the
+    8-neighbour grid edges of the graded field ``g``, both ways, from its grid tensors."""
     M = g.grid_tensors()
     X, Y = np.meshgrid(g.xs, g.ys)
     P = np.stack([X, Y], axis=-1)
@@ -161,8 +256,37 @@ def test_bound_holds_on_every_grid_edge(graded_shock):
         sj = slice(max(0, dj), nx - max(0, -dj))
         Mt, Ms = M[ti, tj].reshape(-1, 2, 2), M[si, sj].reshape(-1, 2, 2)
         v = (P[ti, tj] - P[si, sj]).reshape(-1, 2)
-        worst = max(worst, float(_gain(Mt, _grown(Ms, v, 1.3)).max()))
-    assert worst <= 1.0 + 1.01 * G.CHANGE_RTOL
+        worst = max(worst, float(_gain(Mt, _grown(Ms, v, g.beta)).max()))
+    return worst
+
+
+@pytest.fixture(scope="module")
+def graded_tanh():
+    """interp_tanh_front's metric (the bench case that used to stop at the old 10-pass cap)."""
+    from bench.interp import hessian_metric
+    return am.graded(hessian_metric("tanh_front", 6000), 1.3, (0.0, 0.0, 1.0, 1.0))
+
+
+def test_bound_holds_on_every_grid_edge(graded_shock, graded_tanh):
+    """Along every edge of the 8-neighbour grid, both ways: grow(M_j, x_i - x_j) <= M_i up to
+    the change tolerance, checked on the returned field (not on the sweeps' bookkeeping), for
+    a curved shock, a tanh front and a field turning around a spike; each says converged."""
+    spike = am.graded(am.from_sizes(rotating_spike), 1.3, (0.0, 0.0, 1.3, 1.0))
+    for g in (graded_shock[1], graded_tanh, spike):
+        assert g.converged and "not converged" not in g.describe()
+        assert g.passes >= 3
+        assert worst_edge_gain(g) <= 1.0 + 1.01 * G.CHANGE_RTOL
+
+
+def test_stopped_sweeps_say_so(graded_tanh):
+    """Stopped by ``max_passes`` before a pass changed nothing, the field says it did not
+    converge, and the bound indeed fails on some grid edge; the cap far from what the case
+    takes."""
+    from bench.interp import hessian_metric
+    g = am.graded(hessian_metric("tanh_front", 6000), 1.3, (0.0, 0.0, 1.0, 1.0), max_passes=2)
+    assert g.passes == 2 and not g.converged and "not converged" in g.describe()
+    assert worst_edge_gain(g) > 1.0 + 1.01 * G.CHANGE_RTOL
+    assert graded_tanh.passes < G.MAX_PASSES / 3
 
 
 def test_bound_between_random_points(graded_shock):

@@ -21,7 +21,7 @@ the direction-preserving reduction of Alauzet ("Size gradation control of anisot
 meshes", 2010): the eigenvectors of ``M_i`` are kept and each of its eigenvalues is raised
 to the grown metric's value along that eigenvector (shock: about 640, smallest size
 unchanged); the growth bound then holds along the principal directions only, and the sweeps
-converge slowly (they usually stop at ``max_passes``).
+converge slowly (``shock``: 25 passes).
 
 Computation: the input metric is sampled on a ``SAMPLE_SIDE`` x ``SAMPLE_SIDE`` probe over
 ``bounds``; each probe column asks for an x spacing of one metric unit along x
@@ -30,18 +30,32 @@ The grid lines follow these spacings, let grow at the gradation rate ``ln beta``
 the fine ones (:func:`~anisomesh.metric.lines.graded_lines`): a rectilinear grid whose lines
 are dense only across the fine parts of the field, so its size follows the sizes asked for,
 not the bounding box over the finest size (a 1e-7 layer along a wall of the unit square:
-82 x 22 nodes instead of the 1 M-node cap; ``shock``: 125 x 83 instead of 201 x 201).  A thin
+82 x 22 nodes instead of the 1 M-node cap; ``shock``: 174 x 83 instead of 201 x 201).  A thin
 layer oblique to both axes still needs fine lines in both (its box over its thickness).
-The constraint is propagated between the 8 grid neighbours by directional sweeps (for each
-of the 8 neighbour offsets, one sweep through the grid in that direction, a whole
-column/row at a time, vectorised), repeated until a pass changes no node (at most
-``max_passes``).  A line is relaxed again only when the line it is relaxed from has changed
-since (see ``_Sweeps``), so a pass after the first costs about as much as the changes it
-makes.  ``max_nodes`` (default 1 M) caps the grid: beyond it every line spacing is widened
-by the same factor (``coarsened``), and between nodes the field can then be coarser than the
-input.  The metric's own ``h_min`` estimate is not used for the grid (it has no direction).
+The constraint is propagated between the 8 grid neighbours by directional Gauss-Seidel
+sweeps: for each of the 8 neighbour offsets, one sweep through the grid away from that
+neighbour, a whole column or row at a time (vectorised along it), repeated until a pass
+changes no node (at most ``max_passes``, default ``MAX_PASSES``; ``converged`` tells which).
+A line is relaxed again only when the line it is relaxed from has changed since (see
+``_Sweeps``), so a pass after the first costs about as much as the changes it makes.  The cost
+is the number of numpy calls (lines x passes x 8 x about 40), not the arithmetic, so the
+relaxation of a line is written for few calls: the tensors stacked ``(3, lines, n)`` with a
+zero tensor padding each line's ends (a diagonal's source beyond the edge; ``grow(0) = 0``
+asks nothing), the target line updated in place through a view, and the intersection in the
+closed form of :func:`_intersect_where` (the generalised eigenvalues of the pencil, no
+eigenvectors; the same result as :func:`~anisomesh.metric.tensors.intersect_abc` within
+rounding).  A diagonal sweep goes through whichever of the columns or rows are fewer (the
+result is the same).  The order of the sweeps matters: the intersection of thin rotated
+tensors is not associative, so another order reaches another fixed point that satisfies the
+same bound (measured on ``shock``: all column sweeps first +28 % expected count, all row
+sweeps first -6 %; an active-set Jacobi wavefront, all changed nodes' neighbours relaxed at
+once, took 175 iterations and made the nodes' sum of ``sqrt(det M)`` 2.1x); the order is the
+one the counts and meshes were tuned with.  ``max_nodes`` (default 1 M) caps the grid: beyond it
+every line spacing is widened by the same factor (``coarsened``), and between nodes the field
+can then be coarser than the input.  The metric's own ``h_min`` estimate is not used for the
+grid (it has no direction).
 
-What is guaranteed (``keep_directions=False``, converged): along every edge of the 8-neighbour
+What is guaranteed (``keep_directions=False``, ``converged``): along every edge of the 8-neighbour
 grid, both ways, ``grow(M_j, x_i - x_j) <= (1 + CHANGE_RTOL) M_i``; hence the smallest size is
 ``ln beta``-Lipschitz along grid paths (``h_min(x_i) <= h_min(x_j) + ln(beta) * path length``).
 Between nodes the graded tensors are interpolated bilinearly in log-Euclidean space
@@ -65,7 +79,7 @@ from ..errors import MetricError
 from .check import check_metric
 from .lines import graded_lines, lines_needed
 from .fields import Metric, MetricFn, as_metric
-from .tensors import eig_abc, intersect_abc, join, spectral_abc, split
+from .tensors import Abc, eig_abc, join, spectral_abc, split
 
 #: side of the sampling lattice used to find the metric's smallest size
 SAMPLE_SIDE = 200
@@ -82,6 +96,9 @@ GRID_REFINE = 1.0
 #: 1e-6, 1e-4 and 1e-3 gave one test mesh that fails ``curves.encroached`` (the engine's
 #: sampled encroachment test, issue 13: test_engine's front, the README example); 3e-4 none
 CHANGE_RTOL = 3e-4
+#: cap on the sweep passes, far above what the bench cases take (2-10 passes; the
+#: direction-keeping reduction 25 on ``shock``): a result stopped by it says so (``converged``)
+MAX_PASSES = 50
 
 Bounds = Union[Sequence[float], object]
 
@@ -103,152 +120,213 @@ def _lattice(xmin, ymin, xmax, ymax, nx, ny):
     return xs, ys, np.column_stack([X.ravel(), Y.ravel()])
 
 
-def _grown(sa, sb, sc, vx, vy, log_beta):
-    """``grow(source, v) = source / (1 + ln(beta) |v|_source)^2`` for sources ``(sa, sb, sc)``
-    (arrays of any common shape) and the vector ``v = (vx, vy)`` (``vx`` a number, ``vy`` a
-    number or an array of the sources' shape).  Along the axes (row and column sweeps)
-    ``|v|_S`` takes a single ``sqrt``; the temporaries are updated in place (this and
-    :func:`_changes` are the hot loop: numpy's per-call overhead dominates)."""
-    if np.isscalar(vy) and vy == 0.0:
-        d = np.sqrt(sa)
-        d *= log_beta * abs(vx)
-    elif vx == 0.0:
-        d = np.sqrt(sc)
-        d *= log_beta * np.abs(vy)
+def _grown(S: np.ndarray, length: float, across: int, along_sq=None, along_2=None) -> np.ndarray:
+    """``grow(S, v) = S / (1 + ln(beta) |v|_S)^2`` for the source tensors ``S`` (components
+    first, ``(3, 1, n)``: a line of ``n`` nodes) and ``v = x_target - x_source`` scaled by
+    ``ln beta`` (see :class:`_Layout`): ``length`` across the lines, whose direction is the
+    axis of component ``S[across]`` (0: x, the lines are columns; 2: y, rows), and for a
+    diagonal per node along them ``along_sq = v_along^2`` and ``along_2 = 2 v_along``.  This
+    and :func:`_intersect_where` are the hot loop (numpy's per-call overhead dominates, so
+    the temporaries are few and updated in place)."""
+    if along_sq is None:
+        d = np.sqrt(S[across])
+        d *= abs(length)
     else:
-        d = sa * (vx * vx)
-        d += sb * (2.0 * vx * vy)
-        d += sc * (vy * vy)
+        d = S[across] * (length * length)
+        d += S[1] * (along_2 * length)
+        d += S[2 - across] * along_sq
         np.sqrt(d, out=d)
-        d *= log_beta
     d += 1.0
     d *= d
-    s = np.reciprocal(d, out=d)
-    return sa * s, sb * s, sc * s
+    return S / d
 
 
-def _changes(a, b, c, ga, gb, gc):
-    """Mask of the targets ``(a, b, c)`` that intersecting with the grown metrics
-    ``(ga, gb, gc)`` changes (beyond ``CHANGE_RTOL``)."""
-    # a change iff the grown metric exceeds the target by more than a factor 1 + CHANGE_RTOL
-    # in some direction (in squared metric length; affine-invariant, so as strict along
-    # the small eigenvalue of a very anisotropic target as along the large one), i.e. iff
-    # D = (1 + CHANGE_RTOL) target - grown is not positive semidefinite: a diagonal entry
-    # or det(D) is negative
-    f = 1.0 + CHANGE_RTOL
-    da, dc, db = a * f, c * f, b * f
-    da -= ga
-    dc -= gc
-    db -= gb
-    change = np.minimum(da, dc) < 0.0
-    da *= dc
-    db *= db
-    change |= da < db
+def _intersect_where(T: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """Intersect the targets ``T`` with the grown metrics ``G`` (both ``(3, ...)``) where ``G``
+    exceeds ``T`` by more than a factor ``1 + CHANGE_RTOL`` in some direction (squared metric
+    length; affine-invariant, so as strict along the small eigenvalue of a very anisotropic
+    target as along the large one); ``T`` is updated in place, the mask of the changes returned
+    (None when nothing changes).
+
+    Closed form of the simultaneous reduction (:func:`~anisomesh.metric.tensors.intersect_abc`,
+    same result within rounding) without eigenvectors: the generalised eigenvalues
+    ``mu+ >= mu-`` of ``G`` against ``T`` solve ``det(G - mu T) = 0``, and with the rank-one
+    projectors ``P+ = (G - mu- T) / (mu+ - mu-)``, ``P- = (mu+ T - G) / (mu+ - mu-)``
+    (``T = P+ + P-``, ``G = mu+ P+ + mu- P-``) the intersection is
+    ``max(1, mu+) P+ + max(1, mu-) P-``.  A change means ``mu+ > 1 + CHANGE_RTOL``, so the gap
+    ``mu+ - mu-`` is either at least ``CHANGE_RTOL`` or both exceed 1 (then the result is
+    ``G``, also when ``G`` is a multiple of ``T``: the ``TINY`` terms make that 1 * G)."""
+    a1, b1, c1 = T[0], T[1], T[2]
+    a2, b2, c2 = G[0], G[1], G[2]
+    det_t = a1 * c1
+    det_t -= b1 * b1
+    det_g = a2 * c2
+    det_g -= b2 * b2
+    e = a1 * c2
+    e += c1 * a2
+    e -= 2.0 * b1 * b2
+    root = e * e
+    root -= 4.0 * det_t * det_g
+    np.maximum(root, 0.0, out=root)
+    np.sqrt(root, out=root)
+    root += e                                  # 2 det_t mu+
+    mu_p = root / (2.0 * det_t)
+    if not mu_p.max() > 1.0 + CHANGE_RTOL:
+        return None
+    change = mu_p > 1.0 + CHANGE_RTOL
+    mu_m = 2.0 * det_g / root                  # mu+ mu- = det_g / det_t
+    low = np.maximum(mu_m, 1.0)
+    gap = mu_p - mu_m
+    gap += _TINY
+    c_g = mu_p - low
+    c_g += _TINY
+    c_g /= gap
+    c_t = low - mu_m
+    c_t *= mu_p
+    c_t /= gap
+    np.copyto(T, c_g * G + c_t * T, where=change)
     return change
 
 
-def _keep_directions(a, b, c, ga, gb, gc):
-    """Direction-preserving reduction (Alauzet 2010): keep the eigenvectors of the target
-    ``(a, b, c)`` and raise each eigenvalue to the grown metric's value along that
-    eigenvector.  Returns the mask of the entries that change and the eigenvalues raised
-    (``l1``, ``l2``) with the cosine and sine of the first one's eigenvector, from which
-    :func:`_rebuild` makes the result."""
-    lmax, lmin, th = eig_abc(a, b, c)
+def _keep_directions(T: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """Direction-preserving reduction (Alauzet 2010) of ``T`` by ``G``, in place like
+    :func:`_intersect_where`: keep the eigenvectors of the target and raise each eigenvalue
+    to the grown metric's value along that eigenvector (where that exceeds it by more than
+    ``CHANGE_RTOL``); returns the mask of the changes, or None."""
+    lmax, lmin, th = eig_abc(*T)
     co, si = np.cos(th), np.sin(th)
+    ga, gb, gc = G
     q1 = ga * co * co + 2.0 * gb * co * si + gc * si * si
     q2 = ga * si * si - 2.0 * gb * co * si + gc * co * co
     change = (q1 > lmax * (1.0 + CHANGE_RTOL)) | (q2 > lmin * (1.0 + CHANGE_RTOL))
-    return change, (np.maximum(lmax, q1), np.maximum(lmin, q2), co, si)
-
-
-def _rebuild(l1, l2, co, si):
-    """The tensor with eigenvalues ``l1``, ``l2`` along ``(co, si)`` and ``(-si, co)``."""
-    return l1 * co * co + l2 * si * si, (l1 - l2) * co * si, l1 * si * si + l2 * co * co
-
-
-def _relax(a, b, c, sa, sb, sc, vx, vy, log_beta, keep_directions):
-    """Bound the target line ``(a, b, c)`` by ``grow(source, v)``, in place; returns the
-    indices that change, or None.  The new values are computed on those indices only."""
-    ga, gb, gc = _grown(sa, sb, sc, vx, vy, log_beta)
-    if keep_directions:
-        change, parts = _keep_directions(a, b, c, ga, gb, gc)
-    else:
-        change = _changes(a, b, c, ga, gb, gc)
     if not change.any():
         return None
-    idx = np.flatnonzero(change)
-    if keep_directions:
-        a[idx], b[idx], c[idx] = _rebuild(*(p[idx] for p in parts))
-    else:
-        a[idx], b[idx], c[idx] = intersect_abc(a[idx], b[idx], c[idx], ga[idx], gb[idx], gc[idx])
-    return idx
+    l1, l2 = np.maximum(lmax, q1), np.maximum(lmin, q2)
+    np.copyto(T, np.stack([l1 * co * co + l2 * si * si, (l1 - l2) * co * si, l1 * si * si + l2 * co * co]),
+              where=change)
+    return change
 
 
-# the 8 neighbour offsets (di, dj) = (row step, column step) of the source relative to target
+#: keeps ``0 / 0`` out of :func:`_intersect_where` (gap and numerator both zero: ``G = mu T``)
+_TINY = 1e-300
+# the 8 neighbour offsets (di, dj) = (row step, column step) of the source relative to the
+# target, in the order of the sweeps of one pass
 _OFFSETS = ((0, -1), (0, 1), (-1, 0), (1, 0), (-1, -1), (-1, 1), (1, -1), (1, 1))
+
+
+def _schedule(nx: int, ny: int) -> Tuple[Tuple[Tuple[int, int], bool], ...]:
+    """The sweeps of one pass, ``(offset, columns)`` in the order of ``_OFFSETS``: whether
+    the sweep goes through the columns (each step a whole column) or through the rows.  The
+    straight offsets have no choice; a diagonal sweep gives the same result either way (each
+    node is relaxed once, after its source), so it goes through the fewer, longer lines: the
+    numpy calls, not the arithmetic, are its cost."""
+    diagonal_columns = nx <= ny
+    return tuple((off, off[1] != 0 if 0 in off else diagonal_columns) for off in _OFFSETS)
+
+
+class _Layout:
+    """The grid tensors as lines of one direction: ``lines`` ``(3, n_lines, n + 2)`` (the
+    components stacked; a zero tensor at both ends of every line), with per-offset tables for
+    the offsets that sweep these lines: the source line's step (``-1`` or ``+1``), the shift
+    of each node's source along the line (a diagonal's: the zero tensor beyond the grid's edge
+    then asks nothing, ``grow(0) = 0``, so a line is relaxed whole, without per-offset
+    slices), and ``x_target - x_source`` scaled by ``ln beta`` as :func:`_grown` takes it:
+    ``length`` per target line, ``along_sq`` and ``along_2`` per node of a diagonal's line."""
+
+    def __init__(self, lines: np.ndarray, across: np.ndarray, along: np.ndarray, offsets,
+                 columns: bool, log_beta: float):
+        self.lines = lines
+        n_lines, n = lines.shape[1], lines.shape[2] - 2
+        self.n_lines, self.n = n_lines, n
+        self.index = {off: i for i, off in enumerate(offsets)}
+        self.step = tuple(dj if columns else di for di, dj in offsets)
+        self.shift = tuple(di if columns else dj for di, dj in offsets)
+        self.length = np.zeros((len(offsets), n_lines))
+        self.along_sq = np.zeros((len(offsets), 1, n))
+        self.along_2 = np.zeros((len(offsets), 1, n))
+        for i, (step, shift) in enumerate(zip(self.step, self.shift)):
+            k = np.arange(max(0, -step), n_lines - max(0, step))
+            gap = log_beta * (across[k] - across[k + step])
+            p = np.arange(max(0, -shift), n - max(0, shift))
+            v = log_beta * (along[p] - along[p + shift])
+            self.length[i, k] = gap
+            self.along_sq[i, 0, p], self.along_2[i, 0, p] = v * v, 2.0 * v
+        self.across = 0 if columns else 2
+        self.modified = np.zeros(n_lines, np.int64)
 
 
 class _Sweeps:
     """The grid tensors being graded, and the directional sweeps over them.
 
-    Layout: the components are kept twice, as ``rows`` (three ``(ny, nx)`` arrays) and as
-    ``cols`` (their contiguous transposes), so that every sweep reads contiguous lines (a
-    strided column made the column sweeps 2.5x slower than the row sweeps on a 1001 x 1001
-    grid); each update is written to both.
+    Layout: the three components are stacked and kept twice, as rows (``(3, ny, nx + 2)``)
+    and as columns (``(3, nx, ny + 2)``, the transpose), so that every sweep reads contiguous
+    lines (a strided column made the column sweeps 2.5x slower than the row sweeps on a
+    1001 x 1001 grid); each update is written to both (see :class:`_Layout`).
+
+    A diagonal sweep goes through the columns or the rows, whichever are fewer
+    (:func:`_schedule`).
 
     Skipping: relaxing line ``k`` from the neighbouring line cannot change it again while
     that source line is unchanged, since targets only get finer (the intersection and the
     direction-preserving reduction are monotone, and the change tolerance grows with the
-    target).  Every line relaxation gets a tick of
-    ``clock``; ``modified[layout][line]`` is the last tick that changed a node of the line
-    (an update of a row at columns ``idx`` stamps those columns too, and vice versa) and
-    ``done[offset][line]`` the last tick at which that offset relaxed the line.  A line is
-    relaxed only when its source was modified after that, so a pass that only confirms
-    convergence costs next to nothing."""
+    target).  Every line relaxation gets a tick of ``clock``; ``modified`` of a layout's line
+    is the last tick that changed a node of it (an update of a row at columns ``idx`` stamps
+    those columns too, and vice versa) and ``done[offset][line]`` the last tick at which that
+    offset relaxed the line.  A line is relaxed only when its source was modified since, so
+    a pass that only confirms convergence costs next to nothing."""
 
-    def __init__(self, A, B, C, xs, ys, log_beta, keep_directions):
-        self.rows = (A, B, C)
-        self.cols = tuple(np.ascontiguousarray(X.T) for X in self.rows)
-        self.xs, self.ys = np.asarray(xs, float), np.asarray(ys, float)
-        self.log_beta = log_beta
-        self.keep_directions = keep_directions
+    def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray, xs, ys, log_beta: float,
+                 keep_directions: bool):
         ny, nx = A.shape
+        xs, ys = np.asarray(xs, float), np.asarray(ys, float)
+        rows = np.zeros((3, ny, nx + 2))
+        rows[:, :, 1:-1] = (A, B, C)
+        cols = np.zeros((3, nx, ny + 2))
+        cols[:, :, 1:-1] = rows[:, :, 1:-1].transpose(0, 2, 1)
+        self.schedule = _schedule(nx, ny)
+        self.rows = _Layout(rows, ys, xs, [off for off, c in self.schedule if not c], False, log_beta)
+        self.cols = _Layout(cols, xs, ys, [off for off, c in self.schedule if c], True, log_beta)
+        self.reduce = _keep_directions if keep_directions else _intersect_where
         self.clock = 0
-        self.modified = {"rows": np.zeros(ny, np.int64), "cols": np.zeros(nx, np.int64)}
-        self.done = {(di, dj): np.full(nx if dj else ny, -1, np.int64) for di, dj in _OFFSETS}
+        self.done = {off: np.full((self.cols if c else self.rows).n_lines, -1, np.int64)
+                     for off, c in self.schedule}
 
-    def sweep(self, di, dj) -> int:
-        """One sweep propagating from the neighbour at offset (di, dj); returns the number of
-        lines updated.  Sweeps go along columns when ``dj != 0`` (each step a whole column),
-        along rows otherwise, in the direction away from the source."""
-        if dj != 0:   # lines are columns; along them, the source is shifted by di
-            lines, other, mine, cross, step, shift = self.cols, self.rows, "cols", "rows", dj, di
-        else:
-            lines, other, mine, cross, step, shift = self.rows, self.cols, "rows", "cols", di, 0
-        modified, crossed, done = self.modified[mine], self.modified[cross], self.done[(di, dj)]
-        n_lines, n = lines[0].shape
-        tgt = slice(max(0, -shift), n - max(0, shift))
-        src = slice(max(0, shift), n - max(0, -shift))
-        # x_i - x_j: across the lines one spacing per line pair, along them one per node
-        across = self.xs if dj != 0 else self.ys
-        along = self.ys[tgt] - self.ys[src] if shift else 0.0
-        order = range(1, n_lines) if step < 0 else range(n_lines - 2, -1, -1)
+    def tensors(self) -> Abc:
+        """The components ``(A, B, C)`` of the grid tensors, ``(ny, nx)`` each (contiguous
+        copies: the log and the interpolation afterwards run on them)."""
+        return tuple(np.ascontiguousarray(X) for X in self.rows.lines[:, :, 1:-1])
+
+    def sweep_pass(self) -> int:
+        """One pass: the sweeps from all 8 neighbours; returns the number of line relaxations
+        that changed something (0: converged)."""
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            return sum(self.sweep(off, columns) for off, columns in self.schedule)
+
+    def sweep(self, off: Tuple[int, int], columns: bool) -> int:
+        """The sweep propagating from the neighbour at ``off``, through the columns or the
+        rows, in the direction away from the source; returns the number of lines changed."""
+        mine, other = (self.cols, self.rows) if columns else (self.rows, self.cols)
+        i, done, n = mine.index[off], self.done[off], mine.n
+        step, shift, across = mine.step[i], mine.shift[i], mine.across
+        lines, lengths = mine.lines, mine.length[i].tolist()
+        along = (mine.along_sq[i], mine.along_2[i]) if shift else ()
+        modified, crossed = mine.modified, other.modified
         changed = 0
-        for k in order:
-            if modified[k + step] < done[k]:
+        for k in (range(1, mine.n_lines) if step < 0 else range(mine.n_lines - 2, -1, -1)):
+            j = k + step
+            if modified[j] < done[k]:
                 continue
             self.clock += 1
             done[k] = self.clock
-            gap = across[k] - across[k + step]
-            vx, vy = (gap, along) if dj != 0 else (0.0, gap)
-            idx = _relax(*(X[k, tgt] for X in lines), *(X[k + step, src] for X in lines),
-                         vx, vy, self.log_beta, self.keep_directions)
-            if idx is None:
+            # views: the reduction updates the target line in place
+            T = lines[:, k:k + 1, 1:n + 1]
+            S = lines[:, j:j + 1, 1 + shift:n + 1 + shift]
+            change = self.reduce(T, _grown(S, lengths[k], across, *along))
+            if change is None:
                 continue
             changed += 1
-            modified[k] = crossed[idx + tgt.start] = self.clock
-            for X, Y in zip(lines, other):
-                Y[tgt, k] = X[k, tgt]
+            other.lines[:, :, k + 1] = T[:, 0]
+            modified[k] = crossed[change[0]] = self.clock
         return changed
 
 
@@ -290,11 +368,13 @@ def _axis_spacings(M: np.ndarray, side: int) -> Tuple[np.ndarray, np.ndarray]:
 
 class Graded(Metric):
     """See :func:`graded`.  Attributes: ``xs``, ``ys`` (the grid lines), ``shape`` (ny, nx)
-    of the grid, ``passes`` run, ``coarsened`` (the factor by which ``max_nodes`` widened the
+    of the grid, ``passes`` run, ``converged`` (the last pass changed no node, so the bound
+    of the module docstring holds on every grid edge; False when ``max_passes`` stopped the
+    sweeps first, and then ``describe()`` says so), ``coarsened`` (the factor by which ``max_nodes`` widened the
     lines; 1 when it did not), ``seconds`` spent, ``h_min``/``h_max`` of the graded grid."""
 
     def __init__(self, metric: MetricFn, beta: float, bounds: Bounds,
-                 max_nodes: int = 1_000_000, max_passes: int = 10, keep_directions: bool = False):
+                 max_nodes: int = 1_000_000, max_passes: int = MAX_PASSES, keep_directions: bool = False):
         beta = float(beta)
         if not (np.isfinite(beta) and beta >= 1.0):
             raise MetricError(f"graded: beta must be >= 1, got {beta}")
@@ -319,12 +399,11 @@ class Graded(Metric):
         ny, nx = self.shape = (len(self.ys), len(self.xs))
         A, B, C = (v.reshape(ny, nx).copy() for v in split(check_metric(self.raw(nodes), nodes)))
         sweeps = _Sweeps(A, B, C, self.xs, self.ys, log_beta, self.keep_directions)
-        self.passes = 0
-        for _ in range(max_passes):
+        self.passes, self.converged = 0, False
+        while self.passes < max_passes and not self.converged:
             self.passes += 1
-            if not sum(sweeps.sweep(di, dj) for di, dj in _OFFSETS):
-                break
-        self._log = la, lb, lc = spectral_abc(A, B, C, np.log)
+            self.converged = not sweeps.sweep_pass()
+        self._log = la, lb, lc = spectral_abc(*sweeps.tensors(), np.log)
         # the eigenvalues of log M are the logs of M's (cheaper than eig_abc on the grid)
         mid, rad = 0.5 * (la + lc), np.hypot(0.5 * (la - lc), lb)
         self.h_min = float(np.exp(-0.5 * (mid + rad).max()))
@@ -353,17 +432,19 @@ class Graded(Metric):
 
     def describe(self) -> str:
         ny, nx = self.shape
-        return f"graded(beta={self.beta:g}, grid {nx}x{ny}, {self.passes} passes) of {self.raw.describe()}"
+        state = "" if self.converged else ", not converged"
+        return f"graded(beta={self.beta:g}, grid {nx}x{ny}, {self.passes} passes{state}) of {self.raw.describe()}"
 
 
 def graded(metric: MetricFn, beta: float, bounds: Bounds, max_nodes: int = 1_000_000,
-           max_passes: int = 10, keep_directions: bool = False) -> Graded:
+           max_passes: int = MAX_PASSES, keep_directions: bool = False) -> Graded:
     """``metric`` with its gradation bounded: sizes grow by at most ``1 + ln(beta)`` per unit
     of metric length (rate ``ln beta``; see the module docstring), on ``bounds`` =
     ``(xmin, ymin, xmax, ymax)`` or an object with ``.bbox`` (e.g. a Domain).
 
     ``beta`` >= 1 (1.3 in MMG and anisomesh's default, `anisomesh.defaults.DEFAULT_GRADATION`); ``max_nodes`` caps the
-    background grid, ``max_passes`` the sweeps.  Never coarser than ``metric`` at the grid nodes.
+    background grid, ``max_passes`` the sweep passes (the result's ``converged`` tells whether
+    they finished).  Never coarser than ``metric`` at the grid nodes.
     ``keep_directions`` switches from the full intersection to the direction-preserving
     reduction (see the module docstring): less refinement where the metric turns, but the
     growth bound then holds only along the principal directions.
