@@ -322,6 +322,21 @@ def test_bound_between_random_points(graded_shock):
     assert gain.max() < 1.6
 
 
+def test_interpolation_hits_the_nodes_and_averages_logs(graded_shock):
+    """At the grid nodes the field is the grid tensor (bit for bit: weights 1 and 0), at a
+    cell's centre the exp of the mean of its four corners' logs (the corner indexing)."""
+    _, g = graded_shock
+    M = g.grid_tensors()
+    X, Y = np.meshgrid(g.xs, g.ys)
+    np.testing.assert_array_equal(g(np.column_stack([X.ravel(), Y.ravel()])), M.reshape(-1, 2, 2))
+    rng = np.random.default_rng(2)
+    i, j = rng.integers(0, g.shape[0] - 1, 500), rng.integers(0, g.shape[1] - 1, 500)
+    centres = np.column_stack([0.5 * (g.xs[j] + g.xs[j + 1]), 0.5 * (g.ys[i] + g.ys[i + 1])])
+    logs = T.log_tensor(M)
+    mean = 0.25 * (logs[i, j] + logs[i, j + 1] + logs[i + 1, j] + logs[i + 1, j + 1])
+    np.testing.assert_allclose(g(centres), T.exp_tensor(mean), rtol=1e-9)
+
+
 def test_never_coarser_than_the_input(graded_shock):
     """At the nodes never coarser; between them, rarely and by little (interpolation)."""
     raw, g = graded_shock

@@ -403,7 +403,10 @@ class Graded(Metric):
         while self.passes < max_passes and not self.converged:
             self.passes += 1
             self.converged = not sweeps.sweep_pass()
-        self._log = la, lb, lc = spectral_abc(*sweeps.tensors(), np.log)
+        la, lb, lc = spectral_abc(*sweeps.tensors(), np.log)
+        # log M at the nodes, flat (row i, column j at i * nx + j): _eval gathers the cell
+        # corners by one flat index, not by (i, j) pairs (1.5-2x faster)
+        self._log = la.ravel(), lb.ravel(), lc.ravel()
         # the eigenvalues of log M are the logs of M's (cheaper than eig_abc on the grid)
         mid, rad = 0.5 * (la + lc), np.hypot(0.5 * (la - lc), lb)
         self.h_min = float(np.exp(-0.5 * (mid + rad).max()))
@@ -414,7 +417,7 @@ class Graded(Metric):
 
     def grid_tensors(self) -> np.ndarray:
         """The graded tensors at the grid nodes, shape ``(ny, nx, 2, 2)``."""
-        return join(*spectral_abc(*self._log, np.exp))
+        return join(*spectral_abc(*(L.reshape(self.shape) for L in self._log), np.exp))
 
     def _eval(self, pts: np.ndarray) -> np.ndarray:
         xs, ys = self.xs, self.ys
@@ -425,10 +428,12 @@ class Graded(Metric):
         u = (x - xs[j]) / (xs[j + 1] - xs[j])
         v = (y - ys[i]) / (ys[i + 1] - ys[i])
         w00, w01, w10, w11 = (1 - u) * (1 - v), u * (1 - v), (1 - u) * v, u * v
-        comps = [L[i, j] * w00 + L[i, j + 1] * w01 + L[i + 1, j] * w10 + L[i + 1, j + 1] * w11
+        c00 = i * len(xs) + j
+        c01, c10 = c00 + 1, c00 + len(xs)
+        c11 = c10 + 1
+        comps = [L.take(c00) * w00 + L.take(c01) * w01 + L.take(c10) * w10 + L.take(c11) * w11
                  for L in self._log]
-        ga, gb, gc = spectral_abc(*comps, np.exp)
-        return join(ga, gb, gc)
+        return join(*spectral_abc(*comps, np.exp))
 
     def describe(self) -> str:
         ny, nx = self.shape
