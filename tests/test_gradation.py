@@ -97,21 +97,23 @@ def plain_pass(A, B, C, xs, ys, log_beta, keep_directions):
 
 
 @pytest.mark.parametrize("keep_directions", [False, True])
-@pytest.mark.parametrize("nx, ny", [(41, 31), (31, 41), (160, 6)])
+@pytest.mark.parametrize("nx, ny", [(41, 31), (25, 41), (160, 6), (12, 90)])
 def test_sweeps_match_plain_sweeps(nx, ny, keep_directions):
     """The same tensors (within rounding: another closed form of the intersection) after
-    every pass as the plain reference, and the same number of changing line relaxations (when
-    the diagonals are swept through the columns too, nx <= ny; through the rows, nx > ny, the
-    changed lines are rows, so only "none" must agree)."""
+    every pass as the plain reference, and the same number of changing line relaxations when
+    the diagonals are swept through the columns too (ny >= 1.6 nx; through the rows, pipelined
+    in pairs, the changed lines are rows, so only "none" must agree)."""
     (A, B, C), xs, ys = grid(nx, ny)
     ref = [X.copy() for X in (A, B, C)]
     log_beta = np.log(1.3)
     sweeps = G._Sweeps(A, B, C, xs, ys, log_beta, keep_directions)
-    assert [c for _, c in sweeps.schedule][4:] == [nx <= ny] * 4
+    diagonal_rows = ny < 1.6 * nx
+    assert [offs for offs, _ in sweeps.schedule][4:] == (
+        [G._OFFSETS[4:6], G._OFFSETS[6:8]] if diagonal_rows else [(off,) for off in G._OFFSETS[4:]])
     for passes in range(1, 21):   # noqa: B007 (read after the loop)
         changed = plain_pass(*ref, xs, ys, log_beta, keep_directions)
         mine = sweeps.sweep_pass()
-        assert mine == changed if nx <= ny else bool(mine) == bool(changed)
+        assert mine == changed if not diagonal_rows else bool(mine) == bool(changed)
         for X, R in zip(sweeps.tensors(), ref):
             np.testing.assert_allclose(X, R, rtol=1e-9)
         np.testing.assert_array_equal(sweeps.cols.lines[:, :, 1:-1],
@@ -123,21 +125,29 @@ def test_sweeps_match_plain_sweeps(nx, ny, keep_directions):
         assert not lay.lines[:, :, [0, -1]].any()
 
 
-@pytest.mark.parametrize("diagonal_columns", [False, True])
-def test_diagonals_through_rows_or_columns_agree(monkeypatch, diagonal_columns):
-    """A diagonal sweep relaxes each node once, after its source: through the rows or the
-    columns the graded field is the same (within rounding)."""
+def test_diagonals_through_rows_columns_or_pipelined_agree(monkeypatch):
+    """A diagonal sweep relaxes each node once, after its source: through the rows, the
+    columns, or through the rows pipelined with the next diagonal, the graded field is the
+    same (within rounding) and so is the number of passes."""
     (A, B, C), xs, ys = grid(50, 40)
-    out = []
-    for flag in (diagonal_columns, not diagonal_columns):
-        monkeypatch.setattr(G, "_schedule", lambda nx, ny, f=flag: tuple(
-            (off, off[1] != 0 if 0 in off else f) for off in G._OFFSETS))
+    straight = tuple(((off,), off[1] != 0) for off in G._OFFSETS[:4])
+    schedules = {
+        "columns": straight + tuple(((off,), True) for off in G._OFFSETS[4:]),
+        "rows": straight + tuple(((off,), False) for off in G._OFFSETS[4:]),
+        "pipelined": straight + ((G._OFFSETS[4:6], False), (G._OFFSETS[6:8], False)),
+    }
+    out = {}
+    for name, schedule in schedules.items():
+        monkeypatch.setattr(G, "_schedule", lambda nx, ny, s=schedule: s)
         sweeps = G._Sweeps(A.copy(), B.copy(), C.copy(), xs, ys, np.log(1.3), False)
+        passes = 1
         while sweeps.sweep_pass():
-            pass
-        out.append(np.stack(sweeps.tensors()))
-    np.testing.assert_allclose(out[0], out[1], rtol=1e-9)
-    assert not np.array_equal(out[0], np.stack(grid(50, 40)[0]))
+            passes += 1
+        out[name] = passes, np.stack(sweeps.tensors())
+    for name in ("rows", "pipelined"):
+        assert out[name][0] == out["columns"][0] > 3
+        np.testing.assert_allclose(out[name][1], out["columns"][1], rtol=1e-9)
+    assert not np.array_equal(out["columns"][1], np.stack(grid(50, 40)[0]))
 
 
 def test_confirming_pass_relaxes_nothing(monkeypatch):

@@ -214,14 +214,19 @@ _TINY = 1e-300
 _OFFSETS = ((0, -1), (0, 1), (-1, 0), (1, 0), (-1, -1), (-1, 1), (1, -1), (1, 1))
 
 
-def _schedule(nx: int, ny: int) -> Tuple[Tuple[Tuple[int, int], bool], ...]:
-    """The sweeps of one pass, ``(offset, columns)`` in the order of ``_OFFSETS``: whether
-    the sweep goes through the columns (each step a whole column) or through the rows.  The
-    straight offsets have no choice; a diagonal sweep gives the same result either way (each
-    node is relaxed once, after its source), so it goes through the fewer, longer lines: the
-    numpy calls, not the arithmetic, are its cost."""
-    diagonal_columns = nx <= ny
-    return tuple((off, off[1] != 0 if 0 in off else diagonal_columns) for off in _OFFSETS)
+def _schedule(nx: int, ny: int) -> Tuple[Tuple[Tuple[Tuple[int, int], ...], bool], ...]:
+    """The sweeps of one pass in the order of ``_OFFSETS``, as ``(offsets, columns)``: one
+    offset, or two run pipelined, and whether they go through the columns (each step a whole
+    column) or the rows.  The straight offsets have no choice.  A diagonal sweep gives the
+    same result either way (each node is relaxed once, after its source); through the rows
+    the two diagonals from the row below (and the two from the row above), adjacent in the
+    order, run pipelined (see ``_Sweeps``): ``ny`` steps for both, against ``nx - 1`` for each
+    through the columns; a step of two costs about 1.2 steps of one (numpy calls, not the
+    arithmetic, are the cost), hence the rows when ``ny < 1.6 nx``."""
+    head = tuple(((off,), off[1] != 0) for off in _OFFSETS[:4])
+    if ny < 1.6 * nx:
+        return head + ((_OFFSETS[4:6], False), (_OFFSETS[6:8], False))
+    return head + tuple(((off,), True) for off in _OFFSETS[4:])
 
 
 class _Layout:
@@ -238,6 +243,7 @@ class _Layout:
         self.lines = lines
         n_lines, n = lines.shape[1], lines.shape[2] - 2
         self.n_lines, self.n = n_lines, n
+        self.offsets = tuple(offsets)
         self.index = {off: i for i, off in enumerate(offsets)}
         self.step = tuple(dj if columns else di for di, dj in offsets)
         self.shift = tuple(di if columns else dj for di, dj in offsets)
@@ -284,12 +290,13 @@ class _Sweeps:
         cols = np.zeros((3, nx, ny + 2))
         cols[:, :, 1:-1] = rows[:, :, 1:-1].transpose(0, 2, 1)
         self.schedule = _schedule(nx, ny)
-        self.rows = _Layout(rows, ys, xs, [off for off, c in self.schedule if not c], False, log_beta)
-        self.cols = _Layout(cols, xs, ys, [off for off, c in self.schedule if c], True, log_beta)
+        swept = {c: [off for offs, cc in self.schedule if cc == c for off in offs] for c in (False, True)}
+        self.rows = _Layout(rows, ys, xs, swept[False], False, log_beta)
+        self.cols = _Layout(cols, xs, ys, swept[True], True, log_beta)
         self.reduce = _keep_directions if keep_directions else _intersect_where
         self.clock = 0
         self.done = {off: np.full((self.cols if c else self.rows).n_lines, -1, np.int64)
-                     for off, c in self.schedule}
+                     for offs, c in self.schedule for off in offs}
 
     def tensors(self) -> Abc:
         """The components ``(A, B, C)`` of the grid tensors, ``(ny, nx)`` each (contiguous
@@ -300,34 +307,86 @@ class _Sweeps:
         """One pass: the sweeps from all 8 neighbours; returns the number of line relaxations
         that changed something (0: converged)."""
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            return sum(self.sweep(off, columns) for off, columns in self.schedule)
+            return sum(self.sweep(offs[0], columns) if len(offs) == 1 else self.sweep_pair(*offs)
+                       for offs, columns in self.schedule)
 
     def sweep(self, off: Tuple[int, int], columns: bool) -> int:
         """The sweep propagating from the neighbour at ``off``, through the columns or the
         rows, in the direction away from the source; returns the number of lines changed."""
-        mine, other = (self.cols, self.rows) if columns else (self.rows, self.cols)
-        i, done, n = mine.index[off], self.done[off], mine.n
-        step, shift, across = mine.step[i], mine.shift[i], mine.across
-        lines, lengths = mine.lines, mine.length[i].tolist()
-        along = (mine.along_sq[i], mine.along_2[i]) if shift else ()
-        modified, crossed = mine.modified, other.modified
+        mine = self.cols if columns else self.rows
+        i, done = mine.index[off], self.done[off]
+        step = mine.step[i]
         changed = 0
         for k in (range(1, mine.n_lines) if step < 0 else range(mine.n_lines - 2, -1, -1)):
-            j = k + step
-            if modified[j] < done[k]:
+            if mine.modified[k + step] >= done[k]:
+                changed += self._relax(mine, i, k)
+        return changed
+
+    def sweep_pair(self, first: Tuple[int, int], second: Tuple[int, int]) -> int:
+        """The diagonal sweeps from ``first`` and ``second`` (from the same neighbouring row)
+        through the rows, pipelined: ``second`` one row behind ``first``, i.e. on the row
+        ``first`` reads, both rows relaxed in one batch on a view of the two.  The sources are
+        copied before the batch writes, so ``first`` reads that row as ``second`` left it in
+        the previous step, as it would with the sweeps run one after the other; returns the
+        number of rows changed."""
+        mine = self.rows
+        i0, i1 = mine.index[first], mine.index[second]
+        step, n, n_lines = mine.step[i0], mine.n, mine.n_lines
+        # rows of the batch view: [second's, first's] upwards, [first's, second's] downwards
+        order = (i1, i0) if step < 0 else (i0, i1)
+        at0, at1 = order.index(i0), order.index(i1)
+        along_sq, along_2 = mine.along_sq[list(order), 0], mine.along_2[list(order), 0]
+        sources, length = np.empty((3, 2, n)), np.empty((2, 1))
+        lines, done0, done1 = mine.lines, self.done[first], self.done[second]
+        sh0, sh1 = mine.shift[i0], mine.shift[i1]
+        changed = 0
+        for s_ in range(n_lines):
+            k0 = 1 + s_ if step < 0 else n_lines - 2 - s_
+            k1 = k0 + step                       # second's target: the row first reads
+            ok0, ok1 = 0 <= k0 < n_lines and 0 <= k0 + step < n_lines, s_ > 0
+            need0 = ok0 and mine.modified[k0 + step] >= done0[k0]
+            need1 = ok1 and mine.modified[k1 + step] >= done1[k1]
+            if not (need0 or need1):
+                continue
+            if not (ok0 and ok1):   # the pipeline's ends: one row
+                changed += self._relax(mine, i0, k0) if ok0 else self._relax(mine, i1, k1)
                 continue
             self.clock += 1
-            done[k] = self.clock
-            # views: the reduction updates the target line in place
-            T = lines[:, k:k + 1, 1:n + 1]
-            S = lines[:, j:j + 1, 1 + shift:n + 1 + shift]
-            change = self.reduce(T, _grown(S, lengths[k], across, *along))
-            if change is None:
-                continue
-            changed += 1
-            other.lines[:, :, k + 1] = T[:, 0]
-            modified[k] = crossed[change[0]] = self.clock
+            done0[k0] = done1[k1] = self.clock
+            lo = min(k0, k1)
+            T = lines[:, lo:lo + 2, 1:n + 1]
+            sources[:, at0] = lines[:, k0 + step, 1 + sh0:n + 1 + sh0]
+            sources[:, at1] = lines[:, k1 + step, 1 + sh1:n + 1 + sh1]
+            length[at0, 0], length[at1, 0] = mine.length[i0, k0], mine.length[i1, k1]
+            change = self.reduce(T, _grown(sources, length, mine.across, along_sq, along_2))
+            if change is not None:
+                for h, k in ((at0, k0), (at1, k1)):
+                    if change[h].any():
+                        changed += 1
+                        self._changed(mine, k, T[:, h], change[h])
         return changed
+
+    def _relax(self, mine: _Layout, i: int, k: int) -> int:
+        """Relax line ``k`` of ``mine`` from its source for the offset of index ``i``, in place
+        (through views); returns 1 if it changed, else 0."""
+        self.clock += 1
+        self.done[mine.offsets[i]][k] = self.clock
+        n, j, shift = mine.n, k + mine.step[i], mine.shift[i]
+        T = mine.lines[:, k:k + 1, 1:n + 1]
+        S = mine.lines[:, j:j + 1, 1 + shift:n + 1 + shift]
+        along = (mine.along_sq[i], mine.along_2[i]) if shift else ()
+        change = self.reduce(T, _grown(S, mine.length[i, k], mine.across, *along))
+        if change is None:
+            return 0
+        self._changed(mine, k, T[:, 0], change[0])
+        return 1
+
+    def _changed(self, mine: _Layout, k: int, line: np.ndarray, change: np.ndarray) -> None:
+        """Line ``k`` of ``mine`` changed at the nodes ``change`` (its new tensors ``line``,
+        ``(3, n)``): copy it to the other layout and stamp both."""
+        other = self.rows if mine is self.cols else self.cols
+        other.lines[:, :, k + 1] = line
+        mine.modified[k] = other.modified[change] = self.clock
 
 
 def _turning(a: np.ndarray, b: np.ndarray, c: np.ndarray, axis: int) -> np.ndarray:
