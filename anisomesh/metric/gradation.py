@@ -44,8 +44,10 @@ zero tensor padding each line's ends (a diagonal's source beyond the edge; ``gro
 asks nothing), the target line updated in place through a view, and the intersection in the
 closed form of :func:`_intersect_where` (the generalised eigenvalues of the pencil, no
 eigenvectors; the same result as :func:`~anisomesh.metric.tensors.intersect_abc` within
-rounding).  A diagonal sweep goes through whichever of the columns or rows are fewer (the
-result is the same).  The order of the sweeps matters: the intersection of thin rotated
+rounding).  A diagonal sweep gives the same result through the columns or the rows; through
+the rows, the two diagonals from the same neighbouring row, adjacent in the order, run
+pipelined in one batch (exactly as one after the other), which pays unless the grid has
+many more rows than columns (:func:`_schedule`).  The order of the sweeps matters: the intersection of thin rotated
 tensors is not associative, so another order reaches another fixed point that satisfies the
 same bound (measured on ``shock``: all column sweeps first +28 % expected count, all row
 sweeps first -6 %; an active-set Jacobi wavefront, all changed nodes' neighbours relaxed at
@@ -269,17 +271,18 @@ class _Sweeps:
     lines (a strided column made the column sweeps 2.5x slower than the row sweeps on a
     1001 x 1001 grid); each update is written to both (see :class:`_Layout`).
 
-    A diagonal sweep goes through the columns or the rows, whichever are fewer
-    (:func:`_schedule`).
+    A diagonal sweep goes through the columns, or through the rows pipelined with the other
+    diagonal from the same row (:meth:`sweep_pair`; :func:`_schedule` chooses).
 
     Skipping: relaxing line ``k`` from the neighbouring line cannot change it again while
     that source line is unchanged, since targets only get finer (the intersection and the
     direction-preserving reduction are monotone, and the change tolerance grows with the
-    target).  Every line relaxation gets a tick of ``clock``; ``modified`` of a layout's line
-    is the last tick that changed a node of it (an update of a row at columns ``idx`` stamps
-    those columns too, and vice versa) and ``done[offset][line]`` the last tick at which that
-    offset relaxed the line.  A line is relaxed only when its source was modified since, so
-    a pass that only confirms convergence costs next to nothing."""
+    target).  Every line relaxation (or pipelined pair) gets a tick of ``clock``; ``modified``
+    of a layout's line is the last tick that changed a node of it (an update of a row at
+    columns ``idx`` stamps those columns too, and vice versa) and ``done[offset][line]`` the
+    last tick at which that offset relaxed the line.  A line is relaxed only when its source
+    was modified at that tick or later (a pair's second sweep may change the row the first
+    read in the same batch), so a pass that only confirms convergence costs next to nothing."""
 
     def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray, xs, ys, log_beta: float,
                  keep_directions: bool):
