@@ -73,7 +73,7 @@ the grid nodes and, between them, only within the half-cell interpolation.  Poin
 from __future__ import annotations
 
 import time
-from typing import Sequence, Tuple, Union
+from typing import Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -122,10 +122,11 @@ def _lattice(xmin, ymin, xmax, ymax, nx, ny):
     return xs, ys, np.column_stack([X.ravel(), Y.ravel()])
 
 
-def _grown(S: np.ndarray, length: float, across: int, along_sq=None, along_2=None) -> np.ndarray:
+def _grown(S: np.ndarray, length, across: int, along_sq=None, along_2=None) -> np.ndarray:
     """``grow(S, v) = S / (1 + ln(beta) |v|_S)^2`` for the source tensors ``S`` (components
-    first, ``(3, 1, n)``: a line of ``n`` nodes) and ``v = x_target - x_source`` scaled by
-    ``ln beta`` (see :class:`_Layout`): ``length`` across the lines, whose direction is the
+    first, ``(3, h, n)``: ``h`` lines of ``n`` nodes) and ``v = x_target - x_source`` scaled by
+    ``ln beta`` (see :class:`_Layout`): ``length`` (a number, or ``(h, 1)``) across the
+    lines, whose direction is the
     axis of component ``S[across]`` (0: x, the lines are columns; 2: y, rows), and for a
     diagonal per node along them ``along_sq = v_along^2`` and ``along_2 = 2 v_along``.  This
     and :func:`_intersect_where` are the hot loop (numpy's per-call overhead dominates, so
@@ -143,7 +144,7 @@ def _grown(S: np.ndarray, length: float, across: int, along_sq=None, along_2=Non
     return S / d
 
 
-def _intersect_where(T: np.ndarray, G: np.ndarray) -> np.ndarray:
+def _intersect_where(T: np.ndarray, G: np.ndarray) -> Optional[np.ndarray]:
     """Intersect the targets ``T`` with the grown metrics ``G`` (both ``(3, ...)``) where ``G``
     exceeds ``T`` by more than a factor ``1 + CHANGE_RTOL`` in some direction (squared metric
     length; affine-invariant, so as strict along the small eigenvalue of a very anisotropic
@@ -157,7 +158,7 @@ def _intersect_where(T: np.ndarray, G: np.ndarray) -> np.ndarray:
     (``T = P+ + P-``, ``G = mu+ P+ + mu- P-``) the intersection is
     ``max(1, mu+) P+ + max(1, mu-) P-``.  A change means ``mu+ > 1 + CHANGE_RTOL``, so the gap
     ``mu+ - mu-`` is either at least ``CHANGE_RTOL`` or both exceed 1 (then the result is
-    ``G``, also when ``G`` is a multiple of ``T``: the ``TINY`` terms make that 1 * G)."""
+    ``G``, also when ``G`` is a multiple of ``T``: the ``_TINY`` terms make that 1 * G)."""
     a1, b1, c1 = T[0], T[1], T[2]
     a2, b2, c2 = G[0], G[1], G[2]
     det_t = a1 * c1
@@ -190,7 +191,7 @@ def _intersect_where(T: np.ndarray, G: np.ndarray) -> np.ndarray:
     return change
 
 
-def _keep_directions(T: np.ndarray, G: np.ndarray) -> np.ndarray:
+def _keep_directions(T: np.ndarray, G: np.ndarray) -> Optional[np.ndarray]:
     """Direction-preserving reduction (Alauzet 2010) of ``T`` by ``G``, in place like
     :func:`_intersect_where`: keep the eigenvectors of the target and raise each eigenvalue
     to the grown metric's value along that eigenvector (where that exceeds it by more than
