@@ -179,12 +179,15 @@ def _random_pairs(rng, n):
     return np.stack(t)[:, None], np.stack(g)[:, None]
 
 
-def test_intersect_where_is_the_intersection():
+@pytest.mark.parametrize("long_line", [1, 10 ** 9])
+def test_intersect_where_is_the_intersection(monkeypatch, long_line):
     """The closed form used by the sweeps changes exactly the targets that the reference
     change test changes (away from the threshold) and gives intersect_abc's result there,
     within 1e-9 of the tensor's size; the others are left bit for bit.  The result is at
     least as fine as both arguments within 1e-8 (intersect_abc's own result: 6e-9 on these
-    ill-conditioned pairs)."""
+    ill-conditioned pairs).  Both paths: the test first and the closed form on the changing
+    nodes (long lines), the closed form on all (short ones)."""
+    monkeypatch.setattr(G, "LONG_LINE", long_line)
     rng = np.random.default_rng(11)
     target, grown = _random_pairs(rng, 100_000)
     out = target.copy()

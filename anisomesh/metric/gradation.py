@@ -101,6 +101,9 @@ CHANGE_RTOL = 3e-4
 #: cap on the sweep passes, far above what the bench cases take (2-10 passes; the
 #: direction-keeping reduction 25 on ``shock``): a result stopped by it says so (``converged``)
 MAX_PASSES = 50
+#: lines of at least this many nodes test for changes first and intersect the changing nodes
+#: only (:func:`_intersect_where`); shorter ones intersect every node (fewer numpy calls)
+LONG_LINE = 512
 
 Bounds = Union[Sequence[float], object]
 
@@ -151,14 +154,45 @@ def _intersect_where(T: np.ndarray, G: np.ndarray) -> Optional[np.ndarray]:
     target as along the large one); ``T`` is updated in place, the mask of the changes returned
     (None when nothing changes).
 
-    Closed form of the simultaneous reduction (:func:`~anisomesh.metric.tensors.intersect_abc`,
-    same result within rounding) without eigenvectors: the generalised eigenvalues
-    ``mu+ >= mu-`` of ``G`` against ``T`` solve ``det(G - mu T) = 0``, and with the rank-one
-    projectors ``P+ = (G - mu- T) / (mu+ - mu-)``, ``P- = (mu+ T - G) / (mu+ - mu-)``
-    (``T = P+ + P-``, ``G = mu+ P+ + mu- P-``) the intersection is
-    ``max(1, mu+) P+ + max(1, mu-) P-``.  A change means ``mu+ > 1 + CHANGE_RTOL``, so the gap
-    ``mu+ - mu-`` is either at least ``CHANGE_RTOL`` or both exceed 1 (then the result is
-    ``G``, also when ``G`` is a multiple of ``T``: the ``_TINY`` terms make that 1 * G)."""
+    Short lines (numpy's per-call overhead dominates) take the closed form of
+    :func:`_pencil` on every node and keep it where it changes; lines of ``LONG_LINE`` nodes
+    or more (the arithmetic dominates) are first tested by :func:`_exceeds` (fewer
+    operations) and take the closed form on the changing nodes only."""
+    if T[0].size < LONG_LINE:
+        mu_p, det_g, root = _pencil(T, G)
+        if not mu_p.max() > 1.0 + CHANGE_RTOL:
+            return None
+        change = mu_p > 1.0 + CHANGE_RTOL
+        np.copyto(T, _intersection(T, G, mu_p, det_g, root), where=change)
+        return change
+    change = _exceeds(T, G)
+    if not change.any():
+        return None
+    at = (slice(None),) + np.nonzero(change)
+    Tc, Gc = T[at], G[at]
+    T[at] = _intersection(Tc, Gc, *_pencil(Tc, Gc))
+    return change
+
+
+def _exceeds(T: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """Where ``G > (1 + CHANGE_RTOL) T`` in some direction: ``D = (1 + CHANGE_RTOL) T - G`` is
+    not positive semidefinite (a diagonal entry or ``det D`` negative)."""
+    f = 1.0 + CHANGE_RTOL
+    da, dc, db = T[0] * f, T[2] * f, T[1] * f
+    da -= G[0]
+    dc -= G[2]
+    db -= G[1]
+    change = np.minimum(da, dc) < 0.0
+    da *= dc
+    db *= db
+    change |= da < db
+    return change
+
+
+def _pencil(T: np.ndarray, G: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The larger generalised eigenvalue ``mu+`` of ``G`` against ``T`` (the largest factor by
+    which ``G`` exceeds ``T`` in squared length), with ``det G`` and ``2 det(T) mu+`` for
+    :func:`_intersection`: ``det(G - mu T) = 0`` is ``det(T) mu^2 - e mu + det(G) = 0``."""
     a1, b1, c1 = T[0], T[1], T[2]
     a2, b2, c2 = G[0], G[1], G[2]
     det_t = a1 * c1
@@ -173,10 +207,18 @@ def _intersect_where(T: np.ndarray, G: np.ndarray) -> Optional[np.ndarray]:
     np.maximum(root, 0.0, out=root)
     np.sqrt(root, out=root)
     root += e                                  # 2 det_t mu+
-    mu_p = root / (2.0 * det_t)
-    if not mu_p.max() > 1.0 + CHANGE_RTOL:
-        return None
-    change = mu_p > 1.0 + CHANGE_RTOL
+    return root / (2.0 * det_t), det_g, root
+
+
+def _intersection(T: np.ndarray, G: np.ndarray, mu_p: np.ndarray, det_g: np.ndarray,
+                  root: np.ndarray) -> np.ndarray:
+    """The simultaneous-reduction intersection of ``T`` and ``G`` (as
+    :func:`~anisomesh.metric.tensors.intersect_abc`, within rounding) from :func:`_pencil`'s
+    output, without eigenvectors: with the rank-one projectors ``P+ = (G - mu- T) / (mu+ -
+    mu-)``, ``P- = (mu+ T - G) / (mu+ - mu-)`` (``T = P+ + P-``, ``G = mu+ P+ + mu- P-``) it is
+    ``max(1, mu+) P+ + max(1, mu-) P-``.  Where it is used ``mu+ > 1 + CHANGE_RTOL``, so the
+    gap ``mu+ - mu-`` is either at least ``CHANGE_RTOL`` or both exceed 1 (then the result is
+    ``G``, also when ``G`` is a multiple of ``T``: the ``_TINY`` terms make that 1 * G)."""
     mu_m = 2.0 * det_g / root                  # mu+ mu- = det_g / det_t
     low = np.maximum(mu_m, 1.0)
     gap = mu_p - mu_m
@@ -187,8 +229,7 @@ def _intersect_where(T: np.ndarray, G: np.ndarray) -> Optional[np.ndarray]:
     c_t = low - mu_m
     c_t *= mu_p
     c_t /= gap
-    np.copyto(T, c_g * G + c_t * T, where=change)
-    return change
+    return c_g * G + c_t * T
 
 
 def _keep_directions(T: np.ndarray, G: np.ndarray) -> Optional[np.ndarray]:
