@@ -158,7 +158,7 @@ def _intersect_where(T: np.ndarray, G: np.ndarray) -> Optional[np.ndarray]:
     :func:`_pencil` on every node and keep it where it changes; lines of ``LONG_LINE`` nodes
     or more (the arithmetic dominates) are first tested by :func:`_exceeds` (fewer
     operations) and take the closed form on the changing nodes only."""
-    if T[0].size < LONG_LINE:
+    if T.shape[-1] < LONG_LINE:
         mu_p, det_g, root = _pencil(T, G)
         if not mu_p.max() > 1.0 + CHANGE_RTOL:
             return None
