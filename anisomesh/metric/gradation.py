@@ -21,7 +21,7 @@ the direction-preserving reduction of Alauzet ("Size gradation control of anisot
 meshes", 2010): the eigenvectors of ``M_i`` are kept and each of its eigenvalues is raised
 to the grown metric's value along that eigenvector (shock: about 640, smallest size
 unchanged); the growth bound then holds along the principal directions only, and the sweeps
-converge slowly (they usually stop at ``max_passes``).
+converge slowly (``shock``: 25 passes).
 
 Computation: the input metric is sampled on a ``SAMPLE_SIDE`` x ``SAMPLE_SIDE`` probe over
 ``bounds``; each probe column asks for an x spacing of one metric unit along x
@@ -30,18 +30,34 @@ The grid lines follow these spacings, let grow at the gradation rate ``ln beta``
 the fine ones (:func:`~anisomesh.metric.lines.graded_lines`): a rectilinear grid whose lines
 are dense only across the fine parts of the field, so its size follows the sizes asked for,
 not the bounding box over the finest size (a 1e-7 layer along a wall of the unit square:
-82 x 22 nodes instead of the 1 M-node cap; ``shock``: 125 x 83 instead of 201 x 201).  A thin
+82 x 22 nodes instead of the 1 M-node cap; ``shock``: 174 x 83 instead of 201 x 201).  A thin
 layer oblique to both axes still needs fine lines in both (its box over its thickness).
-The constraint is propagated between the 8 grid neighbours by directional sweeps (for each
-of the 8 neighbour offsets, one sweep through the grid in that direction, a whole
-column/row at a time, vectorised), repeated until a pass changes no node (at most
-``max_passes``).  A line is relaxed again only when the line it is relaxed from has changed
-since (see ``_Sweeps``), so a pass after the first costs about as much as the changes it
-makes.  ``max_nodes`` (default 1 M) caps the grid: beyond it every line spacing is widened
-by the same factor (``coarsened``), and between nodes the field can then be coarser than the
-input.  The metric's own ``h_min`` estimate is not used for the grid (it has no direction).
+The constraint is propagated between the 8 grid neighbours by directional Gauss-Seidel
+sweeps: for each of the 8 neighbour offsets, one sweep through the grid away from that
+neighbour, a whole column or row at a time (vectorised along it), repeated until a pass
+changes no node (at most ``max_passes``, default ``MAX_PASSES``; ``converged`` tells which).
+A line is relaxed again only when the line it is relaxed from has changed since (see
+``_Sweeps``), so a pass after the first costs about as much as the changes it makes.  The cost
+is the number of numpy calls (lines x passes x 8 x about 40), not the arithmetic, so the
+relaxation of a line is written for few calls: the tensors stacked ``(3, lines, n)`` with a
+zero tensor padding each line's ends (a diagonal's source beyond the edge; ``grow(0) = 0``
+asks nothing), the target line updated in place through a view, and the intersection in the
+closed form of :func:`_intersect_where` (the generalised eigenvalues of the pencil, no
+eigenvectors; the same result as :func:`~anisomesh.metric.tensors.intersect_abc` within
+rounding).  A diagonal sweep gives the same result through the columns or the rows; through
+the rows, the two diagonals from the same neighbouring row, adjacent in the order, run
+pipelined in one batch (exactly as one after the other), which pays unless the grid has
+many more rows than columns (:func:`_schedule`).  The order of the sweeps matters: the intersection of thin rotated
+tensors is not associative, so another order reaches another fixed point that satisfies the
+same bound (measured on ``shock``: all column sweeps first +28 % expected count, all row
+sweeps first -6 %; an active-set Jacobi wavefront, all changed nodes' neighbours relaxed at
+once, took 175 iterations and made the nodes' sum of ``sqrt(det M)`` 2.1x); the order is the
+one the counts and meshes were tuned with.  ``max_nodes`` (default 1 M) caps the grid: beyond it
+every line spacing is widened by the same factor (``coarsened``), and between nodes the field
+can then be coarser than the input.  The metric's own ``h_min`` estimate is not used for the
+grid (it has no direction).
 
-What is guaranteed (``keep_directions=False``, converged): along every edge of the 8-neighbour
+What is guaranteed (``keep_directions=False``, ``converged``): along every edge of the 8-neighbour
 grid, both ways, ``grow(M_j, x_i - x_j) <= (1 + CHANGE_RTOL) M_i``; hence the smallest size is
 ``ln beta``-Lipschitz along grid paths (``h_min(x_i) <= h_min(x_j) + ln(beta) * path length``).
 Between nodes the graded tensors are interpolated bilinearly in log-Euclidean space
@@ -57,7 +73,7 @@ the grid nodes and, between them, only within the half-cell interpolation.  Poin
 from __future__ import annotations
 
 import time
-from typing import Sequence, Tuple, Union
+from typing import Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -65,7 +81,7 @@ from ..errors import MetricError
 from .check import check_metric
 from .lines import graded_lines, lines_needed
 from .fields import Metric, MetricFn, as_metric
-from .tensors import eig_abc, intersect_abc, join, spectral_abc, split
+from .tensors import Abc, eig_abc, join, spectral_abc, split
 
 #: side of the sampling lattice used to find the metric's smallest size
 SAMPLE_SIDE = 200
@@ -82,6 +98,12 @@ GRID_REFINE = 1.0
 #: 1e-6, 1e-4 and 1e-3 gave one test mesh that fails ``curves.encroached`` (the engine's
 #: sampled encroachment test, issue 13: test_engine's front, the README example); 3e-4 none
 CHANGE_RTOL = 3e-4
+#: cap on the sweep passes, far above what the bench cases take (2-10 passes; the
+#: direction-keeping reduction 25 on ``shock``): a result stopped by it says so (``converged``)
+MAX_PASSES = 50
+#: lines of at least this many nodes test for changes first and intersect the changing nodes
+#: only (:func:`_intersect_where`); shorter ones intersect every node (fewer numpy calls)
+LONG_LINE = 512
 
 Bounds = Union[Sequence[float], object]
 
@@ -103,43 +125,63 @@ def _lattice(xmin, ymin, xmax, ymax, nx, ny):
     return xs, ys, np.column_stack([X.ravel(), Y.ravel()])
 
 
-def _grown(sa, sb, sc, vx, vy, log_beta):
-    """``grow(source, v) = source / (1 + ln(beta) |v|_source)^2`` for sources ``(sa, sb, sc)``
-    (arrays of any common shape) and the vector ``v = (vx, vy)`` (``vx`` a number, ``vy`` a
-    number or an array of the sources' shape).  Along the axes (row and column sweeps)
-    ``|v|_S`` takes a single ``sqrt``; the temporaries are updated in place (this and
-    :func:`_changes` are the hot loop: numpy's per-call overhead dominates)."""
-    if np.isscalar(vy) and vy == 0.0:
-        d = np.sqrt(sa)
-        d *= log_beta * abs(vx)
-    elif vx == 0.0:
-        d = np.sqrt(sc)
-        d *= log_beta * np.abs(vy)
+def _grown(S: np.ndarray, length, across: int, along_sq=None, along_2=None) -> np.ndarray:
+    """``grow(S, v) = S / (1 + ln(beta) |v|_S)^2`` for the source tensors ``S`` (components
+    first, ``(3, h, n)``: ``h`` lines of ``n`` nodes) and ``v = x_target - x_source`` scaled by
+    ``ln beta`` (see :class:`_Layout`): ``length`` (a number, or ``(h, 1)``) across the
+    lines, whose direction is the
+    axis of component ``S[across]`` (0: x, the lines are columns; 2: y, rows), and for a
+    diagonal per node along them ``along_sq = v_along^2`` and ``along_2 = 2 v_along``.  This
+    and :func:`_intersect_where` are the hot loop (numpy's per-call overhead dominates, so
+    the temporaries are few and updated in place)."""
+    if along_sq is None:
+        d = np.sqrt(S[across])
+        d *= abs(length)
     else:
-        d = sa * (vx * vx)
-        d += sb * (2.0 * vx * vy)
-        d += sc * (vy * vy)
+        d = S[across] * (length * length)
+        d += S[1] * (along_2 * length)
+        d += S[2 - across] * along_sq
         np.sqrt(d, out=d)
-        d *= log_beta
     d += 1.0
     d *= d
-    s = np.reciprocal(d, out=d)
-    return sa * s, sb * s, sc * s
+    return S / d
 
 
-def _changes(a, b, c, ga, gb, gc):
-    """Mask of the targets ``(a, b, c)`` that intersecting with the grown metrics
-    ``(ga, gb, gc)`` changes (beyond ``CHANGE_RTOL``)."""
-    # a change iff the grown metric exceeds the target by more than a factor 1 + CHANGE_RTOL
-    # in some direction (in squared metric length; affine-invariant, so as strict along
-    # the small eigenvalue of a very anisotropic target as along the large one), i.e. iff
-    # D = (1 + CHANGE_RTOL) target - grown is not positive semidefinite: a diagonal entry
-    # or det(D) is negative
+def _intersect_where(T: np.ndarray, G: np.ndarray) -> Optional[np.ndarray]:
+    """Intersect the targets ``T`` with the grown metrics ``G`` (both ``(3, ...)``) where ``G``
+    exceeds ``T`` by more than a factor ``1 + CHANGE_RTOL`` in some direction (squared metric
+    length; affine-invariant, so as strict along the small eigenvalue of a very anisotropic
+    target as along the large one); ``T`` is updated in place, the mask of the changes returned
+    (None when nothing changes).
+
+    Short lines (numpy's per-call overhead dominates) take the closed form of
+    :func:`_pencil` on every node and keep it where it changes; lines of ``LONG_LINE`` nodes
+    or more (the arithmetic dominates) are first tested by :func:`_exceeds` (fewer
+    operations) and take the closed form on the changing nodes only."""
+    if T.shape[-1] < LONG_LINE:
+        mu_p, det_g, root = _pencil(T, G)
+        if not mu_p.max() > 1.0 + CHANGE_RTOL:
+            return None
+        change = mu_p > 1.0 + CHANGE_RTOL
+        np.copyto(T, _intersection(T, G, mu_p, det_g, root), where=change)
+        return change
+    change = _exceeds(T, G)
+    if not change.any():
+        return None
+    at = (slice(None),) + np.nonzero(change)
+    Tc, Gc = T[at], G[at]
+    T[at] = _intersection(Tc, Gc, *_pencil(Tc, Gc))
+    return change
+
+
+def _exceeds(T: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """Where ``G > (1 + CHANGE_RTOL) T`` in some direction: ``D = (1 + CHANGE_RTOL) T - G`` is
+    not positive semidefinite (a diagonal entry or ``det D`` negative)."""
     f = 1.0 + CHANGE_RTOL
-    da, dc, db = a * f, c * f, b * f
-    da -= ga
-    dc -= gc
-    db -= gb
+    da, dc, db = T[0] * f, T[2] * f, T[1] * f
+    da -= G[0]
+    dc -= G[2]
+    db -= G[1]
     change = np.minimum(da, dc) < 0.0
     da *= dc
     db *= db
@@ -147,109 +189,249 @@ def _changes(a, b, c, ga, gb, gc):
     return change
 
 
-def _keep_directions(a, b, c, ga, gb, gc):
-    """Direction-preserving reduction (Alauzet 2010): keep the eigenvectors of the target
-    ``(a, b, c)`` and raise each eigenvalue to the grown metric's value along that
-    eigenvector.  Returns the mask of the entries that change and the eigenvalues raised
-    (``l1``, ``l2``) with the cosine and sine of the first one's eigenvector, from which
-    :func:`_rebuild` makes the result."""
-    lmax, lmin, th = eig_abc(a, b, c)
+def _pencil(T: np.ndarray, G: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The larger generalised eigenvalue ``mu+`` of ``G`` against ``T`` (the largest factor by
+    which ``G`` exceeds ``T`` in squared length), with ``det G`` and ``2 det(T) mu+`` for
+    :func:`_intersection`: ``det(G - mu T) = 0`` is ``det(T) mu^2 - e mu + det(G) = 0``."""
+    a1, b1, c1 = T[0], T[1], T[2]
+    a2, b2, c2 = G[0], G[1], G[2]
+    det_t = a1 * c1
+    det_t -= b1 * b1
+    det_g = a2 * c2
+    det_g -= b2 * b2
+    e = a1 * c2
+    e += c1 * a2
+    e -= 2.0 * b1 * b2
+    root = e * e
+    root -= 4.0 * det_t * det_g
+    np.maximum(root, 0.0, out=root)
+    np.sqrt(root, out=root)
+    root += e                                  # 2 det_t mu+
+    return root / (2.0 * det_t), det_g, root
+
+
+def _intersection(T: np.ndarray, G: np.ndarray, mu_p: np.ndarray, det_g: np.ndarray,
+                  root: np.ndarray) -> np.ndarray:
+    """The simultaneous-reduction intersection of ``T`` and ``G`` (as
+    :func:`~anisomesh.metric.tensors.intersect_abc`, within rounding) from :func:`_pencil`'s
+    output, without eigenvectors: with the rank-one projectors ``P+ = (G - mu- T) / (mu+ -
+    mu-)``, ``P- = (mu+ T - G) / (mu+ - mu-)`` (``T = P+ + P-``, ``G = mu+ P+ + mu- P-``) it is
+    ``max(1, mu+) P+ + max(1, mu-) P-``.  Where it is used ``mu+ > 1 + CHANGE_RTOL``, so the
+    gap ``mu+ - mu-`` is either at least ``CHANGE_RTOL`` or both exceed 1 (then the result is
+    ``G``, also when ``G`` is a multiple of ``T``: the ``_TINY`` terms make that 1 * G)."""
+    mu_m = 2.0 * det_g / root                  # mu+ mu- = det_g / det_t
+    low = np.maximum(mu_m, 1.0)
+    gap = mu_p - mu_m
+    gap += _TINY
+    c_g = mu_p - low
+    c_g += _TINY
+    c_g /= gap
+    c_t = low - mu_m
+    c_t *= mu_p
+    c_t /= gap
+    return c_g * G + c_t * T
+
+
+def _keep_directions(T: np.ndarray, G: np.ndarray) -> Optional[np.ndarray]:
+    """Direction-preserving reduction (Alauzet 2010) of ``T`` by ``G``, in place like
+    :func:`_intersect_where`: keep the eigenvectors of the target and raise each eigenvalue
+    to the grown metric's value along that eigenvector (where that exceeds it by more than
+    ``CHANGE_RTOL``); returns the mask of the changes, or None."""
+    lmax, lmin, th = eig_abc(*T)
     co, si = np.cos(th), np.sin(th)
+    ga, gb, gc = G
     q1 = ga * co * co + 2.0 * gb * co * si + gc * si * si
     q2 = ga * si * si - 2.0 * gb * co * si + gc * co * co
     change = (q1 > lmax * (1.0 + CHANGE_RTOL)) | (q2 > lmin * (1.0 + CHANGE_RTOL))
-    return change, (np.maximum(lmax, q1), np.maximum(lmin, q2), co, si)
-
-
-def _rebuild(l1, l2, co, si):
-    """The tensor with eigenvalues ``l1``, ``l2`` along ``(co, si)`` and ``(-si, co)``."""
-    return l1 * co * co + l2 * si * si, (l1 - l2) * co * si, l1 * si * si + l2 * co * co
-
-
-def _relax(a, b, c, sa, sb, sc, vx, vy, log_beta, keep_directions):
-    """Bound the target line ``(a, b, c)`` by ``grow(source, v)``, in place; returns the
-    indices that change, or None.  The new values are computed on those indices only."""
-    ga, gb, gc = _grown(sa, sb, sc, vx, vy, log_beta)
-    if keep_directions:
-        change, parts = _keep_directions(a, b, c, ga, gb, gc)
-    else:
-        change = _changes(a, b, c, ga, gb, gc)
     if not change.any():
         return None
-    idx = np.flatnonzero(change)
-    if keep_directions:
-        a[idx], b[idx], c[idx] = _rebuild(*(p[idx] for p in parts))
-    else:
-        a[idx], b[idx], c[idx] = intersect_abc(a[idx], b[idx], c[idx], ga[idx], gb[idx], gc[idx])
-    return idx
+    l1, l2 = np.maximum(lmax, q1), np.maximum(lmin, q2)
+    np.copyto(T, np.stack([l1 * co * co + l2 * si * si, (l1 - l2) * co * si, l1 * si * si + l2 * co * co]),
+              where=change)
+    return change
 
 
-# the 8 neighbour offsets (di, dj) = (row step, column step) of the source relative to target
+#: keeps ``0 / 0`` out of :func:`_intersect_where` (gap and numerator both zero: ``G = mu T``)
+_TINY = 1e-300
+# the 8 neighbour offsets (di, dj) = (row step, column step) of the source relative to the
+# target, in the order of the sweeps of one pass
 _OFFSETS = ((0, -1), (0, 1), (-1, 0), (1, 0), (-1, -1), (-1, 1), (1, -1), (1, 1))
+
+
+def _schedule(nx: int, ny: int) -> Tuple[Tuple[Tuple[Tuple[int, int], ...], bool], ...]:
+    """The sweeps of one pass in the order of ``_OFFSETS``, as ``(offsets, columns)``: one
+    offset, or two run pipelined, and whether they go through the columns (each step a whole
+    column) or the rows.  The straight offsets have no choice.  A diagonal sweep gives the
+    same result either way (each node is relaxed once, after its source); through the rows
+    the two diagonals from the row below (and the two from the row above), adjacent in the
+    order, run pipelined (see ``_Sweeps``): ``ny`` steps for both, against ``nx - 1`` for each
+    through the columns; a step of two costs about 1.2 steps of one (numpy calls, not the
+    arithmetic, are the cost), hence the rows when ``ny < 1.6 nx``."""
+    head = tuple(((off,), off[1] != 0) for off in _OFFSETS[:4])
+    if ny < 1.6 * nx:
+        return head + ((_OFFSETS[4:6], False), (_OFFSETS[6:8], False))
+    return head + tuple(((off,), True) for off in _OFFSETS[4:])
+
+
+class _Layout:
+    """The grid tensors as lines of one direction: ``lines`` ``(3, n_lines, n + 2)`` (the
+    components stacked; a zero tensor at both ends of every line), with per-offset tables for
+    the offsets that sweep these lines: the source line's step (``-1`` or ``+1``), the shift
+    of each node's source along the line (a diagonal's: the zero tensor beyond the grid's edge
+    then asks nothing, ``grow(0) = 0``, so a line is relaxed whole, without per-offset
+    slices), and ``x_target - x_source`` scaled by ``ln beta`` as :func:`_grown` takes it:
+    ``length`` per target line, ``along_sq`` and ``along_2`` per node of a diagonal's line."""
+
+    def __init__(self, lines: np.ndarray, across: np.ndarray, along: np.ndarray, offsets,
+                 columns: bool, log_beta: float):
+        self.lines = lines
+        n_lines, n = lines.shape[1], lines.shape[2] - 2
+        self.n_lines, self.n = n_lines, n
+        self.offsets = tuple(offsets)
+        self.index = {off: i for i, off in enumerate(offsets)}
+        self.step = tuple(dj if columns else di for di, dj in offsets)
+        self.shift = tuple(di if columns else dj for di, dj in offsets)
+        self.length = np.zeros((len(offsets), n_lines))
+        self.along_sq = np.zeros((len(offsets), 1, n))
+        self.along_2 = np.zeros((len(offsets), 1, n))
+        for i, (step, shift) in enumerate(zip(self.step, self.shift)):
+            k = np.arange(max(0, -step), n_lines - max(0, step))
+            gap = log_beta * (across[k] - across[k + step])
+            p = np.arange(max(0, -shift), n - max(0, shift))
+            v = log_beta * (along[p] - along[p + shift])
+            self.length[i, k] = gap
+            self.along_sq[i, 0, p], self.along_2[i, 0, p] = v * v, 2.0 * v
+        self.across = 0 if columns else 2
+        self.modified = np.zeros(n_lines, np.int64)
 
 
 class _Sweeps:
     """The grid tensors being graded, and the directional sweeps over them.
 
-    Layout: the components are kept twice, as ``rows`` (three ``(ny, nx)`` arrays) and as
-    ``cols`` (their contiguous transposes), so that every sweep reads contiguous lines (a
-    strided column made the column sweeps 2.5x slower than the row sweeps on a 1001 x 1001
-    grid); each update is written to both.
+    Layout: the three components are stacked and kept twice, as rows (``(3, ny, nx + 2)``)
+    and as columns (``(3, nx, ny + 2)``, the transpose), so that every sweep reads contiguous
+    lines (a strided column made the column sweeps 2.5x slower than the row sweeps on a
+    1001 x 1001 grid); each update is written to both (see :class:`_Layout`).
+
+    A diagonal sweep goes through the columns, or through the rows pipelined with the other
+    diagonal from the same row (:meth:`sweep_pair`; :func:`_schedule` chooses).
 
     Skipping: relaxing line ``k`` from the neighbouring line cannot change it again while
     that source line is unchanged, since targets only get finer (the intersection and the
     direction-preserving reduction are monotone, and the change tolerance grows with the
-    target).  Every line relaxation gets a tick of
-    ``clock``; ``modified[layout][line]`` is the last tick that changed a node of the line
-    (an update of a row at columns ``idx`` stamps those columns too, and vice versa) and
-    ``done[offset][line]`` the last tick at which that offset relaxed the line.  A line is
-    relaxed only when its source was modified after that, so a pass that only confirms
-    convergence costs next to nothing."""
+    target).  Every line relaxation (or pipelined pair) gets a tick of ``clock``; ``modified``
+    of a layout's line is the last tick that changed a node of it (an update of a row at
+    columns ``idx`` stamps those columns too, and vice versa) and ``done[offset][line]`` the
+    last tick at which that offset relaxed the line.  A line is relaxed only when its source
+    was modified at that tick or later (a pair's second sweep may change the row the first
+    read in the same batch), so a pass that only confirms convergence costs next to nothing."""
 
-    def __init__(self, A, B, C, xs, ys, log_beta, keep_directions):
-        self.rows = (A, B, C)
-        self.cols = tuple(np.ascontiguousarray(X.T) for X in self.rows)
-        self.xs, self.ys = np.asarray(xs, float), np.asarray(ys, float)
-        self.log_beta = log_beta
-        self.keep_directions = keep_directions
+    def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray, xs, ys, log_beta: float,
+                 keep_directions: bool):
         ny, nx = A.shape
+        xs, ys = np.asarray(xs, float), np.asarray(ys, float)
+        rows = np.zeros((3, ny, nx + 2))
+        rows[:, :, 1:-1] = (A, B, C)
+        cols = np.zeros((3, nx, ny + 2))
+        cols[:, :, 1:-1] = rows[:, :, 1:-1].transpose(0, 2, 1)
+        self.schedule = _schedule(nx, ny)
+        swept = {c: [off for offs, cc in self.schedule if cc == c for off in offs] for c in (False, True)}
+        self.rows = _Layout(rows, ys, xs, swept[False], False, log_beta)
+        self.cols = _Layout(cols, xs, ys, swept[True], True, log_beta)
+        self.reduce = _keep_directions if keep_directions else _intersect_where
         self.clock = 0
-        self.modified = {"rows": np.zeros(ny, np.int64), "cols": np.zeros(nx, np.int64)}
-        self.done = {(di, dj): np.full(nx if dj else ny, -1, np.int64) for di, dj in _OFFSETS}
+        self.done = {off: np.full((self.cols if c else self.rows).n_lines, -1, np.int64)
+                     for offs, c in self.schedule for off in offs}
 
-    def sweep(self, di, dj) -> int:
-        """One sweep propagating from the neighbour at offset (di, dj); returns the number of
-        lines updated.  Sweeps go along columns when ``dj != 0`` (each step a whole column),
-        along rows otherwise, in the direction away from the source."""
-        if dj != 0:   # lines are columns; along them, the source is shifted by di
-            lines, other, mine, cross, step, shift = self.cols, self.rows, "cols", "rows", dj, di
-        else:
-            lines, other, mine, cross, step, shift = self.rows, self.cols, "rows", "cols", di, 0
-        modified, crossed, done = self.modified[mine], self.modified[cross], self.done[(di, dj)]
-        n_lines, n = lines[0].shape
-        tgt = slice(max(0, -shift), n - max(0, shift))
-        src = slice(max(0, shift), n - max(0, -shift))
-        # x_i - x_j: across the lines one spacing per line pair, along them one per node
-        across = self.xs if dj != 0 else self.ys
-        along = self.ys[tgt] - self.ys[src] if shift else 0.0
-        order = range(1, n_lines) if step < 0 else range(n_lines - 2, -1, -1)
+    def tensors(self) -> Abc:
+        """The components ``(A, B, C)`` of the grid tensors, ``(ny, nx)`` each (contiguous
+        copies: the log and the interpolation afterwards run on them)."""
+        return tuple(np.ascontiguousarray(X) for X in self.rows.lines[:, :, 1:-1])
+
+    def sweep_pass(self) -> int:
+        """One pass: the sweeps from all 8 neighbours; returns the number of line relaxations
+        that changed something (0: converged)."""
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            return sum(self.sweep(offs[0], columns) if len(offs) == 1 else self.sweep_pair(*offs)
+                       for offs, columns in self.schedule)
+
+    def sweep(self, off: Tuple[int, int], columns: bool) -> int:
+        """The sweep propagating from the neighbour at ``off``, through the columns or the
+        rows, in the direction away from the source; returns the number of lines changed."""
+        mine = self.cols if columns else self.rows
+        i, done = mine.index[off], self.done[off]
+        step = mine.step[i]
         changed = 0
-        for k in order:
-            if modified[k + step] < done[k]:
+        for k in (range(1, mine.n_lines) if step < 0 else range(mine.n_lines - 2, -1, -1)):
+            if mine.modified[k + step] >= done[k]:
+                changed += self._relax(mine, i, k)
+        return changed
+
+    def sweep_pair(self, first: Tuple[int, int], second: Tuple[int, int]) -> int:
+        """The diagonal sweeps from ``first`` and ``second`` (from the same neighbouring row)
+        through the rows, pipelined: ``second`` one row behind ``first``, i.e. on the row
+        ``first`` reads, both rows relaxed in one batch on a view of the two.  The sources are
+        copied before the batch writes, so ``first`` reads that row as ``second`` left it in
+        the previous step, as it would with the sweeps run one after the other; returns the
+        number of rows changed."""
+        mine = self.rows
+        i0, i1 = mine.index[first], mine.index[second]
+        step, n, n_lines = mine.step[i0], mine.n, mine.n_lines
+        # rows of the batch view: [second's, first's] upwards, [first's, second's] downwards
+        order = (i1, i0) if step < 0 else (i0, i1)
+        at0, at1 = order.index(i0), order.index(i1)
+        along_sq, along_2 = mine.along_sq[list(order), 0], mine.along_2[list(order), 0]
+        sources, length = np.empty((3, 2, n)), np.empty((2, 1))
+        lines, done0, done1 = mine.lines, self.done[first], self.done[second]
+        sh0, sh1 = mine.shift[i0], mine.shift[i1]
+        changed = 0
+        for s_ in range(n_lines):
+            k0 = 1 + s_ if step < 0 else n_lines - 2 - s_
+            k1 = k0 + step                       # second's target: the row first reads
+            ok0, ok1 = 0 <= k0 < n_lines and 0 <= k0 + step < n_lines, s_ > 0
+            need0 = ok0 and mine.modified[k0 + step] >= done0[k0]
+            need1 = ok1 and mine.modified[k1 + step] >= done1[k1]
+            if not (need0 or need1):
+                continue
+            if not (ok0 and ok1):   # the pipeline's ends: one row
+                changed += self._relax(mine, i0, k0) if ok0 else self._relax(mine, i1, k1)
                 continue
             self.clock += 1
-            done[k] = self.clock
-            gap = across[k] - across[k + step]
-            vx, vy = (gap, along) if dj != 0 else (0.0, gap)
-            idx = _relax(*(X[k, tgt] for X in lines), *(X[k + step, src] for X in lines),
-                         vx, vy, self.log_beta, self.keep_directions)
-            if idx is None:
-                continue
-            changed += 1
-            modified[k] = crossed[idx + tgt.start] = self.clock
-            for X, Y in zip(lines, other):
-                Y[tgt, k] = X[k, tgt]
+            done0[k0] = done1[k1] = self.clock
+            lo = min(k0, k1)
+            T = lines[:, lo:lo + 2, 1:n + 1]
+            sources[:, at0] = lines[:, k0 + step, 1 + sh0:n + 1 + sh0]
+            sources[:, at1] = lines[:, k1 + step, 1 + sh1:n + 1 + sh1]
+            length[at0, 0], length[at1, 0] = mine.length[i0, k0], mine.length[i1, k1]
+            change = self.reduce(T, _grown(sources, length, mine.across, along_sq, along_2))
+            if change is not None:
+                for h, k in ((at0, k0), (at1, k1)):
+                    if change[h].any():
+                        changed += 1
+                        self._changed(mine, k, T[:, h], change[h])
         return changed
+
+    def _relax(self, mine: _Layout, i: int, k: int) -> int:
+        """Relax line ``k`` of ``mine`` from its source for the offset of index ``i``, in place
+        (through views); returns 1 if it changed, else 0."""
+        self.clock += 1
+        self.done[mine.offsets[i]][k] = self.clock
+        n, j, shift = mine.n, k + mine.step[i], mine.shift[i]
+        T = mine.lines[:, k:k + 1, 1:n + 1]
+        S = mine.lines[:, j:j + 1, 1 + shift:n + 1 + shift]
+        along = (mine.along_sq[i], mine.along_2[i]) if shift else ()
+        change = self.reduce(T, _grown(S, mine.length[i, k], mine.across, *along))
+        if change is None:
+            return 0
+        self._changed(mine, k, T[:, 0], change[0])
+        return 1
+
+    def _changed(self, mine: _Layout, k: int, line: np.ndarray, change: np.ndarray) -> None:
+        """Line ``k`` of ``mine`` changed at the nodes ``change`` (its new tensors ``line``,
+        ``(3, n)``): copy it to the other layout and stamp both."""
+        other = self.rows if mine is self.cols else self.cols
+        other.lines[:, :, k + 1] = line
+        mine.modified[k] = other.modified[change] = self.clock
 
 
 def _turning(a: np.ndarray, b: np.ndarray, c: np.ndarray, axis: int) -> np.ndarray:
@@ -290,11 +472,13 @@ def _axis_spacings(M: np.ndarray, side: int) -> Tuple[np.ndarray, np.ndarray]:
 
 class Graded(Metric):
     """See :func:`graded`.  Attributes: ``xs``, ``ys`` (the grid lines), ``shape`` (ny, nx)
-    of the grid, ``passes`` run, ``coarsened`` (the factor by which ``max_nodes`` widened the
+    of the grid, ``passes`` run, ``converged`` (the last pass changed no node, so the bound
+    of the module docstring holds on every grid edge; False when ``max_passes`` stopped the
+    sweeps first, and then ``describe()`` says so), ``coarsened`` (the factor by which ``max_nodes`` widened the
     lines; 1 when it did not), ``seconds`` spent, ``h_min``/``h_max`` of the graded grid."""
 
     def __init__(self, metric: MetricFn, beta: float, bounds: Bounds,
-                 max_nodes: int = 1_000_000, max_passes: int = 10, keep_directions: bool = False):
+                 max_nodes: int = 1_000_000, max_passes: int = MAX_PASSES, keep_directions: bool = False):
         beta = float(beta)
         if not (np.isfinite(beta) and beta >= 1.0):
             raise MetricError(f"graded: beta must be >= 1, got {beta}")
@@ -319,12 +503,14 @@ class Graded(Metric):
         ny, nx = self.shape = (len(self.ys), len(self.xs))
         A, B, C = (v.reshape(ny, nx).copy() for v in split(check_metric(self.raw(nodes), nodes)))
         sweeps = _Sweeps(A, B, C, self.xs, self.ys, log_beta, self.keep_directions)
-        self.passes = 0
-        for _ in range(max_passes):
+        self.passes, self.converged = 0, False
+        while self.passes < max_passes and not self.converged:
             self.passes += 1
-            if not sum(sweeps.sweep(di, dj) for di, dj in _OFFSETS):
-                break
-        self._log = la, lb, lc = spectral_abc(A, B, C, np.log)
+            self.converged = not sweeps.sweep_pass()
+        la, lb, lc = spectral_abc(*sweeps.tensors(), np.log)
+        # log M at the nodes, flat (row i, column j at i * nx + j): _eval gathers the cell
+        # corners by one flat index, not by (i, j) pairs (1.5-2x faster)
+        self._log = la.ravel(), lb.ravel(), lc.ravel()
         # the eigenvalues of log M are the logs of M's (cheaper than eig_abc on the grid)
         mid, rad = 0.5 * (la + lc), np.hypot(0.5 * (la - lc), lb)
         self.h_min = float(np.exp(-0.5 * (mid + rad).max()))
@@ -335,7 +521,7 @@ class Graded(Metric):
 
     def grid_tensors(self) -> np.ndarray:
         """The graded tensors at the grid nodes, shape ``(ny, nx, 2, 2)``."""
-        return join(*spectral_abc(*self._log, np.exp))
+        return join(*spectral_abc(*(L.reshape(self.shape) for L in self._log), np.exp))
 
     def _eval(self, pts: np.ndarray) -> np.ndarray:
         xs, ys = self.xs, self.ys
@@ -346,24 +532,28 @@ class Graded(Metric):
         u = (x - xs[j]) / (xs[j + 1] - xs[j])
         v = (y - ys[i]) / (ys[i + 1] - ys[i])
         w00, w01, w10, w11 = (1 - u) * (1 - v), u * (1 - v), (1 - u) * v, u * v
-        comps = [L[i, j] * w00 + L[i, j + 1] * w01 + L[i + 1, j] * w10 + L[i + 1, j + 1] * w11
+        c00 = i * len(xs) + j
+        c01, c10 = c00 + 1, c00 + len(xs)
+        c11 = c10 + 1
+        comps = [L.take(c00) * w00 + L.take(c01) * w01 + L.take(c10) * w10 + L.take(c11) * w11
                  for L in self._log]
-        ga, gb, gc = spectral_abc(*comps, np.exp)
-        return join(ga, gb, gc)
+        return join(*spectral_abc(*comps, np.exp))
 
     def describe(self) -> str:
         ny, nx = self.shape
-        return f"graded(beta={self.beta:g}, grid {nx}x{ny}, {self.passes} passes) of {self.raw.describe()}"
+        state = "" if self.converged else ", not converged"
+        return f"graded(beta={self.beta:g}, grid {nx}x{ny}, {self.passes} passes{state}) of {self.raw.describe()}"
 
 
 def graded(metric: MetricFn, beta: float, bounds: Bounds, max_nodes: int = 1_000_000,
-           max_passes: int = 10, keep_directions: bool = False) -> Graded:
+           max_passes: int = MAX_PASSES, keep_directions: bool = False) -> Graded:
     """``metric`` with its gradation bounded: sizes grow by at most ``1 + ln(beta)`` per unit
     of metric length (rate ``ln beta``; see the module docstring), on ``bounds`` =
     ``(xmin, ymin, xmax, ymax)`` or an object with ``.bbox`` (e.g. a Domain).
 
     ``beta`` >= 1 (1.3 in MMG and anisomesh's default, `anisomesh.defaults.DEFAULT_GRADATION`); ``max_nodes`` caps the
-    background grid, ``max_passes`` the sweeps.  Never coarser than ``metric`` at the grid nodes.
+    background grid, ``max_passes`` the sweep passes (the result's ``converged`` tells whether
+    they finished).  Never coarser than ``metric`` at the grid nodes.
     ``keep_directions`` switches from the full intersection to the direction-preserving
     reduction (see the module docstring): less refinement where the metric turns, but the
     growth bound then holds only along the principal directions.
