@@ -5,8 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from anisomesh.geometry import Segment
-from anisomesh.voronoi.curve_edges import CURVE_SAMPLES, CurveEdge, CurveEdgeRegistry, key
+from anisomesh.geometry import CircularArc, Segment, ops
+from anisomesh.voronoi.curve_edges import CURVE_SAMPLES, CurveEdge, CurveEdgeRegistry, equidistant_newton, key
+from anisomesh.voronoi.predicates import dist2
 
 
 def _registry(apexes=()):
@@ -131,3 +132,41 @@ def test_split_point_of_an_arc_edge_is_on_the_exact_curve_and_equidistant():
     assert np.hypot(*(z - arc.center)) == pytest.approx(3.0, rel=1e-15, abs=1e-14)
     d = [float((z - P[i]) @ M[i] @ (z - P[i])) for i in (0, 1)]
     assert d[0] == pytest.approx(d[1], rel=1e-9)
+
+
+class _Counted:
+    """A curve that counts its ``point`` calls."""
+
+    def __init__(self, curve):
+        self.curve, self.calls = curve, 0
+        self.t0, self.t1 = curve.t0, curve.t1
+
+    def point(self, t):
+        self.calls += 1
+        return self.curve.point(t)
+
+    def derivative(self, t):
+        return self.curve.derivative(t)
+
+
+@pytest.mark.parametrize("curve", [Segment((0.3, -0.2), (2.1, 0.7)), CircularArc((0.1, 0.2), 1.3, -0.4, 2.9)],
+                         ids=["segment", "arc"])
+def test_equidistant_newton_finds_the_root_in_a_few_steps(curve):
+    """2000 short edges with different end metrics: d_a = d_b at each point (the root that
+    brentq finds on the exact curve), in a few evaluation rounds (the 60 rounds of the
+    bisection it replaces, or of a Newton step hopping between two bracket ends, fail)."""
+    rng = np.random.default_rng(3)
+    ts = np.sort(rng.uniform(curve.t0, curve.t1, 2001))
+    ta, tb = ts[:-1], ts[1:]
+    pa, pb = curve.point(ta), curve.point(tb)
+    L = rng.uniform(0.5, 2.0, (len(ta), 2, 2))
+    Ma = np.einsum("nij,nkj->nik", L, L) + 50.0 * np.eye(2)
+    Mb = Ma * rng.uniform(0.5, 2.0, len(ta))[:, None, None]
+    counted = _Counted(curve)
+    z = equidistant_newton(counted, ta, tb, pa, Ma, pb, Mb)
+    assert counted.calls <= 16
+    da, db = dist2(z, pa, Ma), dist2(z, pb, Mb)
+    assert np.allclose(da, db, rtol=1e-6, atol=0)      # short edges: d^2 from differences of ~1
+    for k in (0, 777, 1999):
+        t = ops.equidistant_parameter(curve, ta[k], tb[k], pa[k], Ma[k], pb[k], Mb[k])
+        assert np.allclose(z[k], curve.point(t), rtol=0, atol=1e-13)
