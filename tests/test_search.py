@@ -36,6 +36,22 @@ def test_pairs_within_finds_exactly_the_close_pairs(ratio):
     assert got == _brute(q, r2, P, M)
 
 
+@pytest.mark.parametrize("spread", [1.0, 30.0])
+def test_one_bucket_whose_reach_holds_every_query_or_not(spread):
+    """A constant 10:1 metric makes one bucket: queries all within its reach skip the query
+    grid, queries spread far beyond it take it; both give brute force's pairs."""
+    rng = np.random.default_rng(7)
+    P = rng.random((800, 2))
+    M = np.tile(_rotating_metrics(np.array([[0.2, 0.3]]), 10.0), (len(P), 1, 1))
+    q = 0.5 + (rng.random((600, 2)) - 0.5) * spread
+    r2 = rng.uniform(0.0, 3.0, len(q))
+    index = SiteIndex(P, M)
+    assert len(index.buckets) == 1 and not index.small_buckets
+    qi, w = index.pairs_within(q, r2)
+    got = set(zip(qi.tolist(), w.tolist()))
+    assert len(got) == len(qi) and got == _brute(q, r2, P, M) and got
+
+
 def test_pairs_within_radii_spread_over_decades():
     """Queries whose radii span a factor 1000 (searched in radius classes) give the same
     pairs as brute force, zero radii included."""

@@ -69,8 +69,11 @@ def encroached_edges(tri: DualTriangulation, edges: CurveEdgeRegistry, index: Si
     grow = np.maximum(root_eigenvalues(M[a])[0], root_eigenvalues(M[b])[0]) * delta
     qi, w = index.pairs_within(z.reshape(-1, 2), ((own + grow[:, None]) ** 2).ravel(),
                                pad=np.repeat(delta, len(u)))
-    edge = qi // len(u)
-    pair = np.unique(np.column_stack([edge, w]), axis=0).reshape(-1, 2)
+    # distinct (edge, site) pairs in lexicographic order, by one integer key per pair (a
+    # row-wise unique sorts structured rows, several times slower)
+    span = int(w.max()) + 1 if len(w) else 1
+    flat = np.unique((qi // len(u)) * span + w)
+    pair = np.column_stack([flat // span, flat % span])
     pair = pair[(pair[:, 1] != a[pair[:, 0]]) & (pair[:, 1] != b[pair[:, 0]])]
     hit = np.zeros(len(es), dtype=bool)
     if len(pair):

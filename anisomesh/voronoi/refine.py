@@ -346,9 +346,6 @@ class Refiner:
         self.stats["curve_splits"] += 1
         return Outcome.DONE
 
-    def _edge_present(self, e: CurveEdge) -> bool:
-        return bool(self.tri.triangles_of_edge(e.a, e.b))
-
     def violator_point(self, t: int) -> np.ndarray:
         """The point to insert for bad triangle t: where one of its arcs leaves its wedge,
         else its Voronoi vertex (the centroid if it has none)."""
@@ -464,11 +461,13 @@ class Refiner:
         tri = self.tri
         for _ in range(200):
             self.flip_pass()
-            missing = [k for k, e in self.edges.items() if not self._edge_present(e)]
-            for _, e in self.edges.items():
-                if self._edge_present(e):
-                    for t in tri.triangles_of_edge(e.a, e.b):
-                        tri.C[t, tri.edge_index(t, e.a, e.b)] = True
+            missing = []
+            for k, e in self.edges.items():
+                found = tri.triangles_of_edge(e.a, e.b)     # one search per edge
+                if not found:
+                    missing.append(k)
+                for t in found:
+                    tri.C[t, tri.edge_index(t, e.a, e.b)] = True
             if not missing:
                 return
             self.split_edges(missing)

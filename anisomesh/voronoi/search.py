@@ -223,7 +223,7 @@ class SiteIndex:
         site that is closer than ``sqrt(r2)`` to some point within ``pad`` of the query is
         missed (a few more pairs come back).  Each bucket gathers the queries of its
         neighbourhood from a grid of the queries, so its cost follows its neighbourhood, not
-        the whole query set.
+        the whole query set.  The pairs come in no particular order.
         """
         out_q, out_w = [], []
         r2 = np.maximum(np.asarray(r2, dtype=float), 0.0)
@@ -236,13 +236,21 @@ class SiteIndex:
             self._small_pairs(q, r2, pad, out_q, out_w)
         else:
             buckets = self.buckets + self.small_buckets
-        grid = _QueryGrid(q)
+        grid: Optional[_QueryGrid] = None
+        q_lo, q_hi = q.min(axis=0), q.max(axis=0)
         r_max, all_r2 = float(np.sqrt(r2.max())), r2
         for ids, FB, c, tree, lo, hi, stretch, root_lmax in buckets:
             if pad is not None:
                 r2 = (np.sqrt(all_r2) + root_lmax * pad) ** 2
                 r_max = float(np.sqrt(r2.max()))
-            near = grid.in_rect(lo - r_max * stretch, hi + r_max * stretch)
+            box_lo, box_hi = lo - r_max * stretch, hi + r_max * stretch
+            if (box_lo <= q_lo).all() and (box_hi >= q_hi).all():
+                # the bucket's reach holds every query (one bucket of a constant metric):
+                # no grid to build (it was a fifth of the time of such a call)
+                near = np.arange(len(q))
+            else:
+                grid = grid if grid is not None else _QueryGrid(q)
+                near = grid.in_rect(box_lo, box_hi)
             if not len(near):
                 continue
             reach = np.sqrt(r2[near]) * stretch
