@@ -48,7 +48,7 @@ import numpy as np
 
 from ..metric.tensors import deformation, sqrt_abc
 from .flips import flip_rounds
-from .search import SiteIndex
+from .search import SiteIndex, Targets
 from .seeding import region_of
 from .triangulation import DualTriangulation, half_edge_twins, orient_rows
 
@@ -162,6 +162,7 @@ class SeedOptimiser:
         #: a seed closer (in its own metric) to such a point would encroach that curve edge
         self.guarded = guarded if guarded is not None else (np.zeros((0, 2)), np.zeros(0))
         self._fixed_index: Optional[SiteIndex] = None
+        self._targets: Optional[Targets] = None
         self.stats: Dict[str, int] = {"relocated": 0, "split": 0, "collapsed": 0, "flips": 0, "cycles": 0,
                                       "settle_cycles": 0}
 
@@ -232,17 +233,17 @@ class SeedOptimiser:
         fixed = np.flatnonzero(s.kind == FIXED)      # fixed sites never move: index them once
         if self._fixed_index is None and len(fixed):
             self._fixed_index = SiteIndex(s.P[fixed], s.M[fixed])
-        z, own2 = self.guarded
         ids = test[good]
         if len(ids) and len(fixed):
             # clear of the fixed sites in either metric, and off every curve edge's guard
             r2 = CLEARANCE * CLEARANCE
             near, _ = self._fixed_index.pairs_within(Z[ids], np.full(len(ids), r2))
-            index = SiteIndex(Z[ids], MZ[ids])
-            _, reach = index.pairs_within(s.P[fixed], np.full(len(fixed), r2))
-            _, hit = index.pairs_within(z, own2) if len(z) else (None, np.zeros(0, dtype=np.int64))
-            keep = np.ones(len(ids), dtype=bool)
-            keep[near] = keep[reach] = keep[hit] = False
+            if self._targets is None:
+                z, own2 = self.guarded
+                self._targets = Targets(np.vstack([s.P[fixed], z]),
+                                         np.concatenate([np.full(len(fixed), r2), own2]))
+            keep = ~self._targets.reached(Z[ids], MZ[ids])
+            keep[near] = False
             good[good] = keep
         ok[test] = good
         return ok

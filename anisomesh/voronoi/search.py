@@ -50,6 +50,9 @@ WIDE_RADIUS = 4.0
 #: queries, a bucket visit a fixed overhead; shock_fine's 100k-query batches against 30 small
 #: buckets took 0.2 s grouped, the shock example's 4k against 80 a third of it bucket by bucket)
 QUERIES_PER_SMALL_BUCKET = 2000
+#: sites whose sizes differ by at most this factor are tested against :class:`Targets` by
+#: Euclidean balls
+EUCLIDEAN_STRETCH = 32.0
 
 
 def _labels(key: np.ndarray) -> np.ndarray:
@@ -392,3 +395,43 @@ class SiteIndex:
         mine = (owners[qi] == w[:, None]).any(axis=1)
         hit[qi[~mine]] = True
         return hit
+
+
+class Targets:
+    """Fixed points ``X`` with squared radii ``r2`` that new sites must not reach: a site at
+    z (tensor Mz) reaches x when ``d_z(x)^2 < r2[x]``, in the site's own metric (the curve
+    sites and the guard samples of the curve edges, for the seeds of :mod:`.seeding` and
+    :mod:`.optimise`).
+
+    The points are fixed and the sites come and go, so one Euclidean k-d tree of the points
+    serves every batch of sites: a site's candidates lie within ``sqrt(max r2 / lmin(Mz))``
+    of it, then the exact test, the one :meth:`SiteIndex.pairs_within` makes.  That ball is
+    looser than the metric ellipse by the site's anisotropy, so sites stretched beyond
+    :data:`EUCLIDEAN_STRETCH` go through a :class:`SiteIndex` of their own instead (built
+    per batch, as for every site before: 40% of the seed optimisation on the shock example).
+    """
+
+    def __init__(self, X: np.ndarray, r2: np.ndarray):
+        self.X, self.r2 = X, r2
+        self.tree = cKDTree(X)
+        self.r2_max = float(r2.max()) if len(r2) else 0.0
+
+    def reached(self, Z: np.ndarray, MZ: np.ndarray) -> np.ndarray:
+        """Mask of the sites ``Z`` (tensors ``MZ``) that reach some point."""
+        out = np.zeros(len(Z), dtype=bool)
+        if not len(Z) or not self.r2_max > 0.0:
+            return out
+        lmax, lmin, _ = eig_abc(MZ[:, 0, 0], 0.5 * (MZ[:, 0, 1] + MZ[:, 1, 0]), MZ[:, 1, 1])
+        round_ = lmax <= EUCLIDEAN_STRETCH ** 2 * lmin
+        ids = np.flatnonzero(round_)
+        if len(ids):
+            extent = float(np.abs(Z).max()) + float(np.abs(self.X).max())
+            radius = np.sqrt(self.r2_max / lmin[ids]) * (1 + 1e-9) + 64.0 * EPS * extent
+            zi, x = _flatten(self.tree.query_ball_point(Z[ids], radius, return_sorted=False))
+            zi = ids[zi]
+            out[zi[dist2(self.X[x], Z[zi], MZ[zi]) < self.r2[x]]] = True
+        ids = np.flatnonzero(~round_)
+        if len(ids):
+            _, hit = SiteIndex(Z[ids], MZ[ids]).pairs_within(self.X, self.r2)
+            out[ids[hit]] = True
+        return out
