@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from anisomesh.voronoi.predicates import dist2
-from anisomesh.voronoi.search import EUCLIDEAN_STRETCH, SiteIndex, Targets
+from anisomesh.voronoi.search import CLASS_TREE_SITES, SiteIndex, Targets
 
 
 def _rotating_metrics(P: np.ndarray, ratio: float) -> np.ndarray:
@@ -182,21 +182,22 @@ def test_padded_pairs_include_every_site_close_to_a_point_near_the_query():
     assert (np.sqrt(d2) < bound * (1 + 1e-9)).all()
 
 
-@pytest.mark.parametrize("ratio", [1.0, 10.0])
-def test_targets_reached_as_brute_force_finds(ratio):
-    """Sites reaching fixed points (in the sites' metrics, radii per point): Euclidean balls
-    for the sites of anisotropy ``ratio``, a SiteIndex for the others, stretched beyond
-    EUCLIDEAN_STRETCH."""
+def test_targets_reached_as_brute_force_finds():
+    """Sites reaching fixed points (in the sites' metrics, radii per point): round sites and
+    those of small tensor classes by Euclidean balls, the 40:1 class of 200 sites in its own
+    coordinates; asked again in another order, the kept class tree gives the same."""
     rng = np.random.default_rng(11)
     X = rng.random((900, 2))
     r2 = rng.uniform(0.0, 1.0, len(X))
-    Z = rng.random((400, 2)) * 1.2 - 0.1
-    odd = np.arange(len(Z)) % 2 == 1
-    MZ = np.where(odd[:, None, None], _rotating_metrics(Z, 2.0 * EUCLIDEAN_STRETCH), _rotating_metrics(Z, ratio))
-    MZ *= rng.uniform(0.2, 1.0, len(Z))[:, None, None]
+    Z = rng.random((600, 2)) * 1.2 - 0.1
+    kind = np.arange(len(Z)) % 3
+    MZ = np.where((kind == 0)[:, None, None], _rotating_metrics(Z, 1.0), _rotating_metrics(Z, 12.0))
+    MZ[kind == 2] = _rotating_metrics(np.array([[0.3, 0.5]]), 40.0)[0]
     d = dist2(X[:, None, :], Z[None, :, :], MZ[None, :, :, :])
     want = (d < r2[:, None]).any(axis=0)
-    got = Targets(X, r2).reached(Z, MZ)
-    assert got.tolist() == want.tolist()
-    for kind in (odd, ~odd):
-        assert 0 < want[kind].sum() < kind.sum()
+    targets = Targets(X, r2)
+    assert targets.reached(Z, MZ).tolist() == want.tolist()
+    assert len(targets._trees) == 1 and CLASS_TREE_SITES <= 200
+    assert targets.reached(Z[::-1], MZ[::-1]).tolist() == want[::-1].tolist()
+    for k in range(3):
+        assert 0 < want[kind == k].sum() < (kind == k).sum()

@@ -50,9 +50,11 @@ WIDE_RADIUS = 4.0
 #: queries, a bucket visit a fixed overhead; shock_fine's 100k-query batches against 30 small
 #: buckets took 0.2 s grouped, the shock example's 4k against 80 a third of it bucket by bucket)
 QUERIES_PER_SMALL_BUCKET = 2000
-#: sites whose sizes differ by at most this factor are tested against :class:`Targets` by
-#: Euclidean balls
-EUCLIDEAN_STRETCH = 32.0
+#: :class:`Targets` tests the sites whose sizes differ by at most this factor, and those of
+#: tensor classes of fewer than ``CLASS_TREE_SITES`` sites, by Euclidean balls (looser than
+#: the metric by the stretch); the others in the coordinates of their class
+ROUND_STRETCH = 2.0
+CLASS_TREE_SITES = 64
 
 
 def _labels(key: np.ndarray) -> np.ndarray:
@@ -403,35 +405,73 @@ class Targets:
     sites and the guard samples of the curve edges, for the seeds of :mod:`.seeding` and
     :mod:`.optimise`).
 
-    The points are fixed and the sites come and go, so one Euclidean k-d tree of the points
-    serves every batch of sites: a site's candidates lie within ``sqrt(max r2 / lmin(Mz))``
-    of it, then the exact test, the one :meth:`SiteIndex.pairs_within` makes.  That ball is
-    looser than the metric ellipse by the site's anisotropy, so sites stretched beyond
-    :data:`EUCLIDEAN_STRETCH` go through a :class:`SiteIndex` of their own instead (built
-    per batch, as for every site before: 40% of the seed optimisation on the shock example).
+    The points are fixed and the sites come in batches (each relocation of the seed
+    optimisation), so the k-d trees are of the points and kept: one Euclidean tree for the
+    sites stretched at most :data:`ROUND_STRETCH` and those of small tensor classes (a ball
+    of radius ``sqrt(max r2 / lmin(Mz))``), one per tensor class of the others (the classes
+    of :class:`SiteIndex`, the points mapped by the class's cell-centre tensor ``F``; the
+    ball ``|F (x - z)|^2 < max r2 / c_z``, ``c_z`` the smallest eigenvalue of
+    ``F^-1 Mz F^-1``), then the exact test, the one :meth:`SiteIndex.pairs_within` makes.
+    Building a SiteIndex of every batch instead was 40% of the seed optimisation on the shock
+    example.
     """
 
     def __init__(self, X: np.ndarray, r2: np.ndarray):
         self.X, self.r2 = X, r2
-        self.tree = cKDTree(X)
         self.r2_max = float(r2.max()) if len(r2) else 0.0
+        self._extent = float(np.abs(X).max()) if len(X) else 0.0
+        #: tensor class key -> (F, F^-1, k-d tree of F-mapped points, their extent)
+        self._trees: dict = {}
+        self._round: Optional[cKDTree] = None
 
     def reached(self, Z: np.ndarray, MZ: np.ndarray) -> np.ndarray:
         """Mask of the sites ``Z`` (tensors ``MZ``) that reach some point."""
         out = np.zeros(len(Z), dtype=bool)
         if not len(Z) or not self.r2_max > 0.0:
             return out
-        lmax, lmin, _ = eig_abc(MZ[:, 0, 0], 0.5 * (MZ[:, 0, 1] + MZ[:, 1, 0]), MZ[:, 1, 1])
-        round_ = lmax <= EUCLIDEAN_STRETCH ** 2 * lmin
-        ids = np.flatnonzero(round_)
+        a, b, c = MZ[:, 0, 0], 0.5 * (MZ[:, 0, 1] + MZ[:, 1, 0]), MZ[:, 1, 1]
+        lmax, lmin, _ = eig_abc(a, b, c)
+        euclidean = lmax <= ROUND_STRETCH ** 2 * lmin
+        key = np.floor(np.stack(spectral_abc(a, b, c, np.log), axis=1) / LOG_STEP).astype(np.int64)
+        cls = _labels(key)
+        count = np.bincount(cls[~euclidean], minlength=int(cls.max()) + 1)
+        euclidean |= count[cls] < CLASS_TREE_SITES
+        ids = np.flatnonzero(euclidean)
         if len(ids):
-            extent = float(np.abs(Z).max()) + float(np.abs(self.X).max())
+            if self._round is None:
+                self._round = cKDTree(self.X)
+            extent = float(np.abs(Z[ids]).max()) + self._extent
             radius = np.sqrt(self.r2_max / lmin[ids]) * (1 + 1e-9) + 64.0 * EPS * extent
-            zi, x = _flatten(self.tree.query_ball_point(Z[ids], radius, return_sorted=False))
-            zi = ids[zi]
-            out[zi[dist2(self.X[x], Z[zi], MZ[zi]) < self.r2[x]]] = True
-        ids = np.flatnonzero(~round_)
-        if len(ids):
-            _, hit = SiteIndex(Z[ids], MZ[ids]).pairs_within(self.X, self.r2)
-            out[ids[hit]] = True
+            self._exact(ids, self._round.query_ball_point(Z[ids], radius, return_sorted=False), Z, MZ, out)
+        for k in np.flatnonzero(count >= CLASS_TREE_SITES):
+            sel = np.flatnonzero(cls == k)
+            F, Finv, tree, extent = self._class_tree(tuple(key[sel[0]].tolist()))
+            # c_z: the smallest eigenvalue of F^-1 Mz F^-1, shrunk for its rounding
+            f0, f1, f2 = Finv[0, 0], Finv[0, 1], Finv[1, 1]
+            sa, sb, sc = a[sel], b[sel], c[sel]
+            r0, r1, q0, q1 = f0 * sa + f1 * sb, f0 * sb + f1 * sc, f1 * sa + f2 * sb, f1 * sb + f2 * sc
+            hi_, cz, _ = eig_abc(r0 * f0 + r1 * f1, r0 * f1 + r1 * f2, q0 * f1 + q1 * f2)
+            cz = cz * np.maximum(0.5, 1.0 - 64.0 * EPS * hi_ / cz)
+            Q = Z[sel] @ F.T
+            radius = np.sqrt(self.r2_max / cz) * (1 + 1e-9) + 64.0 * EPS * (float(np.abs(Q).max()) + extent)
+            self._exact(sel, tree.query_ball_point(Q, radius, return_sorted=False), Z, MZ, out)
         return out
+
+    def _class_tree(self, key: tuple) -> Tuple[np.ndarray, np.ndarray, cKDTree, float]:
+        """``F``, ``F^-1``, the k-d tree of the points mapped by ``F`` and their extent, for
+        the tensor class ``key`` (its cell-centre tensor, so the same for every batch)."""
+        if key not in self._trees:
+            la, lb, lc = ((np.asarray(key, dtype=float) + 0.5) * LOG_STEP)[:, None]
+            F = np.array(spectral_abc(la, lb, lc, lambda w: np.exp(0.5 * w)))[:, 0]
+            Fi = np.array(spectral_abc(la, lb, lc, lambda w: np.exp(-0.5 * w)))[:, 0]
+            F, Fi = np.array([[F[0], F[1]], [F[1], F[2]]]), np.array([[Fi[0], Fi[1]], [Fi[1], Fi[2]]])
+            Q = self.X @ F.T
+            self._trees[key] = (F, Fi, cKDTree(Q), float(np.abs(Q).max()))
+        return self._trees[key]
+
+    def _exact(self, ids: np.ndarray, hits, Z: np.ndarray, MZ: np.ndarray, out: np.ndarray) -> None:
+        """Set ``out`` for the sites ``ids`` whose candidate points ``hits`` (a ball query's
+        lists) include one they reach."""
+        zi, x = _flatten(hits)
+        zi = ids[zi]
+        out[zi[dist2(self.X[x], Z[zi], MZ[zi]) < self.r2[x]]] = True
