@@ -254,6 +254,32 @@ def test_split_by_metric_length():
     np.testing.assert_array_equal(short, [0.0, 1.0])
 
 
+def test_split_pieces_at_once_as_one_by_one():
+    """Pieces of three curves (a varying metric, a kink of the metric on one) split together
+    give each piece's parameters bit for bit as split alone: evaluations are shared, every
+    sum is a piece's own."""
+    b = Bezier([(0, 0), (0.4, 1), (0.7, -0.5), (1, 0.2)])
+    arc = CircularArc((0.3, 0.1), 0.8, 0.2, 2.6)
+    seg = Segment((0.0, -0.3), (1.2, 0.9))
+
+    def kinked(xy):
+        h = 0.02 + 0.3 * np.abs(xy[:, 0] - 0.45)
+        out = np.zeros((len(xy), 2, 2))
+        out[:, 0, 0], out[:, 1, 1] = 1 / h ** 2, 4.0
+        return out
+
+    pieces = [(b, 0.0, 0.4), (arc, 0.2, 1.9), (b, 0.4, 1.0), (seg, 0.0, 1.0), (arc, 1.9, 2.6)]
+    together = ops.split_pieces_by_metric_length(pieces, kinked, target=1.3)
+    for (curve, ta, tb), t in zip(pieces, together):
+        alone = ops.split_by_metric_length(curve, kinked, ta, tb, target=1.3)
+        assert t.tobytes() == alone.tobytes() and t[0] == ta and t[-1] == tb
+        lengths = [ops.metric_length(curve, kinked, u, v) for u, v in zip(t[:-1], t[1:])]
+        np.testing.assert_allclose(lengths, np.mean(lengths), rtol=1e-6)
+    assert sum(len(t) - 1 for t in together) > 20
+    with pytest.raises(ValueError):
+        ops.split_pieces_by_metric_length([(seg, 0.5, 0.5)], kinked)
+
+
 def test_equidistant_parameter():
     b = Bezier([(0, 0), (1, 2), (3, -1), (4, 0)])
     ma, mb = np.eye(2), np.array([[4.0, 1.0], [1.0, 2.0]])

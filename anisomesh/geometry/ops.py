@@ -10,7 +10,7 @@ a curve piece is ``int sqrt(c'(t)^T M(c(t)) c'(t)) dt``.
 """
 from __future__ import annotations
 
-from typing import Callable, Optional, Tuple
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -139,48 +139,154 @@ def split_by_metric_length(curve, metric: Metric, ta: Optional[float] = None,
     """Parameters cutting ``[ta, tb]`` into pieces of equal metric length close to ``target``.
 
     Returns a sorted array that starts with ``ta`` and ends with ``tb``:
-    ``n = max(1, round(L / target))`` pieces, ``L`` the metric length.  The cut parameters
-    are the roots of ``cumulative metric length(t) = k L / n``, solved for all ``k`` at once
-    by a bracketed Newton iteration (bisection whenever Newton leaves the bracket) inside the
-    quadrature panel that holds each root.
+    ``n = max(1, round(L / target))`` pieces, ``L`` the metric length.  One piece of
+    :func:`split_pieces_by_metric_length`, which has the method.
     """
-    ta, tb = _bounds(curve, ta, tb)
-    if not ta < tb:
-        raise ValueError(f"split_by_metric_length needs ta < tb, got [{ta}, {tb}]")
+    return split_pieces_by_metric_length([(curve, *_bounds(curve, ta, tb))], metric, target, rtol)[0]
+
+
+def split_pieces_by_metric_length(pieces: Sequence[Tuple[object, float, float]], metric: Metric,
+                                  target: float = 1.0, rtol: float = 1e-9) -> List[np.ndarray]:
+    """:func:`split_by_metric_length` of many curve pieces ``(curve, ta, tb)`` at once.
+
+    The metric length of each piece is integrated by adaptive Gauss-Legendre panels (each
+    piece to ``rtol`` of its own integral); the cut parameters are the roots of
+    ``cumulative metric length(t) = k L / n``, solved for all ``k`` and all pieces at once by
+    a bracketed Newton iteration (bisection whenever Newton leaves the bracket) inside the
+    quadrature panel that holds each root; a piece stops once all its roots are converged.
+    All pieces share each round's evaluations (curve by curve, one metric call): piece by
+    piece, the calls and their fixed costs were a quarter of the lines-and-curves bench case.
+    """
     if not target > 0:
         raise ValueError(f"target metric length must be > 0, got {target}")
-
-    def speed(t: np.ndarray) -> np.ndarray:
-        return _metric_speed(curve, metric, t)
-
-    br, v = _panels(speed, _start_panels(curve, ta, tb, 8), rtol)
-    cum = np.concatenate([[0.0], np.cumsum(v)])
-    total = float(cum[-1])
-    pieces = max(1, int(round(total / target)))
-    if pieces == 1:
-        return np.array([ta, tb])
-    goal = total * np.arange(1, pieces) / pieces
-    k = np.clip(np.searchsorted(cum, goal, side="right") - 1, 0, len(v) - 1)
-    lo, hi = br[k].copy(), br[k + 1].copy()
-    base = cum[k]
-    t = lo + (hi - lo) * np.clip((goal - base) / np.where(v[k] > 0, v[k], 1.0), 0.0, 1.0)
-    start = br[k]
+    for _, ta, tb in pieces:
+        if not ta < tb:
+            raise ValueError(f"split_by_metric_length needs ta < tb, got [{ta}, {tb}]")
+    k = len(pieces)
+    if not k:
+        return []
+    ta = np.array([float(p[1]) for p in pieces])
+    tb = np.array([float(p[2]) for p in pieces])
+    speed = _PieceSpeed([p[0] for p in pieces], metric)
+    br, v = _pieces_panels(speed, [_start_panels(p[0], p[1], p[2], 8) for p in pieces], tb - ta, rtol)
+    t, start, base, goal, lo, hi, owner = _root_starts(br, v, target)
+    active = np.zeros(k, dtype=bool)
+    active[owner] = True
+    width = np.abs(tb - ta)
     for _ in range(60):
-        g = base + _gl(speed, start, t)[0] - goal
-        dg = speed(t)
-        lo = np.where(g < 0, t, lo)
-        hi = np.where(g > 0, t, hi)
+        idx = np.flatnonzero(active[owner])
+        if not len(idx):
+            break
+        o, ti = owner[idx], t[idx]
+        g = base[idx] + _gl_rows(speed, start[idx], ti, o)[0] - goal[idx]
+        dg = speed(ti, o)
+        lo[idx] = np.where(g < 0, ti, lo[idx])
+        hi[idx] = np.where(g > 0, ti, hi[idx])
         step = np.where(dg > 0, g / np.where(dg > 0, dg, 1.0), 0.0)
-        new = t - step
+        new = ti - step
         # a step that rounds to nothing lands on the bracket end just set to t: that root is
         # converged, not out (bisecting it sent it back from the far end, ~25 more rounds)
-        out = ~((new >= lo) & (new <= hi)) | (dg <= 0)
-        new = np.where(out, 0.5 * (lo + hi), new)
-        moved = np.abs(new - t)
-        t = new
-        if np.all(moved <= 4 * np.finfo(float).eps * np.maximum(np.abs(t), abs(tb - ta))):
-            break
-    return np.concatenate([[ta], np.sort(t), [tb]])
+        out = ~((new >= lo[idx]) & (new <= hi[idx])) | (dg <= 0)
+        new = np.where(out, 0.5 * (lo[idx] + hi[idx]), new)
+        moved = np.abs(new - ti)
+        t[idx] = new
+        still = moved > 4 * np.finfo(float).eps * np.maximum(np.abs(new), width[o])
+        active[o] = False
+        active[o[still]] = True
+    return [np.concatenate([[ta[i]], np.sort(t[owner == i]), [tb[i]]]) for i in range(k)]
+
+
+class _PieceSpeed:
+    """``sqrt(c'^T M(c) c')`` at parameters ``t`` of pieces ``owner`` of the curves
+    ``curves[owner]``: points and derivatives curve by curve, one metric call."""
+
+    def __init__(self, curves: Sequence, metric: Metric):
+        self.metric = metric
+        self.distinct: List = []
+        ids: Dict[int, int] = {}
+        for c in curves:
+            if id(c) not in ids:
+                ids[id(c)] = len(self.distinct)
+                self.distinct.append(c)
+        self.group = np.array([ids[id(c)] for c in curves], dtype=np.int64)
+
+    def __call__(self, t: np.ndarray, owner: np.ndarray) -> np.ndarray:
+        g = self.group[owner]
+        p, d = np.empty((len(t), 2)), np.empty((len(t), 2))
+        for j, curve in enumerate(self.distinct):
+            sel = np.flatnonzero(g == j) if len(self.distinct) > 1 else np.arange(len(t))
+            if len(sel):
+                p[sel] = np.asarray(curve.point(t[sel]), dtype=float).reshape(-1, 2)
+                d[sel] = np.asarray(curve.derivative(t[sel]), dtype=float).reshape(-1, 2)
+        m = np.asarray(self.metric(p), dtype=float).reshape(-1, 2, 2)
+        x, y = d[:, 0], d[:, 1]
+        q = m[:, 0, 0] * x * x + (m[:, 0, 1] + m[:, 1, 0]) * x * y + m[:, 1, 1] * y * y
+        return np.sqrt(np.maximum(q, 0.0))
+
+
+def _gl_rows(speed: _PieceSpeed, a: np.ndarray, b: np.ndarray, owner: np.ndarray):
+    """8-point Gauss-Legendre integrals of ``speed`` and ``|speed|`` over ``[a_i, b_i]`` of
+    pieces ``owner``; each row summed on its own (a matrix-vector product's sums depend on
+    the rows around them in OpenBLAS, so a batch of other pieces would move the bits)."""
+    h = b - a
+    t = a[:, None] + h[:, None] * _GL_X[None, :]
+    f = speed(t.ravel(), np.repeat(owner, len(_GL_X))).reshape(t.shape)
+    return h * (f * _GL_W).sum(axis=1), np.abs(h) * (np.abs(f) * _GL_W).sum(axis=1)
+
+
+def _pieces_panels(speed: _PieceSpeed, starts: List[np.ndarray], width: np.ndarray, rtol: float,
+                   max_panels: int = 1 << 14) -> Tuple[List[np.ndarray], List[np.ndarray]]:
+    """:func:`_panels` for many pieces at once (piece i starts from the panel ends
+    ``starts[i]``, ``width[i]`` = tb - ta; each piece to ``rtol`` of its own integral and at
+    most ``max_panels`` panels): per piece the break points and the panel integrals."""
+    k = len(starts)
+    owner = np.concatenate([np.full(len(e) - 1, i) for i, e in enumerate(starts)]).astype(np.int64)
+    a = np.concatenate([e[:-1] for e in starts])
+    b = np.concatenate([e[1:] for e in starts])
+    whole, mass = _gl_rows(speed, a, b, owner)
+    scale = np.bincount(owner, mass, minlength=k)
+    count = np.zeros(k, dtype=np.int64)
+    done_a, done_v, done_o = [], [], []
+    while len(a):
+        m = 0.5 * (a + b)
+        both = np.concatenate([owner, owner])
+        halves, hmass = _gl_rows(speed, np.concatenate([a, m]), np.concatenate([m, b]), both)
+        left, right = halves[: len(a)], halves[len(a):]
+        scale = np.maximum(scale, np.bincount(both, hmass, minlength=k))
+        ok = np.abs(left + right - whole) <= rtol * scale[owner] * (b - a) / width[owner]
+        ok |= (count + 2 * np.bincount(owner, minlength=k) > max_panels)[owner]
+        count += 2 * np.bincount(owner[ok], minlength=k)
+        done_a += [a[ok], m[ok]]
+        done_v += [left[ok], right[ok]]
+        done_o += [owner[ok], owner[ok]]
+        bad = ~ok
+        a, b = np.concatenate([a[bad], m[bad]]), np.concatenate([m[bad], b[bad]])
+        owner = np.concatenate([owner[bad], owner[bad]])
+        whole = np.concatenate([left[bad], right[bad]])
+    lo, v, o = np.concatenate(done_a), np.concatenate(done_v), np.concatenate(done_o)
+    order = np.lexsort((lo, o))
+    lo, v, o = lo[order], v[order], o[order]
+    cut = np.searchsorted(o, np.arange(k + 1))
+    br = [np.concatenate([lo[cut[i]:cut[i + 1]], [starts[i][-1]]]) for i in range(k)]
+    return br, [v[cut[i]:cut[i + 1]] for i in range(k)]
+
+
+def _root_starts(br: List[np.ndarray], v: List[np.ndarray], target: float):
+    """The cut parameters' Newton starts for every piece (break points ``br[i]``, panel
+    integrals ``v[i]``), concatenated: ``(t, panel start, cumulative length there, goal,
+    bracket lo, bracket hi, piece)``; ``n = max(1, round(L / target))`` parts per piece, the
+    k-th root in the panel holding ``k L / n``, started by linear interpolation in it."""
+    parts = []
+    for i, (b, w) in enumerate(zip(br, v)):
+        cum = np.concatenate([[0.0], np.cumsum(w)])
+        total = float(cum[-1])
+        n = max(1, int(round(total / target)))
+        goal = total * np.arange(1, n) / n
+        k = np.clip(np.searchsorted(cum, goal, side="right") - 1, 0, len(w) - 1)
+        lo, hi, base = b[k].copy(), b[k + 1].copy(), cum[k]
+        t = lo + (hi - lo) * np.clip((goal - base) / np.where(w[k] > 0, w[k], 1.0), 0.0, 1.0)
+        parts.append((t, b[k], base, goal, lo, hi, np.full(len(t), i, dtype=np.int64)))
+    return tuple(np.concatenate([p[j] for p in parts]) for j in range(7))
 
 
 def equidistant_parameter(curve, ta: float, tb: float, pa: ArrayLike, Ma: ArrayLike,

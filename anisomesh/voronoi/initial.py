@@ -23,7 +23,7 @@ from .triangulation import DualTriangulation, canonical_rows, orient_rows
 
 def curve_sites(domain, metric, curve_length: float) -> Tuple[np.ndarray, List[int], List[float], List[CurveEdge]]:
     """The PRCG vertices, then the sites splitting each piece into parts of ``curve_length``
-    metric units (``ops.split_by_metric_length``, exact parameters).
+    metric units (``ops.split_pieces_by_metric_length``, exact parameters).
 
     Returns the positions, each site's curve and parameter (the Domain's ``vertex_curve`` and
     ``vertex_param`` for the vertices), and the curve edges between consecutive sites of
@@ -35,12 +35,15 @@ def curve_sites(domain, metric, curve_length: float) -> Tuple[np.ndarray, List[i
     site_param = [float(t) for t in d.vertex_param]
     n = len(d.vertices)
     edges = []
+    split = ops.split_pieces_by_metric_length(
+        [(d.curves[int(c)], float(t[0]), float(t[1])) for c, t in zip(d.piece_curve, d.piece_t)], metric,
+        curve_length)
     for k in range(len(d.piece_curve)):
         c = int(d.piece_curve[k])
         ta, tb = (float(x) for x in d.piece_t[k])
         va, vb = (int(x) for x in d.piece_vertices[k])
         curve = d.curves[c]
-        params = np.asarray(ops.split_by_metric_length(curve, metric, ta, tb, curve_length))
+        params = np.asarray(split[k])
         inner = params[1:-1]
         ids = [va]
         if len(inner):
