@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from anisomesh.geometry import CircularArc, Segment, ops
-from anisomesh.voronoi.curve_edges import CURVE_SAMPLES, CurveEdge, CurveEdgeRegistry, equidistant_newton, key
+from anisomesh.voronoi.curve_edges import (CURVE_SAMPLES, CurveEdge, CurveEdgeRegistry, equidistant_newton, key,
+                                         sides_on)
 from anisomesh.voronoi.predicates import dist2
 
 
@@ -170,3 +171,16 @@ def test_equidistant_newton_finds_the_root_in_a_few_steps(curve):
     for k in (0, 777, 1999):
         t = ops.equidistant_parameter(curve, ta[k], tb[k], pa[k], Ma[k], pb[k], Mb[k])
         assert np.allclose(z[k], curve.point(t), rtol=0, atol=1e-13)
+
+
+def test_sides_on_finds_every_side_of_the_live_triangles_that_is_a_key():
+    """Against a scan of every live triangle's sides: two triangles share edge (1, 2), a
+    dead triangle's side does not count, an absent key is not found."""
+    T = np.array([[0, 1, 2], [2, 1, 3], [3, 4, 2], [5, 6, 7]])
+    live = np.array([0, 1, 2])
+    keys = [(1, 2), (2, 4), (5, 6), (0, 3), (0, 1)]
+    t, i, found = sides_on(T, live, keys)
+    want = {(int(r), k) for r in live for k in range(3)
+            if key(int(T[r, (k + 1) % 3]), int(T[r, (k + 2) % 3])) in keys}
+    assert set(zip(t.tolist(), i.tolist())) == want and len(t) == len(want) == 4
+    assert found.tolist() == [True, True, False, False, True]

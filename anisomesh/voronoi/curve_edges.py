@@ -247,6 +247,29 @@ class CurveEdgeRegistry:
         return out
 
 
+def sides_on(T: np.ndarray, live: np.ndarray, keys: Sequence[Key]) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The sides of the live triangles ``T[live]`` that are edges ``keys``: ``(triangle ids,
+    side index i (the side opposite vertex i), which keys have a side)``, by one integer key
+    per side (searching each edge's star one by one was a tenth of curve recovery)."""
+    found = np.zeros(len(keys), dtype=bool)
+    if not len(keys) or not len(live):
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), found
+    K = np.asarray(keys, dtype=np.int64).reshape(-1, 2)
+    n = int(max(int(K.max()), int(T[live].max()))) + 1
+    want = K[:, 0] * n + K[:, 1]
+    order = np.argsort(want, kind="stable")
+    ts, sides = [], []
+    for i in range(3):
+        a, b = T[live, (i + 1) % 3], T[live, (i + 2) % 3]
+        side = np.minimum(a, b) * n + np.maximum(a, b)
+        j = np.clip(np.searchsorted(want, side, sorter=order), 0, len(want) - 1)
+        hit = want[order[j]] == side
+        found[order[j[hit]]] = True
+        ts.append(live[hit])
+        sides.append(np.full(int(hit.sum()), i, dtype=np.int64))
+    return np.concatenate(ts), np.concatenate(sides), found
+
+
 def equidistant_newton(curve, ta: np.ndarray, tb: np.ndarray, pa: np.ndarray, Ma: np.ndarray,
                        pb: np.ndarray, Mb: np.ndarray) -> np.ndarray:
     """Points ``curve(t)``, ``t`` in ``[ta, tb]``, with ``d_a = d_b`` (each end in its own metric).

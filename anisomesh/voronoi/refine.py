@@ -27,7 +27,7 @@ from . import criteria, global_checks, initial, regions
 from .conic import voronoi_vertices_all_roots_batch
 from .corners import small_input_angles
 from .criteria import NONLOCAL, WEDGE
-from .curve_edges import CurveEdge, CurveEdgeRegistry, Key, key
+from .curve_edges import CurveEdge, CurveEdgeRegistry, Key, key, sides_on
 from .flips import flip_rounds
 from .predicates import dist2, voronoi_vertices_newton
 from .search import SiteIndex
@@ -461,13 +461,10 @@ class Refiner:
         tri = self.tri
         for _ in range(200):
             self.flip_pass()
-            missing = []
-            for k, e in self.edges.items():
-                found = tri.triangles_of_edge(e.a, e.b)     # one search per edge
-                if not found:
-                    missing.append(k)
-                for t in found:
-                    tri.C[t, tri.edge_index(t, e.a, e.b)] = True
+            keys = list(self.edges.keys())
+            t, i, found = sides_on(tri.T, tri.live_ids(), keys)
+            tri.C[t, i] = True
+            missing = [k for k, f in zip(keys, found) if not f]
             if not missing:
                 return
             self.split_edges(missing)
