@@ -155,7 +155,7 @@ def split_pieces_by_metric_length(pieces: Sequence[Tuple[object, float, float]],
     a bracketed Newton iteration (bisection whenever Newton leaves the bracket) inside the
     quadrature panel that holds each root; a piece stops once all its roots are converged.
     All pieces share each round's evaluations (curve by curve, one metric call): piece by
-    piece, the calls and their fixed costs were a quarter of the lines-and-curves bench case.
+    piece, the calls and their fixed costs were a quarter of the bench's curves case.
     """
     if not target > 0:
         raise ValueError(f"target metric length must be > 0, got {target}")

@@ -278,8 +278,8 @@ def equidistant_newton(curve, ta: np.ndarray, tb: np.ndarray, pa: np.ndarray, Ma
     and positive at ``tb``.  Newton steps on f, each kept inside the bracket that the signs
     of f shrink (a bisection step when Newton leaves it or f does not increase), from the
     middle of the edge; an element stops once its step rounds to nothing.  A fixed count of
-    60 bisections cost 15% of a run on the bench's lines-and-curves case; this takes 3-6
-    steps.  Every element's steps depend on that element alone, so a point does not depend on
+    60 bisections cost 15% of a run on the bench's lines-and-curves case; this takes 2-9
+    rounds there.  Every element's steps depend on that element alone, so a point does not depend on
     the batch it is solved in.
     """
     lo, hi = ta.astype(float).copy(), tb.astype(float).copy()

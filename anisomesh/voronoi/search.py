@@ -412,8 +412,8 @@ class Targets:
     of :class:`SiteIndex`, the points mapped by the class's cell-centre tensor ``F``; the
     ball ``|F (x - z)|^2 < max r2 / c_z``, ``c_z`` the smallest eigenvalue of
     ``F^-1 Mz F^-1``), then the exact test, the one :meth:`SiteIndex.pairs_within` makes.
-    Building a SiteIndex of every batch instead was 40% of the seed optimisation on the shock
-    example.
+    Building and querying a SiteIndex of every batch instead was 45% of the seed optimisation
+    on the shock example (line profile).
     """
 
     def __init__(self, X: np.ndarray, r2: np.ndarray):
