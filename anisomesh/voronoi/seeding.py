@@ -21,6 +21,7 @@ from typing import List, Optional, Tuple
 
 import numpy as np
 
+from ..metric.tensors import eig_abc, spectral_abc
 from .search import SiteIndex, Targets
 
 #: largest log-Euclidean distance between a leaf's centre and corner metrics
@@ -39,14 +40,10 @@ SPACING_MIN = 0.8
 WIDE_LEAF = 6.0
 
 
-def _spd_parts(M: np.ndarray):
-    w, U = np.linalg.eigh(M)
-    return w, U
-
-
-def _log(M: np.ndarray) -> np.ndarray:
-    w, U = _spd_parts(M)
-    return np.einsum("nij,nj,nkj->nik", U, np.log(w), U)
+def _log_abc(M: np.ndarray) -> np.ndarray:
+    """Components ``(a, b, c)`` of the matrix logarithms of the SPD tensors ``M``, (n, 3), in
+    closed form (a stacked ``eigh`` was 88% of the leaf search on the shock example)."""
+    return np.stack(spectral_abc(M[:, 0, 0], 0.5 * (M[:, 0, 1] + M[:, 1, 0]), M[:, 1, 1], np.log), axis=1)
 
 
 def _leaves(metric, bbox) -> List[np.ndarray]:
@@ -63,10 +60,12 @@ def _leaves(metric, bbox) -> List[np.ndarray]:
         h = cells[:, 2:3]
         pts = np.vstack([c] + [c + h * k for k in corners])
         M = np.asarray(metric(pts), dtype=float)
-        L = _log(M).reshape(5, len(cells), 2, 2)
-        var = np.sqrt(((L[1:] - L[0]) ** 2).sum(axis=(2, 3))).max(axis=0)
-        w = np.linalg.eigvalsh(M[: len(cells)])
-        h_large = 1 / np.sqrt(w[:, 0])
+        L = _log_abc(M).reshape(5, len(cells), 3)
+        dL = L[1:] - L[0]
+        var = np.sqrt(dL[..., 0] ** 2 + 2.0 * dL[..., 1] ** 2 + dL[..., 2] ** 2).max(axis=0)   # Frobenius
+        lmin = eig_abc(M[: len(cells), 0, 0], 0.5 * (M[: len(cells), 0, 1] + M[: len(cells), 1, 0]),
+                       M[: len(cells), 1, 1])[1]
+        h_large = 1 / np.sqrt(lmin)
         # a varying leaf is split only while it holds a few unit cells: its size against the
         # geometric mean of the two sizes (the smallest size alone, for an isotropic metric),
         # not the smallest size, which would split a thin layer's leaves down to squares of
