@@ -402,8 +402,9 @@ class SiteIndex:
 class Targets:
     """Fixed points ``X`` with squared radii ``r2`` that new sites must not reach: a site at
     z (tensor Mz) reaches x when ``d_z(x)^2 < r2[x]``, in the site's own metric (the curve
-    sites and the guard samples of the curve edges, for the seeds of :mod:`.seeding` and
-    :mod:`.optimise`).
+    sites and the guard samples of the curve edges, for the moved seeds of :mod:`.optimise`;
+    the one-off clearance test of :mod:`.seeding` keeps its SiteIndex of the candidates,
+    which was faster there on the scale_10k bench case: 0.10 against 0.23 s, line profile).
 
     The points are fixed and the sites come in batches (each relocation of the seed
     optimisation), so the k-d trees are of the points and kept: one Euclidean tree for the

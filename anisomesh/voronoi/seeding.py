@@ -22,7 +22,7 @@ from typing import List, Optional, Tuple
 import numpy as np
 
 from ..metric.tensors import eig_abc, spectral_abc
-from .search import SiteIndex, Targets
+from .search import SiteIndex
 
 #: largest log-Euclidean distance between a leaf's centre and corner metrics
 LEAF_VARIATION = 0.35
@@ -186,18 +186,18 @@ def _thin(X: np.ndarray, M: np.ndarray, radius: float) -> np.ndarray:
 
 
 def _clear_of(X: np.ndarray, M: np.ndarray, fixed: np.ndarray, fixed_metrics: np.ndarray,
-              radius: float, targets: Optional[Targets] = None) -> np.ndarray:
-    """Mask of the points of X (tensors M) at least ``radius`` from every fixed site, in
-    either metric; ``targets``: the fixed sites with squared radius ``radius^2`` as
-    :class:`.Targets`, if already built (with more points, those are tested too)."""
+              radius: float, index: Optional[SiteIndex] = None) -> np.ndarray:
+    """Mask of the points of X (tensors M; ``index``: their SiteIndex, if already built) at
+    least ``radius`` from every fixed site, in either metric."""
     keep = np.ones(len(X), dtype=bool)
-    if not len(X):
+    if not len(fixed) or not len(X):
         return keep
     r2 = radius * radius
     qi, _ = SiteIndex(fixed, fixed_metrics).pairs_within(X, np.full(len(X), r2))
     keep[qi] = False
-    targets = targets if targets is not None else Targets(fixed, np.full(len(fixed), r2))
-    keep[targets.reached(X, M)] = False
+    index = index if index is not None else SiteIndex(X, M)
+    _, w = index.pairs_within(fixed, np.full(len(fixed), r2))
+    keep[w] = False
     return keep
 
 
@@ -225,10 +225,11 @@ def interior_sites(domain, metric, fixed: np.ndarray, fixed_metrics: np.ndarray,
     if not len(X):
         return X
     MX = np.asarray(metric(X), dtype=float)
-    # the curve sites at the clearance and the guard samples at their radii, in one search
-    z, r2 = guard if guard is not None else (np.zeros((0, 2)), np.zeros(0))
-    targets = Targets(np.vstack([fixed, z]), np.concatenate([np.full(len(fixed), clearance * clearance), r2]))
-    keep = _clear_of(X, MX, fixed, fixed_metrics, clearance, targets=targets)
+    index = SiteIndex(X, MX)
+    keep = _clear_of(X, MX, fixed, fixed_metrics, clearance, index=index)
+    if guard is not None and len(guard[0]):
+        _, hit = index.pairs_within(*guard)
+        keep[hit] = False
     X, MX = X[keep], MX[keep]
     keep = _thin(X, MX, spacing_min)
     return X[keep]
