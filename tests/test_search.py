@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from anisomesh.voronoi.predicates import dist2
-from anisomesh.voronoi.search import SiteIndex
+from anisomesh.voronoi.search import CLASS_TREE_SITES, SiteIndex, Targets
 
 
 def _rotating_metrics(P: np.ndarray, ratio: float) -> np.ndarray:
@@ -34,6 +34,22 @@ def test_pairs_within_finds_exactly_the_close_pairs(ratio):
     got = set(zip(qi.tolist(), w.tolist()))
     assert len(got) == len(qi)                    # no pair twice
     assert got == _brute(q, r2, P, M)
+
+
+@pytest.mark.parametrize("spread", [1.0, 30.0])
+def test_one_bucket_whose_reach_holds_every_query_or_not(spread):
+    """A constant 10:1 metric makes one bucket: queries all within its reach skip the query
+    grid, queries spread far beyond it take it; both give brute force's pairs."""
+    rng = np.random.default_rng(7)
+    P = rng.random((800, 2))
+    M = np.tile(_rotating_metrics(np.array([[0.2, 0.3]]), 10.0), (len(P), 1, 1))
+    q = 0.5 + (rng.random((600, 2)) - 0.5) * spread
+    r2 = rng.uniform(0.0, 3.0, len(q))
+    index = SiteIndex(P, M)
+    assert len(index.buckets) == 1 and not index.small_buckets
+    qi, w = index.pairs_within(q, r2)
+    got = set(zip(qi.tolist(), w.tolist()))
+    assert len(got) == len(qi) and got == _brute(q, r2, P, M) and got
 
 
 def test_pairs_within_radii_spread_over_decades():
@@ -164,3 +180,24 @@ def test_padded_pairs_include_every_site_close_to_a_point_near_the_query():
     d2 = dist2(q[qi], P[w], M[w])
     bound = np.sqrt(r2[qi]) + np.sqrt(lmax.max()) * pad[qi]
     assert (np.sqrt(d2) < bound * (1 + 1e-9)).all()
+
+
+def test_targets_reached_as_brute_force_finds():
+    """Sites reaching fixed points (in the sites' metrics, radii per point): round sites and
+    those of small tensor classes by Euclidean balls, the 40:1 class of 200 sites in its own
+    coordinates; asked again in another order, the kept class tree gives the same."""
+    rng = np.random.default_rng(11)
+    X = rng.random((900, 2))
+    r2 = rng.uniform(0.0, 1.0, len(X))
+    Z = rng.random((600, 2)) * 1.2 - 0.1
+    kind = np.arange(len(Z)) % 3
+    MZ = np.where((kind == 0)[:, None, None], _rotating_metrics(Z, 1.0), _rotating_metrics(Z, 12.0))
+    MZ[kind == 2] = _rotating_metrics(np.array([[0.3, 0.5]]), 40.0)[0]
+    d = dist2(X[:, None, :], Z[None, :, :], MZ[None, :, :, :])
+    want = (d < r2[:, None]).any(axis=0)
+    targets = Targets(X, r2)
+    assert targets.reached(Z, MZ).tolist() == want.tolist()
+    assert len(targets._trees) == 1 and CLASS_TREE_SITES <= 200
+    assert targets.reached(Z[::-1], MZ[::-1]).tolist() == want[::-1].tolist()
+    for k in range(3):
+        assert 0 < want[kind == k].sum() < (kind == k).sum()

@@ -27,7 +27,7 @@ from . import criteria, global_checks, initial, regions
 from .conic import voronoi_vertices_all_roots_batch
 from .corners import small_input_angles
 from .criteria import NONLOCAL, WEDGE
-from .curve_edges import CurveEdge, CurveEdgeRegistry, Key, key
+from .curve_edges import CurveEdge, CurveEdgeRegistry, Key, key, sides_on
 from .flips import flip_rounds
 from .predicates import dist2, voronoi_vertices_newton
 from .search import SiteIndex
@@ -346,9 +346,6 @@ class Refiner:
         self.stats["curve_splits"] += 1
         return Outcome.DONE
 
-    def _edge_present(self, e: CurveEdge) -> bool:
-        return bool(self.tri.triangles_of_edge(e.a, e.b))
-
     def violator_point(self, t: int) -> np.ndarray:
         """The point to insert for bad triangle t: where one of its arcs leaves its wedge,
         else its Voronoi vertex (the centroid if it has none)."""
@@ -464,11 +461,10 @@ class Refiner:
         tri = self.tri
         for _ in range(200):
             self.flip_pass()
-            missing = [k for k, e in self.edges.items() if not self._edge_present(e)]
-            for _, e in self.edges.items():
-                if self._edge_present(e):
-                    for t in tri.triangles_of_edge(e.a, e.b):
-                        tri.C[t, tri.edge_index(t, e.a, e.b)] = True
+            keys = list(self.edges.keys())
+            t, i, found = sides_on(tri.T, tri.live_ids(), keys)
+            tri.C[t, i] = True
+            missing = [k for k, f in zip(keys, found) if not f]
             if not missing:
                 return
             self.split_edges(missing)

@@ -50,6 +50,11 @@ WIDE_RADIUS = 4.0
 #: queries, a bucket visit a fixed overhead; shock_fine's 100k-query batches against 30 small
 #: buckets took 0.2 s grouped, the shock example's 4k against 80 a third of it bucket by bucket)
 QUERIES_PER_SMALL_BUCKET = 2000
+#: :class:`Targets` tests the sites whose sizes differ by at most this factor, and those of
+#: tensor classes of fewer than ``CLASS_TREE_SITES`` sites, by Euclidean balls (looser than
+#: the metric by the stretch); the others in the coordinates of their class
+ROUND_STRETCH = 2.0
+CLASS_TREE_SITES = 64
 
 
 def _labels(key: np.ndarray) -> np.ndarray:
@@ -223,7 +228,7 @@ class SiteIndex:
         site that is closer than ``sqrt(r2)`` to some point within ``pad`` of the query is
         missed (a few more pairs come back).  Each bucket gathers the queries of its
         neighbourhood from a grid of the queries, so its cost follows its neighbourhood, not
-        the whole query set.
+        the whole query set.  The pairs come in no particular order.
         """
         out_q, out_w = [], []
         r2 = np.maximum(np.asarray(r2, dtype=float), 0.0)
@@ -236,13 +241,21 @@ class SiteIndex:
             self._small_pairs(q, r2, pad, out_q, out_w)
         else:
             buckets = self.buckets + self.small_buckets
-        grid = _QueryGrid(q)
+        grid: Optional[_QueryGrid] = None
+        q_lo, q_hi = q.min(axis=0), q.max(axis=0)
         r_max, all_r2 = float(np.sqrt(r2.max())), r2
         for ids, FB, c, tree, lo, hi, stretch, root_lmax in buckets:
             if pad is not None:
                 r2 = (np.sqrt(all_r2) + root_lmax * pad) ** 2
                 r_max = float(np.sqrt(r2.max()))
-            near = grid.in_rect(lo - r_max * stretch, hi + r_max * stretch)
+            box_lo, box_hi = lo - r_max * stretch, hi + r_max * stretch
+            if (box_lo <= q_lo).all() and (box_hi >= q_hi).all():
+                # the bucket's reach holds every query (one bucket of a constant metric):
+                # no grid to build (it was a fifth of the time of such a call)
+                near = np.arange(len(q))
+            else:
+                grid = grid if grid is not None else _QueryGrid(q)
+                near = grid.in_rect(box_lo, box_hi)
             if not len(near):
                 continue
             reach = np.sqrt(r2[near]) * stretch
@@ -384,3 +397,82 @@ class SiteIndex:
         mine = (owners[qi] == w[:, None]).any(axis=1)
         hit[qi[~mine]] = True
         return hit
+
+
+class Targets:
+    """Fixed points ``X`` with squared radii ``r2`` that new sites must not reach: a site at
+    z (tensor Mz) reaches x when ``d_z(x)^2 < r2[x]``, in the site's own metric (the curve
+    sites and the guard samples of the curve edges, for the moved seeds of :mod:`.optimise`;
+    the one-off clearance test of :mod:`.seeding` keeps its SiteIndex of the candidates,
+    which was faster there on the scale_10k bench case: 0.10 against 0.23 s, line profile).
+
+    The points are fixed and the sites come in batches (each relocation of the seed
+    optimisation), so the k-d trees are of the points and kept: one Euclidean tree for the
+    sites stretched at most :data:`ROUND_STRETCH` and those of small tensor classes (a ball
+    of radius ``sqrt(max r2 / lmin(Mz))``), one per tensor class of the others (the classes
+    of :class:`SiteIndex`, the points mapped by the class's cell-centre tensor ``F``; the
+    ball ``|F (x - z)|^2 < max r2 / c_z``, ``c_z`` the smallest eigenvalue of
+    ``F^-1 Mz F^-1``), then the exact test, the one :meth:`SiteIndex.pairs_within` makes.
+    Building and querying a SiteIndex of every batch instead was 45% of the seed optimisation
+    on the shock example (line profile).
+    """
+
+    def __init__(self, X: np.ndarray, r2: np.ndarray):
+        self.X, self.r2 = X, r2
+        self.r2_max = float(r2.max()) if len(r2) else 0.0
+        self._extent = float(np.abs(X).max()) if len(X) else 0.0
+        #: tensor class key -> (F, F^-1, k-d tree of F-mapped points, their extent)
+        self._trees: dict = {}
+        self._round: Optional[cKDTree] = None
+
+    def reached(self, Z: np.ndarray, MZ: np.ndarray) -> np.ndarray:
+        """Mask of the sites ``Z`` (tensors ``MZ``) that reach some point."""
+        out = np.zeros(len(Z), dtype=bool)
+        if not len(Z) or not self.r2_max > 0.0:
+            return out
+        a, b, c = MZ[:, 0, 0], 0.5 * (MZ[:, 0, 1] + MZ[:, 1, 0]), MZ[:, 1, 1]
+        lmax, lmin, _ = eig_abc(a, b, c)
+        euclidean = lmax <= ROUND_STRETCH ** 2 * lmin
+        key = np.floor(np.stack(spectral_abc(a, b, c, np.log), axis=1) / LOG_STEP).astype(np.int64)
+        cls = _labels(key)
+        count = np.bincount(cls[~euclidean], minlength=int(cls.max()) + 1)
+        euclidean |= count[cls] < CLASS_TREE_SITES
+        ids = np.flatnonzero(euclidean)
+        if len(ids):
+            if self._round is None:
+                self._round = cKDTree(self.X)
+            extent = float(np.abs(Z[ids]).max()) + self._extent
+            radius = np.sqrt(self.r2_max / lmin[ids]) * (1 + 1e-9) + 64.0 * EPS * extent
+            self._exact(ids, self._round.query_ball_point(Z[ids], radius, return_sorted=False), Z, MZ, out)
+        for k in np.flatnonzero(count >= CLASS_TREE_SITES):
+            sel = np.flatnonzero(cls == k)
+            F, Finv, tree, extent = self._class_tree(tuple(key[sel[0]].tolist()))
+            # c_z: the smallest eigenvalue of F^-1 Mz F^-1, shrunk for its rounding
+            f0, f1, f2 = Finv[0, 0], Finv[0, 1], Finv[1, 1]
+            sa, sb, sc = a[sel], b[sel], c[sel]
+            r0, r1, q0, q1 = f0 * sa + f1 * sb, f0 * sb + f1 * sc, f1 * sa + f2 * sb, f1 * sb + f2 * sc
+            hi_, cz, _ = eig_abc(r0 * f0 + r1 * f1, r0 * f1 + r1 * f2, q0 * f1 + q1 * f2)
+            cz = cz * np.maximum(0.5, 1.0 - 64.0 * EPS * hi_ / cz)
+            Q = Z[sel] @ F.T
+            radius = np.sqrt(self.r2_max / cz) * (1 + 1e-9) + 64.0 * EPS * (float(np.abs(Q).max()) + extent)
+            self._exact(sel, tree.query_ball_point(Q, radius, return_sorted=False), Z, MZ, out)
+        return out
+
+    def _class_tree(self, key: tuple) -> Tuple[np.ndarray, np.ndarray, cKDTree, float]:
+        """``F``, ``F^-1``, the k-d tree of the points mapped by ``F`` and their extent, for
+        the tensor class ``key`` (its cell-centre tensor, so the same for every batch)."""
+        if key not in self._trees:
+            la, lb, lc = ((np.asarray(key, dtype=float) + 0.5) * LOG_STEP)[:, None]
+            F = np.array(spectral_abc(la, lb, lc, lambda w: np.exp(0.5 * w)))[:, 0]
+            Fi = np.array(spectral_abc(la, lb, lc, lambda w: np.exp(-0.5 * w)))[:, 0]
+            F, Fi = np.array([[F[0], F[1]], [F[1], F[2]]]), np.array([[Fi[0], Fi[1]], [Fi[1], Fi[2]]])
+            Q = self.X @ F.T
+            self._trees[key] = (F, Fi, cKDTree(Q), float(np.abs(Q).max()))
+        return self._trees[key]
+
+    def _exact(self, ids: np.ndarray, hits, Z: np.ndarray, MZ: np.ndarray, out: np.ndarray) -> None:
+        """Set ``out`` for the sites ``ids`` whose candidate points ``hits`` (a ball query's
+        lists) include one they reach."""
+        zi, x = _flatten(hits)
+        zi = ids[zi]
+        out[zi[dist2(self.X[x], Z[zi], MZ[zi]) < self.r2[x]]] = True
