@@ -2,10 +2,14 @@
 
 Curves follow the protocol of :mod:`anisomesh.geometry.base` (only ``point``,
 ``derivative``, ``t0``, ``t1`` are required; ``second_derivative`` is used when present).
-Each curve is sampled densely in its parameter.  For each query a KD-tree over all samples
-gives the nearest sample; projecting the query onto the two polyline segments at that sample
-gives a first parameter (error of the order of the chord sagitta), and a few vectorised
-Newton steps on ``|c(t) - p|^2`` on the exact curve finish it (second derivative exact, or by
+Each curve is sampled densely in its parameter.  For each query a KD-tree over the samples
+gives the nearest sample, coarse to fine (:class:`_Level`): a query far from the curves
+compared with a level's sample spacing takes that level's nearest sample, only the nearer
+ones descend to the denser samples (a single tree of 20,001 samples along a curve took
+54 us per query far from it, the k-d tree visiting many thin cells at nearly equal
+distances: 45 s to grade a boundary layer's background grid of a million nodes);
+projecting the query onto the two polyline segments at that sample gives a first parameter
+(error of the order of the chord sagitta), and a few vectorised Newton steps on ``|c(t) - p|^2`` on the exact curve finish it (second derivative exact, or by
 central differences of ``derivative``; Gauss-Newton where that Hessian is not positive;
 each step kept inside the parameter bracket of the neighbouring samples).
 """
@@ -19,6 +23,11 @@ from scipy.spatial import cKDTree
 #: samples per curve: about SAMPLES_PER_SIZE per reference size of polyline length, clipped
 SAMPLES_PER_SIZE = 8
 MIN_SAMPLES, MAX_SAMPLES = 65, 20001
+#: a query at least this many sample spacings of a level from that level's nearest sample
+#: takes it (the foot lies between its neighbours); nearer queries descend a level
+FAR_SPACINGS = 8.0
+#: each coarser level keeps every this-many-th sample of the next
+LEVEL_STRIDE = 8
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -38,6 +47,53 @@ def second_derivative(curve, t: np.ndarray) -> np.ndarray:
             - np.asarray(curve.derivative(ta), float).reshape(-1, 2)) / (tb - ta)[:, None]
 
 
+def _strides(n: int) -> list:
+    """Sample strides of the levels, coarsest first, down to 1: each ``LEVEL_STRIDE`` times
+    the next, the coarsest still with about ``LEVEL_STRIDE`` samples on the longest curve."""
+    strides = [1]
+    while n // (strides[-1] * LEVEL_STRIDE) >= LEVEL_STRIDE:
+        strides.append(strides[-1] * LEVEL_STRIDE)
+    return strides[::-1]
+
+
+class _Level:
+    """Every ``stride``-th sample of each curve (its last one included), with a k-d tree,
+    each sample's neighbours along its curve and the largest gap between neighbours."""
+
+    def __init__(self, t: np.ndarray, xy: np.ndarray, curve: np.ndarray, counts: Sequence[int], stride: int):
+        keep, prev, nxt, base, at = [], [], [], 0, 0
+        for n in counts:
+            idx = np.unique(np.append(np.arange(0, n, stride), n - 1)) + base
+            local = at + np.arange(len(idx))
+            keep.append(idx)
+            prev.append(np.maximum(local - 1, at))
+            nxt.append(np.minimum(local + 1, at + len(idx) - 1))
+            base, at = base + n, at + len(idx)
+        sel = np.concatenate(keep)
+        self.t, self.xy, self.curve = t[sel], xy[sel], curve[sel]
+        self.prev, self.next = np.concatenate(prev), np.concatenate(nxt)
+        self.spacing = float(np.hypot(*(self.xy[self.next] - self.xy).T).max())
+        self.tree = cKDTree(self.xy)
+
+    def polyline_guess(self, pts: np.ndarray, i: np.ndarray):
+        """Parameter of the nearest point on the two polyline segments around sample ``i``,
+        and the parameter bracket ``[t(prev), t(next)]``."""
+        a, b = self.prev[i], self.next[i]
+        P, A, B = self.xy[i], self.xy[a], self.xy[b]
+        best_t = self.t[i].copy()
+        best_d = np.full(len(pts), np.inf)
+        for Q, j in ((A, a), (B, b)):
+            e = Q - P
+            ee = _dot(e, e)
+            s = np.clip(np.where(ee > 0, _dot(pts - P, e) / np.where(ee > 0, ee, 1.0), 0.0), 0.0, 1.0)
+            r = P + s[:, None] * e - pts
+            d = _dot(r, r)
+            better = d < best_d
+            best_d = np.where(better, d, best_d)
+            best_t = np.where(better, self.t[i] + s * (self.t[j] - self.t[i]), best_t)
+        return best_t, self.t[a], self.t[b]
+
+
 class CurveProjector:
     """Projection of points onto the nearest of ``curves``.
 
@@ -51,26 +107,24 @@ class CurveProjector:
             raise ValueError("need at least one curve")
         self.curves = list(curves)
         self.newton_steps = newton_steps
-        ts, pts, ids, prev, nxt = [], [], [], [], []
-        base = 0
+        ts, pts, ids, counts = [], [], [], []
         for k, c in enumerate(self.curves):
             t0, t1 = float(c.t0), float(c.t1)
             probe = np.asarray(c.point(np.linspace(t0, t1, 257)), dtype=float)
             length = float(np.hypot(*np.diff(probe, axis=0).T).sum())
             n = int(np.clip(np.ceil(SAMPLES_PER_SIZE * length / spacing) + 1, MIN_SAMPLES, MAX_SAMPLES))
             t = np.linspace(t0, t1, n)
-            idx = base + np.arange(n)
             ts.append(t)
             pts.append(np.asarray(c.point(t), dtype=float))
             ids.append(np.full(n, k))
-            prev.append(np.maximum(idx - 1, base))
-            nxt.append(np.minimum(idx + 1, base + n - 1))
-            base += n
-        self._t = np.concatenate(ts)
-        self._xy = np.concatenate(pts)
-        self._curve = np.concatenate(ids)
-        self._prev, self._next = np.concatenate(prev), np.concatenate(nxt)
-        self._tree = cKDTree(self._xy)
+            counts.append(n)
+        t, xy, curve = np.concatenate(ts), np.concatenate(pts), np.concatenate(ids)
+        self._ends = np.array([[float(c.t0), float(c.t1)] for c in self.curves])
+        first, last = np.cumsum(counts) - counts, np.cumsum(counts) - 1
+        self._closed = np.hypot(*(xy[first] - xy[last]).T) <= 1e-12 * max(1.0, float(np.abs(xy).max()))
+        #: sample levels, coarsest first; the last holds every sample
+        self._levels = [_Level(t, xy, curve, counts, stride)
+                        for stride in _strides(max(counts))]
 
     def project(self, points: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """For ``(N, 2)`` points: ``(distance, foot, tangent, curve)``.
@@ -82,44 +136,65 @@ class CurveProjector:
 
     def locate(self, points: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`project`'s ``(distance, foot, tangent, curve)`` and the foot's parameter on
-        its curve, ``(N,)``."""
+        its curve, ``(N,)``.  A foot found from a coarse level that ends on its bracket's
+        bound (the foot lies beyond it: a closed curve's seam, say) is found again from the
+        finest level."""
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
-        _, i = self._tree.query(pts)
-        t, lo, hi = self._polyline_guess(pts, i)
-        cid = self._curve[i]
-        foot = np.empty((len(pts), 2))
-        tan = np.empty((len(pts), 2))
+        t, lo, hi, cid, depth = self._guess(pts, 0)
+        foot, tan, t = self._feet(pts, t, lo, hi, cid)
+        redo = np.flatnonzero((depth < len(self._levels) - 1) & self._beyond(t, lo, hi, cid))
+        if len(redo):
+            t2, lo2, hi2, cid[redo], _ = self._guess(pts[redo], len(self._levels) - 1)
+            foot[redo], tan[redo], t[redo] = self._feet(pts[redo], t2, lo2, hi2, cid[redo])
+        return np.hypot(*(foot - pts).T), foot, tan, cid, t
+
+    def _beyond(self, t: np.ndarray, lo: np.ndarray, hi: np.ndarray, cid: np.ndarray) -> np.ndarray:
+        """Which feet ``t`` stopped on a bound of their bracket ``[lo, hi]`` that is not an
+        end of an open curve (the true foot may lie past it)."""
+        ends, closed = self._ends[cid], self._closed[cid]
+        return (((t <= lo) & ((lo > ends[:, 0]) | closed))
+                | ((t >= hi) & ((hi < ends[:, 1]) | closed)))
+
+    def _guess(self, pts: np.ndarray, start: int):
+        """First parameters of the feet of ``pts``, from the levels ``start`` on: ``(t, lo,
+        hi, curve, level)``, ``[lo, hi]`` the bracket Newton stays in, ``level`` the one used."""
+        n = len(pts)
+        t, lo, hi = np.empty(n), np.empty(n), np.empty(n)
+        cid, depth = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+        todo = np.arange(n)
+        for k in range(start, len(self._levels)):
+            level = self._levels[k]
+            dist, i = level.tree.query(pts[todo])
+            # far from the curves compared with the spacing: the nearest sample of this
+            # level lies next to the foot (or on a branch as near within the sampling error)
+            take = np.full(len(todo), k == len(self._levels) - 1) | (dist >= FAR_SPACINGS * level.spacing)
+            sel, i = todo[take], i[take]
+            t[sel], lo[sel], hi[sel] = level.polyline_guess(pts[sel], i)
+            cid[sel], depth[sel] = level.curve[i], k
+            todo = todo[~take]
+            if not len(todo):
+                break
+        return t, lo, hi, cid, depth
+
+    def _feet(self, pts: np.ndarray, t: np.ndarray, lo: np.ndarray, hi: np.ndarray, cid: np.ndarray):
+        """Newton from ``t`` on each point's curve ``cid``: ``(foot, tangent, t)``.  A coarser
+        level's guess is further from the foot: two more steps per level (Newton doubles the
+        digits; the steps stop once none improves)."""
+        foot, tan, t = np.empty((len(pts), 2)), np.empty((len(pts), 2)), t.copy()
         if len(self.curves) == 1:
             groups = [(0, slice(None))]
         else:
             groups = [(int(k), np.flatnonzero(cid == k)) for k in np.unique(cid)]
+        steps = self.newton_steps + 2 * (len(self._levels) - 1)
         for k, sel in groups:
-            foot[sel], tan[sel], t[sel] = self._newton(self.curves[k], pts[sel], t[sel], lo[sel], hi[sel])
-        return np.hypot(*(foot - pts).T), foot, tan, cid, t
+            foot[sel], tan[sel], t[sel] = self._newton(self.curves[k], pts[sel], t[sel], lo[sel], hi[sel], steps)
+        return foot, tan, t
 
-    def _polyline_guess(self, pts: np.ndarray, i: np.ndarray):
-        """Parameter of the nearest point on the two polyline segments around sample ``i``,
-        and the parameter bracket ``[t(prev), t(next)]``."""
-        a, b = self._prev[i], self._next[i]
-        P, A, B = self._xy[i], self._xy[a], self._xy[b]
-        best_t = self._t[i].copy()
-        best_d = np.full(len(pts), np.inf)
-        for Q, j in ((A, a), (B, b)):
-            e = Q - P
-            ee = _dot(e, e)
-            s = np.clip(np.where(ee > 0, _dot(pts - P, e) / np.where(ee > 0, ee, 1.0), 0.0), 0.0, 1.0)
-            r = P + s[:, None] * e - pts
-            d = _dot(r, r)
-            better = d < best_d
-            best_d = np.where(better, d, best_d)
-            best_t = np.where(better, self._t[i] + s * (self._t[j] - self._t[i]), best_t)
-        return best_t, self._t[a], self._t[b]
-
-    def _newton(self, c, p: np.ndarray, t: np.ndarray, lo: np.ndarray, hi: np.ndarray):
-        """Newton on |c(t) - p|^2 from ``t``, clamped to ``[lo, hi]``; returns foot, tangent,
-        parameter."""
+    def _newton(self, c, p: np.ndarray, t: np.ndarray, lo: np.ndarray, hi: np.ndarray, steps: int):
+        """At most ``steps`` of Newton on |c(t) - p|^2 from ``t``, clamped to ``[lo, hi]``;
+        returns foot, tangent, parameter."""
         xy = np.asarray(c.point(t), float).reshape(-1, 2)
-        for _ in range(self.newton_steps):
+        for _ in range(steps):
             r = xy - p
             dv = np.asarray(c.derivative(t), float).reshape(-1, 2)
             d2 = second_derivative(c, t)
