@@ -9,9 +9,10 @@ ones descend to the denser samples (a single tree of 20,001 samples along a curv
 54 us per query far from it, the k-d tree visiting many thin cells at nearly equal
 distances: 45 s to grade a boundary layer's background grid of a million nodes);
 projecting the query onto the two polyline segments at that sample gives a first parameter
-(error of the order of the chord sagitta), and a few vectorised Newton steps on ``|c(t) - p|^2`` on the exact curve finish it (second derivative exact, or by
-central differences of ``derivative``; Gauss-Newton where that Hessian is not positive;
-each step kept inside the parameter bracket of the neighbouring samples).
+(error of the order of the chord sagitta), and a few vectorised Newton steps on
+``|c(t) - p|^2`` on the exact curve finish it (second derivative exact, or by central
+differences of ``derivative``; Gauss-Newton where that Hessian is not positive; each step
+kept inside the parameter bracket of the neighbouring samples).
 """
 from __future__ import annotations
 
