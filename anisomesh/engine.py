@@ -147,6 +147,7 @@ def generate(domain, metric, min_angle: float = MIN_ANGLE, gradation: Optional[f
     with the smallest sizes: a size that vanishes along a line no sample hits is found too).
     """
     from .metric import Constant, check_metric, check_vanishing, expected_count, graded
+    from .metric.count import count_lower_bound
 
     t0 = time.perf_counter()
     timings = {}
@@ -157,6 +158,11 @@ def generate(domain, metric, min_angle: float = MIN_ANGLE, gradation: Optional[f
     field = _clamped(metric, h_min, h_max)
     check_vanishing(field, samples, domain.bbox, MIN_SIZE * domain.size, describe=metric)
     timings["check_s"] = time.perf_counter() - t0
+    # a lower bound first (no quadrature, no grid): a boundary layer asking for far more
+    # than the budget is refused before the gradation grid and the quadrature that cannot
+    # resolve it (campaign seed 332: 6.6 million triangles at least, for max_sites 1e6)
+    lower = count_lower_bound(metric, domain, h_min)
+    _check_budget(lower, max_sites, "at least ")
     if gradation is not None and not isinstance(field, Constant):  # a constant needs no grading
         field = graded(field, gradation, domain.bbox)
     timings["grade_s"] = time.perf_counter() - t0 - timings["check_s"]
@@ -165,10 +171,8 @@ def generate(domain, metric, min_angle: float = MIN_ANGLE, gradation: Optional[f
     timings["count_s"] = time.perf_counter() - t_count
     if not np.isfinite(expected):
         raise MetricError("the metric's expected element count is not finite")
-    if expected / 2.0 > max_sites:
-        raise SiteBudgetError(f"the metric asks for about {expected:.0f} triangles "
-                              f"(~{expected / 2:.0f} sites), more than max_sites={max_sites}",
-                              expected=expected)
+    # the graded grid may be too coarse for a thin layer (its count then falls below the bound)
+    _check_budget(max(expected, lower), max_sites, "about " if expected >= lower else "at least ")
     opts = RefineOptions(min_angle=min_angle, size_bound=size_bound, max_sites=max_sites,
                          progress=progress, expected=expected,
                          curve_length=1.0 if seed else np.inf, seed_interior=seed)
@@ -190,6 +194,14 @@ def generate(domain, metric, min_angle: float = MIN_ANGLE, gradation: Optional[f
     if progress is not None:
         progress(1.0, f"done: {mesh.n_triangles} triangles")
     return mesh
+
+
+def _check_budget(count: float, max_sites: int, how: str) -> None:
+    """:class:`SiteBudgetError` when ``count`` triangles (about half as many sites) exceed
+    ``max_sites``; ``how`` says what the count is ("about ", "at least ")."""
+    if count / 2.0 > max_sites:
+        raise SiteBudgetError(f"the metric asks for {how}{count:.0f} triangles (~{count / 2:.0f} sites), "
+                              f"more than max_sites={max_sites}", expected=count)
 
 
 def _notify(progress: Optional[ProgressCallback], fraction: float, message: str) -> None:

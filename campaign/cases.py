@@ -654,6 +654,15 @@ def _expression(rng: np.random.Generator, h: float) -> str:
                       cs=f"{math.cos(d):.6g}", sn=f"{math.sin(d):.6g}", w=f"{rng.uniform(0.05, 0.3):.4g}")
 
 
+def _layer_triangles(spec: Spec, h_tangent: float, ratio: float, growth: float) -> float:
+    """Unit triangles in one side of a boundary layer along curve ``spec`` (normal size
+    ``ratio * h_tangent`` growing by ``growth``, up to ``h_tangent``):
+    ``length * ln(1/ratio) / ((growth - 1) h_tangent)`` over the unit triangle's area."""
+    xy = sample(spec, 512)
+    length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+    return length * math.log(1.0 / ratio) / ((growth - 1.0) * h_tangent) / (math.sqrt(3.0) / 4.0)
+
+
 def _budget(rng: np.random.Generator, seed: int, category: str) -> Case:
     """Budgets: metrics asking for billions of triangles, a ``max_sites`` below the expected
     count (SiteBudgetError, before any work), and huge ``max_sites`` values (valid)."""
@@ -674,7 +683,13 @@ def _budget(rng: np.random.Generator, seed: int, category: str) -> Case:
         h = _log_uniform(rng, 1e-5, 1e-4)
         bl = {"kind": "boundary_layer", "curves": [0], "h_normal": h * 1e-2, "h_tangent": h, "growth": 1.2}
         metric = {"kind": "intersect", "parts": [bl, {"kind": "constant", "h1": 0.1, "h2": 0.1, "angle": 0.0}]}
+        # the layer alone asks for 0.5-8 million triangles (curve 0's length, 0.4-1.9, over
+        # h): as many as the default budget of 1e6 sites allows, or less (a valid, huge request
+        # beyond the campaign's 30 s); a budget from the layer's own count makes the request
+        # exceed it by 5-50x on every curve
+        need = _layer_triangles(geo.curves[0], h, 1e-2, 1.2)
         return Case(seed, category, geo.curves, geo.points, metric, expect="SiteBudgetError",
+                    options={"max_sites": max(1, int(need / 2 / _log_uniform(rng, 5.0, 50.0)))},
                     note="boundary layer asking for far more than max_sites")
     ratio = _log_uniform(rng, 1, 10)
     metric = constant_for(rng, geo.region.area, ratio, _target(rng))

@@ -23,7 +23,7 @@ from campaign import cases, run  # noqa: E402
 #: at least one per category (category = CATEGORIES[seed % 16])
 SUBSET = (
     64, 33, 50, 35, 68, 37, 54, 55, 40, 41, 58, 11, 43,   # valid: one or two per category
-    108, 92, 188,                                         # budgets (two errors, a huge max_sites)
+    108, 92, 188, 12,                                     # budgets (errors; 12: a 1.7e-7 layer over budget)
     61, 45, 46, 78, 47, 63,                               # bad metric, options, geometry
 )
 

@@ -14,7 +14,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from issue12_cases import wall_layer  # noqa: E402
 
 from anisomesh import metric as am  # noqa: E402
-from anisomesh.geometry import CircularArc  # noqa: E402
+from anisomesh.geometry import CircularArc, Domain, Segment  # noqa: E402
 from anisomesh.voronoi import seeding  # noqa: E402
 from anisomesh.voronoi.triangulation import DualTriangulation, orient_rows  # noqa: E402
 
@@ -99,3 +99,55 @@ def test_projector_coarse_to_fine_finds_the_exact_foot_near_and_far():
     inside = (ang % (2 * np.pi) >= 0.5) & (ang % (2 * np.pi) <= 2.5)
     brute = np.where(inside, 2.0, np.hypot(*(q[:, None] - ends[None]).transpose(2, 0, 1)).min(axis=1))
     assert np.allclose(d, brute, rtol=1e-10)
+
+
+def test_a_layer_far_over_the_budget_is_refused_before_grading():
+    """A 1e-7 layer asks for about 2,000 triangles along a unit wall: with ``max_sites`` 100
+    the lower bound from the layer alone refuses it in a fraction of a second (the
+    quadrature and the gradation grid cannot see a layer that thin; campaign seeds 12, 332:
+    minutes of seeding before the budget was exceeded)."""
+    import time
+
+    import anisomesh
+    from anisomesh.errors import SiteBudgetError
+    from anisomesh.metric.count import count_lower_bound
+    domain, metric = wall_layer(1e-7, 0.1)
+    lower = count_lower_bound(metric, domain)
+    assert 500 < lower
+    t = time.process_time()
+    try:
+        anisomesh.generate(domain, metric, max_sites=100)
+    except SiteBudgetError as exc:
+        assert "at least" in str(exc) and exc.expected == lower
+    else:
+        raise AssertionError("over budget, not refused")
+    assert time.process_time() - t < 2.0
+
+
+def test_a_layer_near_its_budget_still_meshes():
+    """The layer bound is below what meshing needs: a 1e-5 layer (lower bound 693 triangles)
+    meshes with 666 sites, also with ``max_sites`` 10% above (the frame's and the outside's
+    sites count while refining); a budget below half the bound is
+    refused up front.  The bound stays below the converged quadrature on a layer it can
+    resolve, along a wall and around a circular hole."""
+    import anisomesh
+    from anisomesh.errors import SiteBudgetError
+    from anisomesh.metric.count import count_lower_bound
+    domain, metric = wall_layer(1e-5, 0.1)
+    lower = count_lower_bound(metric, domain)
+    mesh = anisomesh.generate(domain, metric)
+    n = len(mesh.points)
+    assert lower <= mesh.n_triangles and lower / 2 <= n
+    assert anisomesh.generate(domain, metric, max_sites=int(1.1 * n)).n_triangles == mesh.n_triangles
+    try:
+        anisomesh.generate(domain, metric, max_sites=int(lower / 2) - 1)
+    except SiteBudgetError:
+        pass
+    else:
+        raise AssertionError("below the bound, not refused")
+    outer = [Segment(np.array(a, float), np.array(b, float))
+             for a, b in (((0, 0), (2, 0)), ((2, 0), (2, 2)), ((2, 2), (0, 2)), ((0, 2), (0, 0)))]
+    hole = [CircularArc((1.0, 1.0), 0.5, 0.0, 2 * np.pi)]
+    layer = am.boundary_layer(hole, 0.002, 0.05, 1.2)
+    for dom, m in ((wall_layer(1e-3, 0.05)), (Domain(outer + hole), layer)):
+        assert 0.25 * am.expected_count(m, dom, rtol=0.002) < count_lower_bound(m, dom) < am.expected_count(m, dom)

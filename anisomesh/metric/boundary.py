@@ -96,9 +96,149 @@ class BoundaryLayer(Metric):
         hn = self.normal_size(np.minimum(d, self.thickness)) * grow
         return sizes_to_tensor(self.h_tangent * grow, hn, angle)
 
+    def area_lower_bound(self, domain, h_min: Optional[float] = None) -> float:
+        """A lower bound on this metric's area ``∫ sqrt(det M) dA`` over ``domain`` (sizes
+        raised to ``h_min`` first, as the engine's clamp does), from the layer alone.
+
+        The layer's density ``1 / (h_tangent h_n(d))`` falls with the distance ``d``; bands
+        ``[r_k, r_k+1]`` (the normal size grows by ``BAND_GROWTH`` across each) count at their
+        outer density.  A band's area is that of the one-sided strips of width ``r`` along
+        each of the layer's curves, on each side that faces a region, in closed form
+        ``r L - r^2 sum tan(theta_i / 2)`` on a polyline turning by ``theta_i`` at its
+        vertices (exact on a circle's inner side), less a deficit measured with shapely at
+        checkpoints ``CHECKPOINT`` times apart (the next one out serves each band): what lies
+        within ``r`` of another curve (a strip point past another curve is within ``r`` of
+        it) and what the strip loses folding onto itself.  The polylines' chord error
+        ``sag`` is added to the distances and one ``sag`` width per side is taken off.  A
+        quadrature on lines cannot see a 1e-7 layer it does not know of; this bound lets a
+        request for far more triangles than the site budget be refused in well under a
+        second, before the gradation grid."""
+        if self.thickness <= 0.0 or self.h_normal >= self.h_tangent:
+            return 0.0
+        lo = 0.0 if h_min is None else float(h_min)
+        radii = self._band_radii()
+        total = 0.0
+        for line, sag, sides, others in _layer_curves(domain, self.curves, BOUND_SAG * self.h_normal,
+                                                      self.thickness):
+            length, turn = line.length, _turning(line)
+
+            def formula(r: float) -> float:
+                return max(r * length - r * r * turn, 0.0)
+
+            deficit = _Deficits(line, sides, others, sag, formula)
+            prev = 0.0
+            for k, r in enumerate(radii[1:]):
+                inside = len(sides) * (formula(r) - (sag * length if k == 0 else 0.0)) - deficit.at(r)
+                density = 1.0 / (max(self.h_tangent, lo) * max(float(self.normal_size(np.array(r + sag))), lo))
+                total += max(inside - prev, 0.0) * density
+                prev = max(inside, prev)
+        return total
+
+    def _band_radii(self) -> np.ndarray:
+        """``0 = r_0 < r_1 < ... = thickness``: ``h_n(r_k+1) = BAND_GROWTH h_n(r_k)``."""
+        if self.growth == 1.0:
+            return np.array([0.0, self.thickness])
+        r, out = 0.0, [0.0]
+        while r < self.thickness:
+            r = min(self.thickness, (BAND_GROWTH * float(self.normal_size(np.array(r))) - self.h_normal)
+                    / (self.growth - 1.0))
+            out.append(r)
+        return np.asarray(out)
+
     def describe(self) -> str:
         return (f"boundary_layer on {len(self.curves)} curve(s) h_normal={self.h_normal:g} "
                 f"h_tangent={self.h_tangent:g} growth={self.growth:g} thickness={self.thickness:g}")
+
+
+#: growth of the normal size across one band of :meth:`BoundaryLayer.area_lower_bound`
+BAND_GROWTH = 1.25
+#: chord error of the polylines of :meth:`BoundaryLayer.area_lower_bound`, relative to the
+#: layer's normal size (samples per piece capped at ``BOUND_SAMPLES``; the bound adds the
+#: chord error it measures, so a cap only weakens it)
+BOUND_SAG, BOUND_SAMPLES = 1.0, 200_001
+#: ratio of the widths at which :class:`_Deficits` measures a strip with shapely
+CHECKPOINT = 4.0
+
+
+def _polyline(curve, ta: float, tb: float, n: int):
+    """``curve`` on ``[ta, tb]`` as a LineString of ``n`` points and its chord error (twice
+    the largest distance from a chord's midpoint to the curve at the middle parameter)."""
+    from shapely.geometry import LineString
+    t = np.linspace(ta, tb, n)
+    xy = np.asarray(curve.point(t), dtype=float).reshape(-1, 2)
+    mid = np.asarray(curve.point(0.5 * (t[1:] + t[:-1])), dtype=float).reshape(-1, 2)
+    sag = 2.0 * float(np.hypot(*(mid - 0.5 * (xy[1:] + xy[:-1])).T).max())
+    return LineString(xy), sag
+
+
+def _samples_for(curve, ta: float, tb: float, sag: float) -> int:
+    """Samples of ``curve`` on ``[ta, tb]`` for a chord error about ``sag`` (from the
+    error of 257 samples: the error falls with the square of the spacing)."""
+    _, coarse = _polyline(curve, ta, tb, 257)
+    return int(np.clip(256 * np.sqrt(coarse / max(sag, 1e-300)) + 1, 257, BOUND_SAMPLES))
+
+
+def _layer_curves(domain, curves, sag: float, reach: float) -> list:
+    """For each domain curve among the layer's ``curves`` (matched by identity) with a
+    region on a side: ``(line, sag, sides, others)``, the curve as a polyline of chord error
+    about ``sag``, ``sides`` the signs of its single-sided buffers (1 left, -1 right) that
+    face a region, ``others`` ``(line, sag)`` of the other curves within ``reach`` of it."""
+    layer = {id(c) for c in curves}
+    dc = list(getattr(domain, "curves", []))
+    if not hasattr(domain, "piece_curve") or not any(id(c) in layer for c in dc):
+        return []
+    pc = np.asarray(domain.piece_curve)
+    lines = []
+    for i, c in enumerate(dc):
+        mine = pc == i
+        sides = [side for side, regions in ((1, domain.piece_left_region), (-1, domain.piece_right_region))
+                 if (np.asarray(regions)[mine] >= 0).any()] if id(c) in layer else []
+        n = _samples_for(c, c.t0, c.t1, sag) if sides else 257
+        line, err = _polyline(c, c.t0, c.t1, n)
+        lines.append((line, err, sides))
+    out = []
+    for k, (line, err, sides) in enumerate(lines):
+        if sides:
+            near = line.buffer(reach + err)
+            others = [(o, e) for j, (o, e, _) in enumerate(lines) if j != k and o.intersects(near)]
+            out.append((line, err, sides, others))
+    return out
+
+
+class _Deficits:
+    """What the strips of a layer curve's closed-form area lack inside the domain, measured
+    with shapely at checkpoint widths ``CHECKPOINT`` times apart; :meth:`at` gives, for a
+    width ``r``, the deficit at the first checkpoint at or beyond it (deficits grow with
+    the width: more of the strip lies near other curves, or over itself)."""
+
+    def __init__(self, line, sides, others, sag: float, formula):
+        self.line, self.sides, self.others, self.sag, self.formula = line, sides, others, sag, formula
+        self.done = {}
+
+    def at(self, r: float) -> float:
+        c = CHECKPOINT ** math.ceil(math.log(r) / math.log(CHECKPOINT) - 1e-12)
+        if c not in self.done:
+            self.done[c] = max(sum(self.formula(c) - _strip_area(self.line, c, side, self.others, self.sag)
+                                   for side in self.sides), 0.0)
+        return self.done[c]
+
+
+def _turning(line) -> float:
+    """``sum tan(|theta_i| / 2)`` over the vertices of polyline ``line``, ``theta_i`` the
+    turning angle there."""
+    xy = np.asarray(line.coords, dtype=float)
+    d = np.diff(xy, axis=0)
+    a = np.abs(np.angle(np.exp(1j * np.diff(np.arctan2(d[:, 1], d[:, 0])))))
+    return float(np.tan(0.5 * np.minimum(a, 0.999 * np.pi)).sum())
+
+
+def _strip_area(line, r: float, side: int, others, sag: float) -> float:
+    """Area of the one-sided strip of width ``r`` on ``side`` of ``line``, less the points
+    within ``r`` (plus their chord error) of the ``others`` lines."""
+    strip = line.buffer(side * r, single_sided=True)
+    for o, e in others:
+        strip = strip.difference(o.buffer(r + e + sag))
+    return float(strip.area)
 
 
 def boundary_layer(curves: Sequence, h_normal: float, h_tangent: float, growth: float, *,

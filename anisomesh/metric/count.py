@@ -17,7 +17,7 @@ size: a 1e-7 layer along a wall takes about 70 rows.
 """
 from __future__ import annotations
 
-from typing import List, Sequence
+from typing import List, Optional, Sequence
 
 import numpy as np
 
@@ -209,3 +209,23 @@ def expected_count(metric: MetricFn, domain_or_polygons, n: int = 16, rtol: floa
             break
         prev = cur
     return prev / UNIT_TRIANGLE_AREA
+
+
+def count_lower_bound(metric: MetricFn, domain, h_min: Optional[float] = None) -> float:
+    """Unit triangles ``metric`` asks for over ``domain`` at least (sizes raised to
+    ``h_min``), from the parts of it that bound their own area (``area_lower_bound``, e.g.
+    :meth:`~anisomesh.metric.BoundaryLayer.area_lower_bound`); 0 when none does.
+
+    An intersection is finer than each of its parts (``sqrt(det)`` of the intersection is
+    at least each part's), so its bound is its parts' largest; a graded metric is finer
+    than the metric it grades.  The bound needs no quadrature: it sees a layer far thinner
+    than any quadrature line spacing, in milliseconds.
+    """
+    parts = getattr(metric, "metrics", None)
+    if parts is not None:
+        return max((count_lower_bound(m, domain, h_min) for m in parts), default=0.0)
+    raw = getattr(metric, "raw", None)
+    if raw is not None and raw is not metric:
+        return count_lower_bound(raw, domain, h_min)
+    bound = getattr(metric, "area_lower_bound", None)
+    return float(bound(domain, h_min)) / UNIT_TRIANGLE_AREA if bound is not None else 0.0
