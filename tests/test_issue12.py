@@ -151,3 +151,7 @@ def test_a_layer_near_its_budget_still_meshes():
     layer = am.boundary_layer(hole, 0.002, 0.05, 1.2)
     for dom, m in ((wall_layer(1e-3, 0.05)), (Domain(outer + hole), layer)):
         assert 0.25 * am.expected_count(m, dom, rtol=0.002) < count_lower_bound(m, dom) < am.expected_count(m, dom)
+    # a given thickness beyond where the normal size reaches h_tangent: one band of constant
+    # density ends the layer (the bands' radii used to stop growing there, and never end)
+    thick = am.boundary_layer(hole, 0.01, 0.1, 1.3, thickness=10.0)
+    assert 0 < count_lower_bound(thick, Domain(outer + hole)) < am.expected_count(thick, Domain(outer + hole))

@@ -135,14 +135,18 @@ class BoundaryLayer(Metric):
         return total
 
     def _band_radii(self) -> np.ndarray:
-        """``0 = r_0 < r_1 < ... = thickness``: ``h_n(r_k+1) = BAND_GROWTH h_n(r_k)``."""
+        """``0 = r_0 < r_1 < ... = thickness``: ``h_n(r_k+1) = BAND_GROWTH h_n(r_k)`` until
+        the normal size reaches ``h_tangent`` (a given thickness may lie beyond: one band of
+        constant density then ends it)."""
         if self.growth == 1.0:
             return np.array([0.0, self.thickness])
+        cap = min(self.thickness, (self.h_tangent - self.h_normal) / (self.growth - 1.0))
         r, out = 0.0, [0.0]
-        while r < self.thickness:
-            r = min(self.thickness, (BAND_GROWTH * float(self.normal_size(np.array(r))) - self.h_normal)
-                    / (self.growth - 1.0))
+        while r < cap:
+            r = min(cap, (BAND_GROWTH * float(self.normal_size(np.array(r))) - self.h_normal) / (self.growth - 1.0))
             out.append(r)
+        if self.thickness > r:
+            out.append(self.thickness)
         return np.asarray(out)
 
     def describe(self) -> str:
