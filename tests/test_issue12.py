@@ -14,6 +14,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from issue12_cases import wall_layer  # noqa: E402
 
 from anisomesh import metric as am  # noqa: E402
+from anisomesh.geometry import CircularArc, Domain, Segment  # noqa: E402
 from anisomesh.voronoi import seeding  # noqa: E402
 from anisomesh.voronoi.triangulation import DualTriangulation, orient_rows  # noqa: E402
 
@@ -74,3 +75,83 @@ def test_add_vertex_splits_a_triangle_or_the_edge_it_lies_on():
     area = orient_rows(P[T[:, 0]], P[T[:, 1]], P[T[:, 2]])
     assert len(T) == 6 and (area > 0).all() and abs(area.sum() - 2.0) < 1e-12
     assert set(T.ravel()) == set(range(6))
+
+
+def test_projector_coarse_to_fine_finds_the_exact_foot_near_and_far():
+    """The projector's coarse levels take far queries (a k-d tree of 20,001 samples took 54 us
+    per far query, 45 s for a boundary layer's gradation grid): distances stay exact, on a
+    closed circle across its seam (angle 0) and on an open arc past its ends."""
+    from anisomesh.metric.nearest import CurveProjector
+    rng = np.random.default_rng(3)
+    ang = np.concatenate([rng.uniform(-0.3, 0.3, 300), rng.uniform(0, 2 * np.pi, 300)])
+    dist = 10.0 ** rng.uniform(-8, 0.5, 600)
+    pts = 1.0 + (0.5 + dist)[:, None] * np.column_stack([np.cos(ang), np.sin(ang)])
+    proj = CurveProjector([CircularArc((1.0, 1.0), 0.5, 0.0, 2 * np.pi)], spacing=1e-5)
+    assert len(proj._levels) > 2
+    d, foot, _, _, _ = proj.locate(pts)
+    assert np.allclose(d, dist, rtol=1e-10, atol=1e-15)
+    assert np.abs(foot - (1.0 + 0.5 * np.column_stack([np.cos(ang), np.sin(ang)]))).max() < 1e-7   # as the single tree
+    # an open arc (angles 0.5..2.5): beyond its ends, the foot is the nearer end
+    arc = CircularArc((0.0, 0.0), 1.0, 0.5, 2.5)
+    q = 3.0 * np.column_stack([np.cos(ang), np.sin(ang)])
+    d = CurveProjector([arc], spacing=1e-5).project(q)[0]
+    ends = arc.point(np.array([0.5, 2.5]))
+    inside = (ang % (2 * np.pi) >= 0.5) & (ang % (2 * np.pi) <= 2.5)
+    brute = np.where(inside, 2.0, np.hypot(*(q[:, None] - ends[None]).transpose(2, 0, 1)).min(axis=1))
+    assert np.allclose(d, brute, rtol=1e-10)
+
+
+def test_a_layer_far_over_the_budget_is_refused_before_grading():
+    """A 1e-7 layer asks for about 2,000 triangles along a unit wall: with ``max_sites`` 100
+    the lower bound from the layer alone refuses it in a fraction of a second (the
+    quadrature and the gradation grid cannot see a layer that thin; campaign seeds 12, 332:
+    minutes of seeding before the budget was exceeded)."""
+    import time
+
+    import anisomesh
+    from anisomesh.errors import SiteBudgetError
+    from anisomesh.metric.count import count_lower_bound
+    domain, metric = wall_layer(1e-7, 0.1)
+    lower = count_lower_bound(metric, domain)
+    assert 500 < lower
+    t = time.process_time()
+    try:
+        anisomesh.generate(domain, metric, max_sites=100)
+    except SiteBudgetError as exc:
+        assert "at least" in str(exc) and exc.expected == lower
+    else:
+        raise AssertionError("over budget, not refused")
+    assert time.process_time() - t < 2.0
+
+
+def test_a_layer_near_its_budget_still_meshes():
+    """The layer bound is below what meshing needs: a 1e-5 layer (lower bound 693 triangles)
+    meshes with 666 sites, also with ``max_sites`` 10% above (the frame's and the outside's
+    sites count while refining); a budget below half the bound is
+    refused up front.  The bound stays below the converged quadrature on a layer it can
+    resolve, along a wall and around a circular hole."""
+    import anisomesh
+    from anisomesh.errors import SiteBudgetError
+    from anisomesh.metric.count import count_lower_bound
+    domain, metric = wall_layer(1e-5, 0.1)
+    lower = count_lower_bound(metric, domain)
+    mesh = anisomesh.generate(domain, metric)
+    n = len(mesh.points)
+    assert lower <= mesh.n_triangles and lower / 2 <= n
+    assert anisomesh.generate(domain, metric, max_sites=int(1.1 * n)).n_triangles == mesh.n_triangles
+    try:
+        anisomesh.generate(domain, metric, max_sites=int(lower / 2) - 1)
+    except SiteBudgetError:
+        pass
+    else:
+        raise AssertionError("below the bound, not refused")
+    outer = [Segment(np.array(a, float), np.array(b, float))
+             for a, b in (((0, 0), (2, 0)), ((2, 0), (2, 2)), ((2, 2), (0, 2)), ((0, 2), (0, 0)))]
+    hole = [CircularArc((1.0, 1.0), 0.5, 0.0, 2 * np.pi)]
+    layer = am.boundary_layer(hole, 0.002, 0.05, 1.2)
+    for dom, m in ((wall_layer(1e-3, 0.05)), (Domain(outer + hole), layer)):
+        assert 0.25 * am.expected_count(m, dom, rtol=0.002) < count_lower_bound(m, dom) < am.expected_count(m, dom)
+    # a given thickness beyond where the normal size reaches h_tangent: one band of constant
+    # density ends the layer (the bands' radii used to stop growing there, and never end)
+    thick = am.boundary_layer(hole, 0.01, 0.1, 1.3, thickness=10.0)
+    assert 0 < count_lower_bound(thick, Domain(outer + hole)) < am.expected_count(thick, Domain(outer + hole))
