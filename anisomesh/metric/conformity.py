@@ -46,9 +46,9 @@ from typing import Optional, Sequence
 import numpy as np
 
 from .check import check_metric
-from .curvature import curvature_of
+from .curvature import STRAIGHT_TURN, curvature_of
 from .fields import Intersection, Metric, MetricFn, as_metric
-from .growth import UNCONSTRAINED, extent, growth_rate
+from .growth import UNCONSTRAINED, growth_rate
 from .nearest import CurveProjector
 from .tensors import sizes_to_tensor
 
@@ -71,8 +71,6 @@ MIN_SAMPLES, MAX_SAMPLES = 257, 20001
 #: of those sizes away from it: doubled there (a layer of growth 1.2 is, 2.07x) the bound
 #: fades with the distance (length units), the same there, with the distance in sizes across
 LAYER_PROBE = 4.0
-#: a curve turning by less than this (radians, max curvature x length) imposes nothing
-STRAIGHT_TURN = 1e-9
 #: the bound must be finer than the metric's own tangential size by this factor somewhere
 #: before it is applied at all
 BINDS = 1.0 + 1e-9
@@ -117,8 +115,8 @@ def _bound_on(metric: Metric, curve, t: np.ndarray, box: np.ndarray):
 class CurveBound(Metric):
     """The tangential size bound of the module docstring, as a metric (see
     :func:`conform_to_curves`); ``curves`` are those where it binds, ``samples[k]`` the
-    parameters of curve k where it is set, ``log_h[k]`` and ``log_across[k]`` the logs of the
-    size asked for and of the metric's size across the curve there."""
+    parameters of curve k where it is set, ``log_h[k]`` and ``log_reach[k]`` the logs of the
+    size asked for and of the length over which it grows by ``1 + ln(beta)`` there."""
 
     def __init__(self, curves: Sequence, samples: Sequence[np.ndarray], sizes: Sequence[np.ndarray],
                  reach: Sequence[np.ndarray], rate: float, unconstrained: float):
@@ -187,6 +185,7 @@ def conform_to_curves(metric: MetricFn, curves: Sequence, gradation: Optional[fl
             reach.append(h_reach)
     if not bound_curves:
         return metric
-    unconstrained = UNCONSTRAINED * max(extent(curves, np.empty((0, 2))), 1e-300)
+    # "no constraint" across, as the other local sizes take it (growth.UNCONSTRAINED)
+    unconstrained = UNCONSTRAINED * max(float(np.hypot(*(box[1] - box[0]))), 1e-300)
     bound = CurveBound(bound_curves, samples, sizes, reach, growth_rate(gradation, "curve conformity"), unconstrained)
     return Intersection([base, bound])
