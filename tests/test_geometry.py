@@ -326,8 +326,8 @@ def test_split_by_metric_length_stops_at_converged_roots(monkeypatch):
     arc = CircularArc((3.0, 1.0), 1.0, -0.5 * np.pi, 0.5 * np.pi)
     metric = am.constant(0.25, 0.025, np.radians(30.0))
     rounds = []
-    gl = ops._gl
-    monkeypatch.setattr(ops, "_gl", lambda *args: rounds.append(1) or gl(*args))
+    gl = ops._gl_rows
+    monkeypatch.setattr(ops, "_gl_rows", lambda *args: rounds.append(1) or gl(*args))
     t = ops.split_by_metric_length(arc, metric)
     assert len(rounds) <= 10
     pieces = np.array([ops.metric_length(arc, metric, a, b) for a, b in zip(t[:-1], t[1:])])

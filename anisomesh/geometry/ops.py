@@ -19,6 +19,8 @@ from scipy.optimize import brentq, minimize_scalar
 from ..errors import GeometryError
 
 Metric = Callable[[np.ndarray], np.ndarray]
+#: a function of parameters ``t`` and the index of the piece each belongs to
+PieceFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
 _GL_X = 0.5 * (_GL_X + 1.0)  # nodes on [0, 1]
@@ -33,23 +35,6 @@ def _bounds(curve, ta: Optional[float], tb: Optional[float]) -> Tuple[float, flo
 def _speed(curve, t: np.ndarray) -> np.ndarray:
     d = np.asarray(curve.derivative(t), dtype=float).reshape(-1, 2)
     return np.hypot(d[:, 0], d[:, 1])
-
-
-def _metric_speed(curve, metric: Metric, t: np.ndarray) -> np.ndarray:
-    """``sqrt(c'^T M(c) c')`` at parameters ``t`` (one metric call)."""
-    p = np.asarray(curve.point(t), dtype=float).reshape(-1, 2)
-    d = np.asarray(curve.derivative(t), dtype=float).reshape(-1, 2)
-    m = np.asarray(metric(p), dtype=float).reshape(-1, 2, 2)
-    q = np.einsum("ni,nij,nj->n", d, m, d)
-    return np.sqrt(np.maximum(q, 0.0))
-
-
-def _gl(fn: Callable[[np.ndarray], np.ndarray], a: np.ndarray, b: np.ndarray):
-    """8-point Gauss-Legendre integrals of ``fn`` and ``|fn|`` over the intervals ``[a_i, b_i]``."""
-    h = b - a
-    t = a[:, None] + h[:, None] * _GL_X[None, :]
-    f = fn(t.ravel()).reshape(t.shape)
-    return h * (f @ _GL_W), np.abs(h) * (np.abs(f) @ _GL_W)
 
 
 def _start_panels(curve, ta: float, tb: float, n: int) -> np.ndarray:
@@ -67,40 +52,12 @@ def _start_panels(curve, ta: float, tb: float, n: int) -> np.ndarray:
 
 
 def _panels(fn: Callable[[np.ndarray], np.ndarray], edges: np.ndarray,
-            rtol: float, max_panels: int = 1 << 14) -> Tuple[np.ndarray, np.ndarray]:
-    """Adaptive composite quadrature of ``fn`` starting from the panels between ``edges``
-    (increasing, from ``ta`` to ``tb``).
-
-    Returns the panel break points (sorted, from ``ta`` to ``tb``) and the integral over each
-    panel.  A panel is accepted when its 8-point value and the sum over its halves agree to
-    ``rtol`` times the integral of ``|fn|`` over the whole range, pro rata of the panel's
-    width; otherwise it is halved (at most ``max_panels`` panels in all).
-    """
-    ta, tb = float(edges[0]), float(edges[-1])
-    a, b = edges[:-1], edges[1:]
-    whole, mass = _gl(fn, a, b)
-    scale = float(mass.sum())
-    done_a, done_v = [], []
-    count = 0
-    while len(a):
-        m = 0.5 * (a + b)
-        halves, hmass = _gl(fn, np.concatenate([a, m]), np.concatenate([m, b]))
-        left, right = halves[: len(a)], halves[len(a):]
-        fine = left + right
-        scale = max(scale, float(hmass.sum()))
-        ok = np.abs(fine - whole) <= rtol * scale * (b - a) / (tb - ta)
-        if count + 2 * len(a) > max_panels:
-            ok[:] = True
-        count += 2 * int(ok.sum())
-        done_a += [a[ok], m[ok]]
-        done_v += [left[ok], right[ok]]
-        bad = ~ok
-        a, b = np.concatenate([a[bad], m[bad]]), np.concatenate([m[bad], b[bad]])
-        whole = np.concatenate([left[bad], right[bad]])
-    lo = np.concatenate(done_a)
-    order = np.argsort(lo, kind="stable")
-    br = np.concatenate([lo[order], [tb]])
-    return br, np.concatenate(done_v)[order]
+            rtol: float) -> Tuple[np.ndarray, np.ndarray]:
+    """Adaptive composite quadrature of ``fn`` from the panels between ``edges`` (increasing,
+    from ``ta`` to ``tb``): :func:`_pieces_panels` of one piece.  Returns the panel break
+    points (sorted, from ``ta`` to ``tb``) and the integral over each panel."""
+    br, v = _pieces_panels(lambda t, owner: fn(t), [edges], np.array([float(edges[-1] - edges[0])]), rtol)
+    return br[0], v[0]
 
 
 def arc_length(curve, ta: Optional[float] = None, tb: Optional[float] = None) -> float:
@@ -129,7 +86,8 @@ def metric_length(curve, metric: Metric, ta: Optional[float] = None, tb: Optiona
         return 0.0
     if ta > tb:
         return -metric_length(curve, metric, tb, ta, n, rtol)
-    _, v = _panels(lambda t: _metric_speed(curve, metric, t), _start_panels(curve, ta, tb, n), rtol)
+    speed = _PieceSpeed([curve], metric)
+    _, v = _panels(lambda t: speed(t, np.zeros(len(t), dtype=np.int64)), _start_panels(curve, ta, tb, n), rtol)
     return float(np.sum(v))
 
 
@@ -224,7 +182,7 @@ class _PieceSpeed:
         return np.sqrt(np.maximum(q, 0.0))
 
 
-def _gl_rows(speed: _PieceSpeed, a: np.ndarray, b: np.ndarray, owner: np.ndarray):
+def _gl_rows(speed: PieceFn, a: np.ndarray, b: np.ndarray, owner: np.ndarray):
     """8-point Gauss-Legendre integrals of ``speed`` and ``|speed|`` over ``[a_i, b_i]`` of
     pieces ``owner``; each row summed on its own (a matrix-vector product's sums depend on
     the rows around them in OpenBLAS, so a batch of other pieces would move the bits)."""
@@ -234,11 +192,14 @@ def _gl_rows(speed: _PieceSpeed, a: np.ndarray, b: np.ndarray, owner: np.ndarray
     return h * (f * _GL_W).sum(axis=1), np.abs(h) * (np.abs(f) * _GL_W).sum(axis=1)
 
 
-def _pieces_panels(speed: _PieceSpeed, starts: List[np.ndarray], width: np.ndarray, rtol: float,
+def _pieces_panels(speed: PieceFn, starts: List[np.ndarray], width: np.ndarray, rtol: float,
                    max_panels: int = 1 << 14) -> Tuple[List[np.ndarray], List[np.ndarray]]:
-    """:func:`_panels` for many pieces at once (piece i starts from the panel ends
-    ``starts[i]``, ``width[i]`` = tb - ta; each piece to ``rtol`` of its own integral and at
-    most ``max_panels`` panels): per piece the break points and the panel integrals."""
+    """Adaptive composite Gauss-Legendre quadrature of ``speed(t, piece)`` over many pieces at
+    once: piece i starts from the panel ends ``starts[i]`` (``width[i]`` = tb - ta); a panel
+    is accepted when its 8-point value and the sum over its halves agree to ``rtol`` times the
+    integral of ``|speed|`` over its piece, pro rata of the panel's width, otherwise halved
+    (at most ``max_panels`` panels per piece).  Per piece the break points and the panel
+    integrals."""
     k = len(starts)
     owner = np.concatenate([np.full(len(e) - 1, i) for i, e in enumerate(starts)]).astype(np.int64)
     a = np.concatenate([e[:-1] for e in starts])
