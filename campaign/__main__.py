@@ -2,6 +2,7 @@
 
     python3 -m campaign run --cases 400 --seed 1 --out campaign/results [--jobs 2] [--timeout 60]
     python3 -m campaign one SEED        # rerun one case alone (capped child), print its record
+    python3 -m campaign one SEED --timeout 600   # with a longer CPU limit
     python3 -m campaign show SEED       # print the case's description only
     python3 -m campaign child SEED      # internal: run in this process, print one JSON line
 
@@ -30,10 +31,10 @@ def main(argv=None) -> int:
     parsers = {name: sub.add_parser(name) for name in ("one", "show", "child")}
     for p in parsers.values():
         p.add_argument("seed", type=int)
-    # the hang guard, in wall seconds; on a shared machine a case's wall time also counts the
-    # other processes' work (its record keeps the CPU seconds of meshing, mesh_cpu_s)
+    # the hang guard, in CPU seconds (a child that waits is stopped after five times as many
+    # wall seconds): the verdicts do not depend on what else the machine runs
     for p in (r, parsers["one"]):
-        p.add_argument("--timeout", type=float, default=None, help="wall seconds before a case is killed (60)")
+        p.add_argument("--timeout", type=float, default=None, help="CPU seconds before a case is stopped (60)")
     args = ap.parse_args(argv)
 
     from . import run as runner

@@ -1,17 +1,22 @@
 """Run campaign cases, each in its own capped process, classify them and write the report.
 
-A case runs in a child ``python3 -m campaign child SEED`` under ``RLIMIT_AS`` (6 GiB) and a
-wall-clock timeout (60 s), so that a hang, a memory blow-up or a crash in C code is recorded
-as that case's outcome instead of stopping the campaign.  The child prints one JSON line:
+A case runs in a child ``python3 -m campaign child SEED`` under ``RLIMIT_AS`` (6 GiB) and
+``RLIMIT_CPU`` (60 CPU seconds), with a wall-clock guard of five times that for a child that
+waits without computing, so that a hang, a memory blow-up or a crash in C code is recorded
+as that case's outcome instead of stopping the campaign.  Time is judged in CPU seconds (the
+child is single-threaded: BLAS threads are pinned to one), so that the campaign's verdicts do
+not depend on what else the machine runs; the wall seconds are recorded beside them.  The child prints one JSON line:
 what happened (mesh figures, or the exception's class, module and message), timings, peak
 RSS and a SHA-256 of the mesh arrays (for the determinism check).  :func:`classify` turns
 that into an outcome:
 
 - ``meshed``: a valid case gave a mesh that ``verify`` accepts, with at most 2x the expected
-  count (3x when the metric's anisotropy exceeds 100:1), in under 30 s and 2 GB;
+  count (3x when the metric's anisotropy exceeds 100:1), in under 30 CPU seconds of
+  ``generate`` and 2 GB;
 - ``expected_error``: an invalid case raised its expected :mod:`anisomesh.errors` class;
 - a failure kind otherwise (all WRONG): ``crash`` (an exception that is not an anisomesh
-  error), ``timeout``, ``verify_failed``, ``accepted_invalid``, ``wrong_error`` (an anisomesh
+  error), ``timeout`` (the CPU limit or the wall guard), ``verify_failed``,
+  ``accepted_invalid``, ``wrong_error`` (an anisomesh
   error of another class than expected), ``refused_valid`` (an anisomesh error on a valid
   input), ``over_count``, ``over_time``, ``over_memory``.
 """
@@ -21,6 +26,7 @@ import hashlib
 import json
 import os
 import resource
+import signal
 import subprocess
 import sys
 import time
@@ -30,7 +36,8 @@ from typing import Any, Dict, Iterable, List, Optional
 
 import numpy as np
 
-TIMEOUT_S = 60.0
+TIMEOUT_S = 60.0          # CPU seconds a case may use in all (draw, build, mesh, verify)
+WALL_GUARD = 5.0          # wall seconds allowed per CPU second before a waiting child is killed
 MEMORY_CAP = 6 * 1024 ** 3
 TIME_LIMIT_S = 30.0
 RSS_LIMIT_MB = 2048.0
@@ -124,26 +131,37 @@ def execute(seed: int) -> Dict[str, Any]:
     return out
 
 
-def _limits() -> None:
-    """Child-process caps: address space 6 GiB, no core files."""
-    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_CAP, MEMORY_CAP))
-    resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+def _limits(cpu_seconds: float):
+    """Child-process caps: address space 6 GiB, ``cpu_seconds`` of CPU (then SIGXCPU ends
+    the child), no core files."""
+    cpu = max(1, int(np.ceil(cpu_seconds)))
+
+    def apply() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (MEMORY_CAP, MEMORY_CAP))
+        resource.setrlimit(resource.RLIMIT_CPU, (cpu, cpu + 5))
+        resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+    return apply
 
 
 def run_isolated(seed: int, timeout: float = TIMEOUT_S) -> Dict[str, Any]:
-    """Run case ``seed`` in a capped child process and classify it."""
+    """Run case ``seed`` in a capped child process (``timeout`` CPU seconds, and five times
+    that in wall seconds) and classify it."""
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1",
                PYTHONPATH=_ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
     t0 = time.perf_counter()
     try:
         proc = subprocess.run([sys.executable, "-m", "campaign", "child", str(seed)], cwd=_ROOT, env=env,
-                              capture_output=True, text=True, timeout=timeout, preexec_fn=_limits)
+                              capture_output=True, text=True, timeout=WALL_GUARD * timeout,
+                              preexec_fn=_limits(timeout))
     except subprocess.TimeoutExpired:
-        raw: Dict[str, Any] = {"seed": int(seed), "outcome_raw": "timeout", "total_s": time.perf_counter() - t0}
+        raw: Dict[str, Any] = {"seed": int(seed), "outcome_raw": "timeout", "limit": "wall",
+                               "total_s": time.perf_counter() - t0}
     else:
         lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
         if lines:
             raw = json.loads(lines[-1])
+        elif proc.returncode == -signal.SIGXCPU:
+            raw = {"seed": int(seed), "outcome_raw": "timeout", "limit": "cpu", "total_s": time.perf_counter() - t0}
         else:   # died without a word: a signal, or a MemoryError in the interpreter itself
             raw = {"seed": int(seed), "outcome_raw": "error", "error": f"exit {proc.returncode}",
                    "anisomesh_error": False, "message": proc.stderr[-500:], "total_s": time.perf_counter() - t0}
@@ -175,15 +193,21 @@ def classify(r: Dict[str, Any]) -> str:
     limit = COUNT_LIMIT_ANISO if max(r.get("metric_ratio", 1.0), r["case"]["ratio"]) > ANISO_THRESHOLD else COUNT_LIMIT
     r["count_limit"] = limit
     breaches = [kind for kind, over in (("over_count", r["count_ratio"] > limit),
-                                        ("over_time", r.get("mesh_s", 0.0) > TIME_LIMIT_S),
+                                        ("over_time", _mesh_seconds(r) > TIME_LIMIT_S),
                                         ("over_memory", r.get("rss_mb", 0.0) > RSS_LIMIT_MB)) if over]
     r["breaches"] = breaches       # every budget exceeded; the outcome is the first
     return breaches[0] if breaches else "meshed"
 
 
+def _mesh_seconds(r: Dict[str, Any]) -> float:
+    """The seconds ``generate`` took: CPU seconds, or wall seconds in records older than
+    ``mesh_cpu_s``."""
+    return float(r.get("mesh_cpu_s", r.get("mesh_s", 0.0)))
+
+
 def run_many(seeds: Iterable[int], jobs: int = 2, out_jsonl: Optional[str] = None,
              echo: bool = True, timeout: float = TIMEOUT_S) -> List[Dict[str, Any]]:
-    """Run ``seeds`` with ``jobs`` concurrent children (each killed after ``timeout`` wall
+    """Run ``seeds`` with ``jobs`` concurrent children (each stopped after ``timeout`` CPU
     seconds); append each result to ``out_jsonl`` as it finishes (a long campaign can be
     watched, and survives an interruption)."""
     seeds = list(seeds)
@@ -206,7 +230,7 @@ def run_many(seeds: Iterable[int], jobs: int = 2, out_jsonl: Optional[str] = Non
 
 def _line(r: Dict[str, Any]) -> str:
     c = r["case"]
-    extra = (f"{r.get('triangles')} tri x{r.get('count_ratio', 0):.2f} {r.get('mesh_s', 0):.1f}s "
+    extra = (f"{r.get('triangles')} tri x{r.get('count_ratio', 0):.2f} {_mesh_seconds(r):.1f}s cpu "
              f"{r.get('rss_mb', 0):.0f}MB" if r["outcome_raw"] == "mesh"
              else f"{r.get('error', r['outcome_raw'])}: {str(r.get('message', ''))[:80]}")
     return f"{r['seed']:6d} {c['category']:15s} {r['outcome']:15s} {extra}"
@@ -235,7 +259,7 @@ def table(results: List[Dict[str, Any]], determinism: Optional[Dict[str, Any]] =
     worst count ratio, worst meshing time and worst peak RSS (meshed and failed cases)."""
     from .cases import CATEGORIES
     rows = ["| category | cases | meshed | expected errors | failures (kind: n, smallest seed) "
-            "| worst count ratio | worst time (s) | worst RSS (MB) |",
+            "| worst count ratio | worst time (CPU s) | worst RSS (MB) |",
             "|---|---:|---:|---:|---|---:|---:|---:|"]
 
     def row(name: str, rs: List[Dict[str, Any]]) -> str:
@@ -251,7 +275,7 @@ def table(results: List[Dict[str, Any]], determinism: Optional[Dict[str, Any]] =
         if also:
             ftxt += " (of these also " + ", ".join(f"{k}: {n}" for k, n in sorted(also.items())) + ")"
         ratios = [r["count_ratio"] for r in rs if "count_ratio" in r]
-        times = [r.get("mesh_s", r.get("total_s", 0.0)) for r in rs]
+        times = [_mesh_seconds(r) if "mesh_s" in r else r.get("total_s", 0.0) for r in rs]
         rss = [r["rss_mb"] for r in rs if "rss_mb" in r]
         n_ok = sum(r["outcome"] == "meshed" for r in rs)
         n_err = sum(r["outcome"] == "expected_error" for r in rs)

@@ -93,6 +93,14 @@ def test_same_case_gives_a_bit_identical_mesh():
     assert again["outcome"] == "meshed" and again["digest"] == first["digest"]
 
 
+def test_a_case_over_its_cpu_limit_is_a_timeout():
+    """The child is stopped by its CPU limit (SIGXCPU), not left running or called a crash;
+    seed 41 (a boundary layer) needs several CPU seconds."""
+    r = run.run_isolated(41, timeout=1.0)
+    assert r["outcome"] == "timeout" and r["limit"] == "cpu", r
+    assert r["total_s"] < 1.0 * run.WALL_GUARD
+
+
 def _record(expect=None, **kw):
     r = {"case": {"expect": expect, "ratio": kw.pop("ratio", 1.0), "category": "polygon"}, "seed": 0}
     r.update(kw)
@@ -111,6 +119,8 @@ def _record(expect=None, **kw):
     (_record(outcome_raw="mesh", verified=True, count_ratio=2.5, metric_ratio=50.0), "over_count"),
     (_record(outcome_raw="mesh", verified=True, count_ratio=2.5, metric_ratio=500.0), "meshed"),
     (_record(outcome_raw="mesh", verified=True, count_ratio=1.0, mesh_s=31.0), "over_time"),
+    (_record(outcome_raw="mesh", verified=True, count_ratio=1.0, mesh_s=31.0, mesh_cpu_s=29.0), "meshed"),
+    (_record(outcome_raw="mesh", verified=True, count_ratio=1.0, mesh_s=29.0, mesh_cpu_s=31.0), "over_time"),
     (_record(outcome_raw="mesh", verified=True, count_ratio=1.0, rss_mb=2100.0), "over_memory"),
 ])
 def test_classification(record, outcome):
