@@ -17,6 +17,8 @@ from typing import Callable, Dict, List, Tuple
 
 import numpy as np
 
+from anisomesh.metric.tensors import join
+
 H_MIN, H_MAX = 1e-4, 0.25
 SQ3_4 = np.sqrt(3.0) / 4.0
 
@@ -91,6 +93,31 @@ FUNCTIONS: Dict[str, Callable[[], Analytic]] = {
     "atan_front": _atan_front, "exp_layer": _exp_layer, "tanh_front": _tanh_front}
 
 
+def abs_clamped(a: np.ndarray, b: np.ndarray, c: np.ndarray, scale: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Components of ``scale |H|`` with its eigenvalues clamped to sizes in ``[H_MIN, H_MAX]``,
+    for the symmetric (indefinite) ``H = [[a, b], [b, c]]``, in closed form: the metric is
+    evaluated at every point the mesher asks about, and a stacked ``eigh`` with an ``einsum``
+    was 7-9 % of anisomesh's time on the interp cases (0.14 s of 1.9 s CPU on tanh_front).
+    The eigenvalue of larger magnitude is ``m +- r`` (no cancellation), the other
+    ``det / it`` (full relative precision, whatever the signs); the eigenvector directions come
+    from the reflection form of :func:`anisomesh.metric.tensors.spectral_abc`."""
+    m, h = 0.5 * (a + c), 0.5 * (a - c)
+    r = np.hypot(h, b)
+    big = np.where(m >= 0.0, m + r, m - r)           # |big| = |m| + r >= |other|
+    det = a * c - b * b
+    other = np.where(big != 0.0, det / np.where(big != 0.0, big, 1.0), 0.0)
+    lo, hi = H_MAX ** -2, H_MIN ** -2
+    f_big = np.clip(scale * np.abs(big), lo, hi)      # f(m + r) when m >= 0, else f(m - r)
+    f_other = np.clip(scale * np.abs(other), lo, hi)
+    pos = m >= 0.0
+    f1, f2 = np.where(pos, f_big, f_other), np.where(pos, f_other, f_big)   # f(m + r), f(m - r)
+    mean, half = 0.5 * (f1 + f2), 0.5 * (f1 - f2)
+    split = r > 0.0
+    safe = np.where(split, r, 1.0)
+    cp, sp = np.where(split, h / safe, 1.0), np.where(split, b / safe, 0.0)
+    return mean + half * cp, half * sp, mean - half * cp
+
+
 class HessianMetric:
     """``(N,2) -> (N,2,2)``: ``c |H(x)|`` with sizes clamped to ``[H_MIN, H_MAX]``."""
 
@@ -99,10 +126,7 @@ class HessianMetric:
 
     def __call__(self, xy: np.ndarray) -> np.ndarray:
         H = self.fn.hessian(np.asarray(xy, dtype=float).reshape(-1, 2))
-        H = 0.5 * (H + np.transpose(H, (0, 2, 1)))
-        lam, vec = np.linalg.eigh(H)
-        lam = np.clip(self.scale * np.abs(lam), H_MAX ** -2, H_MIN ** -2)
-        return np.einsum("nij,nj,nkj->nik", vec, lam, vec)
+        return join(*abs_clamped(H[:, 0, 0], 0.5 * (H[:, 0, 1] + H[:, 1, 0]), H[:, 1, 1], self.scale))
 
     def describe(self) -> str:
         return f"interpolation metric of {self.fn.describe}, c={self.scale:.4g}"

@@ -14,7 +14,8 @@ import pytest
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from bench.interp import Analytic, hessian_metric, interpolation_error, unit_square_count  # noqa: E402
+from bench.interp import (H_MAX, H_MIN, Analytic, abs_clamped, hessian_metric,  # noqa: E402
+                          interpolation_error, unit_square_count)
 
 
 def _grid(n):
@@ -47,6 +48,27 @@ def test_hessian_metric_hits_the_count():
     assert unit_square_count(m, 400) == pytest.approx(3000, rel=2e-3)
     M = m(np.array([[0.5, 0.5], [0.1, 0.9]]))
     assert np.all(np.linalg.eigvalsh(M) > 0)
+
+
+def test_abs_clamped_matches_eigh():
+    """The closed form of the metric ``scale |H|`` (clamped) against ``eigh``: indefinite,
+    definite, nearly singular, isotropic and zero Hessians, eigenvalues on both sides of the
+    clamps."""
+    rng = np.random.default_rng(3)
+    lam = rng.choice([-1.0, 1.0], (4000, 2)) * 10.0 ** rng.uniform(-3, 9, (4000, 2))
+    lam[:500, 1] = lam[:500, 0]                     # isotropic
+    lam[500:600] = 0.0                              # zero
+    lam[600:700, 1] = 1e-12 * lam[600:700, 0]       # nearly singular
+    th = rng.uniform(0, np.pi, 4000)
+    c, s = np.cos(th), np.sin(th)
+    R = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+    H = np.einsum("nij,nj,nkj->nik", R, lam, R)
+    w, V = np.linalg.eigh(H)
+    want = np.einsum("nij,nj,nkj->nik", V, np.clip(2.5 * np.abs(w), H_MAX ** -2, H_MIN ** -2), V)
+    a, b, cc = abs_clamped(H[:, 0, 0], H[:, 0, 1], H[:, 1, 1], 2.5)
+    got = np.stack([np.stack([a, b], -1), np.stack([b, cc], -1)], -2)
+    scale = np.abs(want).max(axis=(1, 2))
+    assert (np.abs(got - want).max(axis=(1, 2)) <= 1e-9 * scale).all()
 
 
 PEERS = [m for m, mod in (("bamg", "gmsh"), ("triangle", "triangle"), ("mmg2d", "mmgpy"))
