@@ -219,3 +219,27 @@ def test_odt_points_measure_each_triangle_in_its_own_metric():
     # a site in no triangle has no ODT point
     z = O.odt_points(np.vstack([P, [[2.0, 2.0]]]), np.vstack([M, M[:1]]), T)
     assert np.isnan(z[-1]).all() and np.isfinite(z[:-1]).all()
+
+
+def test_interior_sites_keep_their_clearance_and_spacing_for_either_radius():
+    """The seeding's one pair search serves a clearance from the fixed sites and a spacing
+    between the sites that differ (each pair tested at its own radius): every site is clear
+    of the fixed ones, no two closer than the spacing in either metric, and a larger
+    clearance drops sites near the curves."""
+    from anisomesh.voronoi.initial import curve_sites
+    from anisomesh.voronoi.predicates import dist2
+    from anisomesh.voronoi.seeding import _clear_of, interior_sites
+    domain, raw = examples.shock()
+    field = graded(raw, 1.3, domain.bbox)
+    F = curve_sites(domain, field, 1.0)[0]
+    MF = field(F)
+    counts = []
+    for clearance, spacing in ((0.8, 0.8), (2.0, 0.8), (0.8, 1.2)):
+        X = interior_sites(domain, field, F, MF, spacing_min=spacing, clearance=clearance)
+        MX = field(X)
+        assert _clear_of(X, MX, F, MF, clearance - 1e-9).all()
+        i, j = np.triu_indices(len(X), 1)
+        d2 = np.minimum(dist2(X[i], X[j], MX[j]), dist2(X[j], X[i], MX[i]))
+        assert d2.min() >= spacing * spacing * (1 - 1e-9)
+        counts.append(len(X))
+    assert counts[1] < counts[0] and counts[2] < counts[0]

@@ -22,6 +22,7 @@ from typing import List, Optional, Tuple
 import numpy as np
 
 from ..metric.tensors import eig_abc, spectral_abc
+from .predicates import dist2
 from .search import SiteIndex
 
 #: largest log-Euclidean distance between a leaf's centre and corner metrics
@@ -157,18 +158,17 @@ def inside_domain(domain, xy: np.ndarray) -> np.ndarray:
     return region_of(domain, xy) >= 0
 
 
-def _thin(X: np.ndarray, M: np.ndarray, radius: float) -> np.ndarray:
-    """Thinning: a maximal subset of points no two closer than ``radius`` (either metric).
+def _thin(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """Thinning: a maximal subset of the ``n`` points with no two of the close pairs ``(i, j)``
+    (each pair once or both ways, self-pairs allowed).
 
     Vectorised rounds of a maximal-independent-set construction on the graph of close
     pairs: a point is kept when its priority beats every undecided neighbour's, and its
     neighbours are dropped.  Priorities are a fixed pseudo-random permutation of the input
     order, so the result is deterministic and the rounds are few (about log n).
     """
-    n = len(X)
-    qi, w = SiteIndex(X, M).pairs_within(X, np.full(n, radius * radius))
-    sel = qi != w
-    i, j = np.concatenate([qi[sel], w[sel]]), np.concatenate([w[sel], qi[sel]])   # both ways
+    sel = i != j
+    i, j = np.concatenate([i[sel], j[sel]]), np.concatenate([j[sel], i[sel]])   # both ways
     prio = np.random.default_rng(0).permutation(n)
     state = np.zeros(n, dtype=np.int8)          # 0 undecided, 1 kept, -1 dropped
     while True:
@@ -186,17 +186,16 @@ def _thin(X: np.ndarray, M: np.ndarray, radius: float) -> np.ndarray:
 
 
 def _clear_of(X: np.ndarray, M: np.ndarray, fixed: np.ndarray, fixed_metrics: np.ndarray,
-              radius: float, index: Optional[SiteIndex] = None) -> np.ndarray:
-    """Mask of the points of X (tensors M; ``index``: their SiteIndex, if already built) at
-    least ``radius`` from every fixed site, in either metric."""
+              radius: float) -> np.ndarray:
+    """Mask of the points of X (tensors M) at least ``radius`` from every fixed site, in
+    either metric (what :func:`interior_sites` guarantees of its sites)."""
     keep = np.ones(len(X), dtype=bool)
     if not len(fixed) or not len(X):
         return keep
     r2 = radius * radius
     qi, _ = SiteIndex(fixed, fixed_metrics).pairs_within(X, np.full(len(X), r2))
     keep[qi] = False
-    index = index if index is not None else SiteIndex(X, M)
-    _, w = index.pairs_within(fixed, np.full(len(fixed), r2))
+    _, w = SiteIndex(X, M).pairs_within(fixed, np.full(len(fixed), r2))
     keep[w] = False
     return keep
 
@@ -225,11 +224,28 @@ def interior_sites(domain, metric, fixed: np.ndarray, fixed_metrics: np.ndarray,
     if not len(X):
         return X
     MX = np.asarray(metric(X), dtype=float)
-    index = SiteIndex(X, MX)
-    keep = _clear_of(X, MX, fixed, fixed_metrics, clearance, index=index)
+    # one index of the candidates and the fixed sites, one search of its close pairs: the
+    # candidates' pairs with fixed sites (both ways) are the clearance test, their pairs with
+    # each other the thinning's graph (a SiteIndex and two searches for the clearance, another
+    # index and search for the thinning were 0.2 of 0.4 s CPU of the seeding on tanh_front)
+    n = len(X)
+    index = SiteIndex(np.vstack([X, fixed]), np.concatenate([MX, fixed_metrics]))
+    r = max(clearance, spacing_min)
+    r2 = r * r
+    qi, w = index.pairs_within(index.P, np.full(len(index.P), r2))
+    if clearance != spacing_min:   # the exact test again, at each pair's own radius
+        near = dist2(index.P[qi], index.P[w], index.M[w]) < np.where((qi < n) & (w < n), spacing_min,
+                                                                     clearance) ** 2
+        qi, w = qi[near], w[near]
+    mixed = (qi < n) != (w < n)
+    keep = np.ones(n, dtype=bool)
+    keep[np.where(qi < n, qi, w)[mixed]] = False
     if guard is not None and len(guard[0]):
         _, hit = index.pairs_within(*guard)
-        keep[hit] = False
-    X, MX = X[keep], MX[keep]
-    keep = _thin(X, MX, spacing_min)
-    return X[keep]
+        keep[hit[hit < n]] = False
+    new_id = np.cumsum(keep) - 1
+    inner = (qi < n) & (w < n)
+    qi, w = qi[inner], w[inner]
+    both = keep[qi] & keep[w]
+    X = X[keep]
+    return X[_thin(len(X), new_id[qi[both]], new_id[w[both]])]
