@@ -151,6 +151,7 @@ def generate(domain, metric, min_angle: float = MIN_ANGLE, gradation: Optional[f
     """
     from .metric import Constant, check_metric, check_vanishing, conform_to_curves, expected_count, graded
     from .metric.count import count_lower_bound
+    from .metric.turning import bound_turning
 
     t0 = time.perf_counter()
     timings = {}
@@ -167,7 +168,8 @@ def generate(domain, metric, min_angle: float = MIN_ANGLE, gradation: Optional[f
     lower = count_lower_bound(metric, domain, h_min)
     _check_budget(lower, max_sites, "at least ")
     if gradation is not None and not isinstance(field, Constant):  # a constant needs no grading
-        field = graded(field, gradation, domain.bbox)
+        # the bound along the long directions, which an oblique thin field's grid cannot carry
+        field = bound_turning(graded(field, gradation, domain.bbox))
     timings["grade_s"] = time.perf_counter() - t0 - timings["check_s"]
     t_count = time.perf_counter()
     expected = float(expected_count(field, domain))

@@ -36,8 +36,11 @@ def test_refinement_does_not_stop_while_refused_violators_remain():
 
 @pytest.fixture(scope="module")
 def turning_meshes():
-    """A metric turning around a centre (22:1) at 25 degrees, at three scales: (spared splits,
-    report) per mesh."""
+    """A metric turning around a centre (22:1) at 25 degrees, at three scales, meshed as
+    ``generate`` does and with the grid gradation alone (no bound along the long directions,
+    :mod:`anisomesh.metric.turning`: the field then turns fast between vertices, which is
+    what takes the refiner down its rarer paths): (bounded, spared splits, report) per mesh."""
+    from anisomesh.metric import turning
     w = 1.873
     d = Domain([Segment((0, 0), (w, 0)), Segment((w, 0), (w, 1)), Segment((w, 1), (0, 1)), Segment((0, 1), (0, 0))])
     out = []
@@ -46,8 +49,12 @@ def turning_meshes():
             return (np.full_like(x, 0.08 * scale), np.full_like(x, 0.00367 * scale),
                     np.arctan2(y - 0.578, x - 0.747) + math.pi / 2)
         metric = am.from_sizes(sizes, h_min=0.00367 * scale, h_max=0.08 * scale)
-        mesh = anisomesh.generate(d, metric, min_angle=25.0)
-        out.append((mesh.stats["spared_splits"], verify(mesh, d, mesh.metric, min_angle=25.0)))
+        for bounded in (True, False):
+            with pytest.MonkeyPatch.context() as mp:
+                if not bounded:
+                    mp.setattr(turning, "bound_turning", lambda field: field)
+                mesh = anisomesh.generate(d, metric, min_angle=25.0)
+            out.append((bounded, mesh.stats["spared_splits"], verify(mesh, d, mesh.metric, min_angle=25.0)))
     return out
 
 
@@ -56,10 +63,12 @@ def test_a_short_curve_edge_spared_by_a_violator_is_split_when_its_centroid_fail
     """Some violators lie beyond curve edges already too short to split, and their centroids
     cannot go in either; the edge is split after all, and the meshes pass the verifier
     (encroachment too: the test below).  Which violators meet that is chaotic, so three
-    scales are run and the path must be taken in at least one."""
-    for _, report in turning_meshes:
+    scales are run and the path must be taken in at least one of the grid-graded meshes
+    (the bound along the long directions smooths the field so that none of the bounded
+    ones needs it)."""
+    for _, _, report in turning_meshes:
         assert report.ok, str(report)
-    assert sum(spared for spared, _ in turning_meshes) > 0
+    assert sum(spared for bounded, spared, _ in turning_meshes if not bounded) > 0
 
 
 @pytest.mark.slow
@@ -68,7 +77,7 @@ def test_turning_metric_meshes_are_not_encroached(turning_meshes):
     sample points per curve edge, nodes owned 0.5-3.4% of 7 curve edges between the samples
     (relative excess down to -5.5%, confirmed by 2e6-point brute force); the engine's exact
     predicate (issue 13) leaves none."""
-    for _, report in turning_meshes:
+    for _, _, report in turning_meshes:
         assert "curves.encroached" not in report.counts, str(report)
 
 

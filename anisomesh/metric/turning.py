@@ -1,0 +1,148 @@
+"""The gradation bound along the metric's long directions, where the grid cannot carry it.
+
+:mod:`~anisomesh.metric.gradation` bounds growth between the 8 neighbours of a rectilinear
+grid, and the bound composes along grid paths.  Where a thin metric is oblique to the grid
+axes, the grid path between two points one unit apart *along* the long direction is a
+staircase of steps across it, each about a unit long in the metric: the path is many units
+long, and the bound it carries is void.  Such a field may turn arbitrarily fast along its long
+direction.  Campaign seed 170 (a 46:1 field whose direction turns by 1.07 rad per length unit)
+was graded on a converged 721 x 393 grid, yet its mesh edges, 0.7 metric units long (median),
+joined vertex tensors whose relative distortion had a median of 1.34 and a 90th percentile of
+2.0; the refiner kept inserting (poor in one vertex metric and good in the others, 75 % of its
+pure-poor violators; 92k sites after 100 s where 10k were expected) and did not finish.
+
+:func:`bound_turning` sets the missing constraint at every node ``x`` of a graded grid where
+the field is thin and oblique (anisotropy times ``min(|sin|, |cos|)`` of its long direction's
+angle above 1; elsewhere the grid's axis paths carry the bound): for the points ``y = x +/- s
+h1 e1`` (``e1`` the long direction, ``h1`` the size along it, ``s`` in :data:`SCALES`), the
+tensor at ``x`` is intersected with ``grow(M(y), x - y) = M(y) / (1 + ln(beta) d)^2`` (``d``
+the metric length of ``x - y`` in ``M(y)``), the gradation's own law, wherever that asks for
+more than a factor ``1 + TOL`` (squared length).  Intersection only refines, so the result is
+never coarser than the graded field at the nodes.  The passes repeat on the nodes that changed
+(their ``h1`` shrank, so nearer points now bind), then the grid sweeps run again from the
+changed tensors (the neighbours of a refined node may now be too coarse), up to
+:data:`MAX_ROUNDS` times.  A field that needs nothing is returned itself.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .gradation import Graded, _Sweeps
+from .tensors import eig_abc, intersect_abc, spectral_abc, split
+
+#: distances, in units of the node's size along its long direction, at which the bound is set
+#: (the binding one is about 1-1.5 units of the *bounded* size, which may be several times
+#: smaller than the graded one)
+SCALES = (2.0, 1.0, 0.5, 0.25, 0.125)
+#: the bound is applied where it asks for more than this factor (squared metric length) beyond
+#: the graded tensor: below it, the interpolation between nodes errs by as much
+TOL = 0.05
+#: slack of the bound (squared metric length): the bound is set as ``grow(M(y), x - y) /
+#: SLACK``, to the accuracy the grid's own bound holds between its nodes
+#: (``tests/test_gradation.py``: within 1.3x in squared length half a unit apart).  Seed 170
+#: at 1: 38,603 triangles for 38,391 expected (20,889 before the bound), 13.9 s CPU; at 1.3:
+#: 29,582 for 27,906, 13.0 s; at 1.69: 44,466 for 24,296 (1.83x), 19.3 s
+SLACK = 1.3
+#: passes of the bound over the changed nodes per round; rounds of (passes, grid sweeps)
+MAX_PASSES, MAX_ROUNDS = 4, 2
+#: sweep passes of the grid gradation after each round (as ``graded``)
+MAX_SWEEPS = 50
+
+
+class TurningBounded(Graded):
+    """A :class:`Graded` field with the gradation bound also set along the long directions
+    (see the module docstring); made by :func:`bound_turning`, evaluated like its source
+    (log-Euclidean interpolation of the node tensors).  ``turned_nodes`` counts the nodes the
+    bound refined."""
+
+    def __init__(self, source: Graded, abc, turned_nodes: int, seconds: float):
+        self.__dict__.update(source.__dict__)
+        la, lb, lc = spectral_abc(*abc, np.log)
+        self._log = la.ravel(), lb.ravel(), lc.ravel()
+        mid, rad = 0.5 * (la + lc), np.hypot(0.5 * (la - lc), lb)
+        self.h_min = min(source.h_min, float(np.exp(-0.5 * (mid + rad).max())))
+        self.h_max = float(np.exp(-0.5 * (mid - rad).min()))
+        self.turned_nodes = int(turned_nodes)
+        self.seconds = source.seconds + seconds
+
+    def describe(self) -> str:
+        return f"turning-bounded ({self.turned_nodes} nodes) {super().describe()}"
+
+
+def _candidates(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Flat indices of the nodes whose tensors are thin and oblique to the grid axes:
+    anisotropy times ``min(|sin|, |cos|)`` of the long direction's angle above 1."""
+    lam_max, lam_min, theta = eig_abc(a, b, c)
+    ratio = np.sqrt(lam_max / lam_min)
+    return np.flatnonzero(ratio * np.minimum(np.abs(np.sin(theta)), np.abs(np.cos(theta))) > 1.0)
+
+
+def _bound_pass(field: Graded, P: np.ndarray, abc, nodes: np.ndarray, log_beta: float) -> np.ndarray:
+    """One pass of the bound over ``nodes`` (flat indices; the tensors ``abc`` of all nodes
+    are updated in place, ``field`` is evaluated as it stands); returns the nodes changed."""
+    a, b, c = (X.ravel() for X in abc)
+    ta, tb, tc = a[nodes], b[nodes], c[nodes]
+    _, lam_min, theta = eig_abc(ta, tb, tc)
+    h1 = 1.0 / np.sqrt(lam_min)
+    e1 = np.column_stack([-np.sin(theta), np.cos(theta)])   # the long direction (lam_min's)
+    x = P[nodes]
+    gain = np.ones(len(nodes))
+    ra, rb, rc = ta.copy(), tb.copy(), tc.copy()
+    for s in SCALES:
+        for sign in (1.0, -1.0):
+            v = (-sign * s * h1)[:, None] * e1                   # x - y
+            ga, gb, gc = split(field(x - v))
+            d = np.sqrt(ga * v[:, 0] ** 2 + 2.0 * gb * v[:, 0] * v[:, 1] + gc * v[:, 1] ** 2)
+            w = (1.0 + log_beta * d) ** -2 / SLACK
+            (ra, rb, rc), g = intersect_abc(ra, rb, rc, ga * w, gb * w, gc * w, return_gain=True)
+            gain = np.maximum(gain, g)
+    hit = gain > 1.0 + TOL
+    changed = nodes[hit]
+    a[changed], b[changed], c[changed] = ra[hit], rb[hit], rc[hit]
+    return changed
+
+
+def bound_turning(field: Graded) -> Graded:
+    """``field`` (a converged :class:`Graded`) with the gradation bound set along its long
+    directions where the grid's paths cannot carry it (module docstring); ``field`` itself
+    when that bound asks for nothing."""
+    if not isinstance(field, Graded) or field.keep_directions:
+        return field
+    start = time.perf_counter()
+    log_beta = float(np.log(field.beta))
+    ny, nx = field.shape
+    X, Y = np.meshgrid(field.xs, field.ys)
+    P = np.column_stack([X.ravel(), Y.ravel()])
+    abc = tuple(np.ascontiguousarray(v) for v in split(field.grid_tensors()))
+    work = Graded.__new__(Graded)
+    work.__dict__.update(field.__dict__)
+    turned = np.zeros(ny * nx, dtype=bool)
+    nodes = _candidates(*(v.ravel() for v in abc))
+    for _ in range(MAX_ROUNDS):
+        changed_round = []
+        for _ in range(MAX_PASSES):
+            if not len(nodes):
+                break
+            nodes = _bound_pass(work, P, abc, nodes, log_beta)
+            changed_round.append(nodes)
+            work._log = tuple(v.ravel() for v in spectral_abc(*abc, np.log))
+        if not changed_round or not len(np.concatenate(changed_round)):
+            break
+        touched = np.unique(np.concatenate(changed_round))
+        turned[touched] = True
+        sweeps = _Sweeps(*(v.reshape(ny, nx).copy() for v in abc), field.xs, field.ys, log_beta, False)
+        for _ in range(MAX_SWEEPS):
+            if not sweeps.sweep_pass():
+                break
+        abc = tuple(np.ascontiguousarray(v) for v in sweeps.tensors())
+        work._log = tuple(v.ravel() for v in spectral_abc(*abc, np.log))
+        # the changed nodes again: their sizes shrank, so nearer points may bind now
+        nodes = _candidates(*(v.ravel()[touched] for v in abc))
+        nodes = touched[nodes]
+    if not turned.any():
+        return field
+    return TurningBounded(field, tuple(v.reshape(ny, nx) for v in abc), int(turned.sum()),
+                          time.perf_counter() - start)
+

@@ -1,0 +1,76 @@
+"""Tests of the gradation bound along the long directions (anisomesh.metric.turning): a thin
+field turning along its oblique long direction breaks the bound on the graded grid and keeps
+it after ``bound_turning``; the result is never coarser than the graded field at the nodes,
+and a field the grid already bounds comes back unchanged."""
+import numpy as np
+import pytest
+
+from anisomesh import metric as am
+from anisomesh.metric import turning
+from anisomesh.metric.tensors import intersect_abc, split
+
+
+def turning_field(xy):
+    """A 40:1 field whose long direction (about 30 degrees off the x axis) turns by 1 rad per
+    length unit along x, as campaign seed 170's does."""
+    x = xy[:, 0]
+    return am.sizes_to_tensor(np.full(len(x), 0.12), np.full(len(x), 0.003), 0.5 + 1.0 * x)
+
+
+BOX = (0.0, 0.0, 1.0, 0.5)
+
+
+def _worst_gain(field, scales=turning.SCALES):
+    """The largest factor (squared length) by which ``grow(M(y), x - y)`` exceeds ``M(x)``
+    over the grid nodes x of ``field`` and the points y along their long directions."""
+    G = field.grid_tensors().reshape(-1, 2, 2)
+    X, Y = np.meshgrid(field.xs, field.ys)
+    P = np.column_stack([X.ravel(), Y.ravel()])
+    w, V = np.linalg.eigh(G)
+    h1, e1 = 1.0 / np.sqrt(w[:, 0]), V[:, :, 0]
+    inside = (P[:, 0] > 0.2) & (P[:, 0] < 0.8) & (P[:, 1] > 0.1) & (P[:, 1] < 0.4)
+    worst = 1.0
+    for s in scales:
+        for sign in (1.0, -1.0):
+            y = P + (sign * s * h1)[:, None] * e1
+            My = field(y)
+            v = P - y
+            d = np.sqrt(np.einsum("ni,nij,nj->n", v, My, v))
+            C = My / ((1.0 + np.log(field.beta) * d) ** 2)[:, None, None]
+            _, gain = intersect_abc(*split(G), *split(C), return_gain=True)
+            worst = max(worst, float(gain[inside].max()))
+    return worst
+
+
+@pytest.fixture(scope="module")
+def graded_turning():
+    return am.graded(turning_field, 1.3, BOX)
+
+
+def test_grid_gradation_misses_the_turn_and_the_bound_sets_it(graded_turning):
+    assert graded_turning.converged
+    assert _worst_gain(graded_turning) > 3.0          # the grid's staircase paths carry nothing
+    bounded = turning.bound_turning(graded_turning)
+    assert isinstance(bounded, turning.TurningBounded) and bounded.turned_nodes > 0
+    # the bound holds to its slack and tolerance (and the passes' interpolation between nodes)
+    assert _worst_gain(bounded) < turning.SLACK * (1.0 + turning.TOL) * 1.2
+
+
+def test_never_coarser_than_the_graded_field(graded_turning):
+    bounded = turning.bound_turning(graded_turning)
+    A = graded_turning.grid_tensors().reshape(-1, 2, 2)
+    B = bounded.grid_tensors().reshape(-1, 2, 2)
+    # B >= A as quadratic forms: every generalised eigenvalue of B against A is at least 1
+    lam = np.linalg.eigvals(np.linalg.solve(A, B)).real
+    assert lam.min() > 1.0 - 1e-9
+    assert lam.max() > 2.0                            # and the bound refined somewhere
+
+
+def test_a_field_the_grid_bounds_comes_back_itself():
+    # thin, turning, but aligned with the grid axes: the grid's paths carry the bound
+    def aligned(xy):
+        n = len(xy)
+        return am.sizes_to_tensor(np.full(n, 0.1), np.full(n, 0.004), np.zeros(n))
+
+    g = am.graded(aligned, 1.3, BOX)
+    assert turning.bound_turning(g) is g
