@@ -52,6 +52,7 @@ def test_grid_gradation_misses_the_turn_and_the_bound_sets_it(graded_turning):
     assert _worst_gain(graded_turning) > 3.0          # the grid's staircase paths carry nothing
     bounded = turning.bound_turning(graded_turning)
     assert isinstance(bounded, turning.TurningBounded) and bounded.turned_nodes > 0
+    assert bounded.converged and "turning-bounded" in bounded.describe()
     # the bound holds to its slack and tolerance (and the passes' interpolation between nodes)
     assert _worst_gain(bounded) < turning.SLACK * (1.0 + turning.TOL) * 1.2
 

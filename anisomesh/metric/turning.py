@@ -43,7 +43,7 @@ TOL = 0.05
 #: SLACK``, to the accuracy the grid's own bound holds between its nodes
 #: (``tests/test_gradation.py``: within 1.3x in squared length half a unit apart).  Seed 170
 #: at 1: 38,603 triangles for 38,391 expected (20,889 before the bound), 13.9 s CPU; at 1.3:
-#: 29,582 for 27,906, 13.0 s; at 1.69: 44,466 for 24,296 (1.83x), 19.3 s
+#: 29,582 for 27,906, 13.0 s CPU; at 1.69: 44,466 for 24,296 (1.83x), 19.3 s CPU
 SLACK = 1.3
 #: passes of the bound over the changed nodes per round; rounds of (passes, grid sweeps)
 MAX_PASSES, MAX_ROUNDS = 4, 2
@@ -55,10 +55,12 @@ class TurningBounded(Graded):
     """A :class:`Graded` field with the gradation bound also set along the long directions
     (see the module docstring); made by :func:`bound_turning`, evaluated like its source
     (log-Euclidean interpolation of the node tensors).  ``turned_nodes`` counts the nodes the
-    bound refined."""
+    bound refined; ``converged`` is False when the source's sweeps or those run again here
+    stopped at their cap."""
 
-    def __init__(self, source: Graded, abc, turned_nodes: int, seconds: float):
+    def __init__(self, source: Graded, abc, turned_nodes: int, seconds: float, swept: bool):
         self.__dict__.update(source.__dict__)
+        self.converged = bool(source.converged and swept)
         la, lb, lc = spectral_abc(*abc, np.log)
         self._log = la.ravel(), lb.ravel(), lc.ravel()
         mid, rad = 0.5 * (la + lc), np.hypot(0.5 * (la - lc), lb)
@@ -119,6 +121,7 @@ def bound_turning(field: Graded) -> Graded:
     work = Graded.__new__(Graded)
     work.__dict__.update(field.__dict__)
     turned = np.zeros(ny * nx, dtype=bool)
+    swept = True
     nodes = _candidates(*(v.ravel() for v in abc))
     for _ in range(MAX_ROUNDS):
         changed_round = []
@@ -136,6 +139,8 @@ def bound_turning(field: Graded) -> Graded:
         for _ in range(MAX_SWEEPS):
             if not sweeps.sweep_pass():
                 break
+        else:
+            swept = False
         abc = tuple(np.ascontiguousarray(v) for v in sweeps.tensors())
         work._log = tuple(v.ravel() for v in spectral_abc(*abc, np.log))
         # the changed nodes again: their sizes shrank, so nearer points may bind now
@@ -144,5 +149,5 @@ def bound_turning(field: Graded) -> Graded:
     if not turned.any():
         return field
     return TurningBounded(field, tuple(v.reshape(ny, nx) for v in abc), int(turned.sum()),
-                          time.perf_counter() - start)
+                          time.perf_counter() - start, swept)
 
