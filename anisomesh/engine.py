@@ -169,7 +169,7 @@ def generate(domain, metric, min_angle: float = MIN_ANGLE, gradation: Optional[f
     _check_budget(lower, max_sites, "at least ")
     if gradation is not None and not isinstance(field, Constant):  # a constant needs no grading
         # the bound along the long directions, which an oblique thin field's grid cannot carry
-        field = bound_turning(graded(field, gradation, domain.bbox))
+        field = bound_turning(graded(field, gradation, domain.bbox), domain.regions)
     timings["grade_s"] = time.perf_counter() - t0 - timings["check_s"]
     t_count = time.perf_counter()
     expected = float(expected_count(field, domain))

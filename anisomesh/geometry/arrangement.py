@@ -119,3 +119,15 @@ def faces(polys: List[pl.Polyline], ends: np.ndarray, n_vertices: int):
         region_of[f] = r
     regions = [all_faces[f] for f in order]
     return regions, region_of[sides[:, 0]], region_of[sides[:, 1]]
+
+
+def contains_points(polygon, xy: np.ndarray) -> np.ndarray:
+    """Which of the points ``xy`` (N, 2) lie strictly inside ``polygon`` (a shapely
+    (Multi)Polygon), by shapely's vectorised test: ``contains_xy`` in shapely 2, its
+    predecessor ``shapely.vectorized.contains`` in the shapely 1.8 of Debian's FreeCAD."""
+    try:
+        from shapely import contains_xy
+    except ImportError:  # shapely < 2
+        from shapely.vectorized import contains as contains_xy
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    return np.asarray(contains_xy(polygon, xy[:, 0], xy[:, 1]), dtype=bool)

@@ -26,9 +26,11 @@ changed tensors (the neighbours of a refined node may now be too coarse), up to
 from __future__ import annotations
 
 import time
+from typing import Optional, Sequence
 
 import numpy as np
 
+from ..geometry.arrangement import contains_points
 from .gradation import Graded, _Sweeps
 from .tensors import eig_abc, intersect_abc, spectral_abc, split
 
@@ -81,6 +83,19 @@ def _candidates(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     return np.flatnonzero(ratio * np.minimum(np.abs(np.sin(theta)), np.abs(np.cos(theta))) > 1.0)
 
 
+def nodes_near(field: Graded, regions: Sequence) -> np.ndarray:
+    """Which grid nodes (flat, row-major) lie within two cell diagonals of the ``regions``
+    (shapely polygons, a Domain's ``.regions``): the nodes of every cell the domain meets,
+    whose tensors the mesh's metric interpolates.  The bound is needed there only: a thin
+    curved domain (campaign seed 357, an annular sector 0.003 thick) covers a thousandth of
+    its bounding box's grid, whose 840k oblique nodes took 23 s CPU of bounding."""
+    from shapely.ops import unary_union
+    margin = 2.0 * float(np.hypot(np.diff(field.xs).max(initial=0.0), np.diff(field.ys).max(initial=0.0)))
+    X, Y = np.meshgrid(field.xs, field.ys)
+    near = unary_union(list(regions)).buffer(margin, resolution=2)
+    return contains_points(near, np.column_stack([X.ravel(), Y.ravel()]))
+
+
 def _bound_pass(field: Graded, P: np.ndarray, abc, nodes: np.ndarray, log_beta: float) -> np.ndarray:
     """One pass of the bound over ``nodes`` (flat indices; the tensors ``abc`` of all nodes
     are updated in place, ``field`` is evaluated as it stands); returns the nodes changed."""
@@ -106,10 +121,11 @@ def _bound_pass(field: Graded, P: np.ndarray, abc, nodes: np.ndarray, log_beta: 
     return changed
 
 
-def bound_turning(field: Graded) -> Graded:
+def bound_turning(field: Graded, regions: Optional[Sequence] = None) -> Graded:
     """``field`` (a converged :class:`Graded`) with the gradation bound set along its long
-    directions where the grid's paths cannot carry it (module docstring); ``field`` itself
-    when that bound asks for nothing."""
+    directions where the grid's paths cannot carry it (module docstring), at the nodes near
+    ``regions`` (a Domain's ``.regions``, :func:`nodes_near`; all nodes when None);
+    ``field`` itself when that bound asks for nothing."""
     if not isinstance(field, Graded) or field.keep_directions:
         return field
     start = time.perf_counter()
@@ -123,6 +139,8 @@ def bound_turning(field: Graded) -> Graded:
     turned = np.zeros(ny * nx, dtype=bool)
     swept = True
     nodes = _candidates(*(v.ravel() for v in abc))
+    if len(nodes) and regions is not None:
+        nodes = nodes[nodes_near(field, regions)[nodes]]
     for _ in range(MAX_ROUNDS):
         changed_round = []
         for _ in range(MAX_PASSES):

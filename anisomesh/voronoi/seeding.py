@@ -21,6 +21,7 @@ from typing import List, Optional, Tuple
 
 import numpy as np
 
+from ..geometry.arrangement import contains_points
 from ..metric.tensors import eig_abc, spectral_abc
 from .predicates import dist2
 from .search import SiteIndex
@@ -137,18 +138,13 @@ def _lattices(leaves: np.ndarray, M: np.ndarray, spacing: np.ndarray) -> np.ndar
 
 def region_of(domain, xy: np.ndarray) -> np.ndarray:
     """Index of the domain region (fine-sampled polygon) strictly containing each point, -1
-    for none, by shapely's vectorised containment test (``contains_xy`` in shapely 2, its
-    predecessor ``shapely.vectorized.contains`` in the shapely 1.8 of Debian's FreeCAD)."""
-    try:
-        from shapely import contains_xy
-    except ImportError:  # shapely < 2
-        from shapely.vectorized import contains as contains_xy
+    for none."""
     out = np.full(len(xy), -1, dtype=np.int64)
     for k, poly in enumerate(domain.regions):
         free = out < 0
         if not free.any():
             break
-        hit = np.asarray(contains_xy(poly, xy[free, 0], xy[free, 1]), dtype=bool)
+        hit = contains_points(poly, xy[free])
         out[np.flatnonzero(free)[hit]] = k
     return out
 
