@@ -88,6 +88,34 @@ def test_small_buckets_are_searched_together_soundly_with_and_without_pad():
         assert _brute(z, r2, P, M) <= got
 
 
+def test_a_turning_thin_layer_is_bucketed_coarser_not_searched_euclidean():
+    """Sites of a 1000:1 layer whose direction turns along a circle fall in many classes of
+    a few sites each; they are bucketed again in wider cells instead of the Euclidean
+    groups (whose balls are one tangential size wide), and the pairs, padded or not, are
+    still exactly brute force's."""
+    rng = np.random.default_rng(11)
+    th = rng.uniform(0.0, 2.0 * np.pi, 3000)
+    rad = 1.0 + 0.02 * rng.random(len(th)) ** 3
+    P = np.column_stack([rad * np.cos(th), rad * np.sin(th)])
+    hn = 2e-5 * (1.0 + 200.0 * (rad - 1.0) / 0.02)
+    ht = np.full(len(th), 0.02)
+    c, s = np.cos(th), np.sin(th)
+    U = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+    D = np.zeros((len(P), 2, 2))
+    D[:, 0, 0], D[:, 1, 1] = 1 / hn ** 2, 1 / ht ** 2
+    M = U @ D @ U.transpose(0, 2, 1)
+    index = SiteIndex(P, M)
+    grouped = sum(len(g[0]) for g in index.groups)
+    assert grouped < 0.25 * len(P)          # 86 % without the coarser cells
+    q = P[rng.integers(0, len(P), 400)] + rng.normal(0.0, 1e-4, (400, 2))
+    r2 = rng.uniform(0.0, 3.0, len(q))
+    qi, w = index.pairs_within(q, r2)
+    assert set(zip(qi.tolist(), w.tolist())) == _brute(q, r2, P, M)
+    pad = rng.uniform(0.0, 1e-5, len(q))
+    got = set(zip(*(a.tolist() for a in index.pairs_within(q, r2, pad))))
+    assert _brute(q, r2, P, M) <= got
+
+
 def test_pairs_within_degenerate_query_sets():
     rng = np.random.default_rng(3)
     P = rng.random((400, 2))

@@ -21,8 +21,12 @@ from .triangulation import DualTriangulation
 #: an arc's wedge point must lie strictly inside the chord between the arc's ends, by this
 #: fraction of it
 ARC_MARGIN = 1e-6
-#: pieces per curve edge of the candidate search for encroaching sites
+#: pieces per curve edge of the candidate search for encroaching sites, at least
 COVER_INTERVALS = 16
+#: more pieces where the ends' metric is fine across the edge: as many as keep the padding
+#: ``sqrt(lmax) delta`` of an end within this many metric units (up to ``MAX_COVER`` pieces)
+COVER_PAD = 0.5
+MAX_COVER = 4096
 
 
 def intruded_vertices(tri: DualTriangulation, index: SiteIndex) -> np.ndarray:
@@ -39,12 +43,15 @@ def encroached_edges(tri: DualTriangulation, edges: CurveEdgeRegistry, index: Si
     """The curve edges that a site other than their ends encroaches (the exact predicate of
     :mod:`.encroachment`), in registry order.
 
-    Candidates by a sound search: each edge is cut into ``COVER_INTERVALS`` pieces of
-    parameter, so that every point z of it lies within ``delta`` (half a piece's arc length
-    bound) of one of the cut points z_j.  ``min(d_a, d_b)`` grows by at most
-    ``max(sqrt(lmax(M_a)), sqrt(lmax(M_b))) delta`` from z_j to z, and a site w closer than
-    it at z is within ``sqrt(lmax(M_w)) delta`` more of z_j: :meth:`.SiteIndex.pairs_within`
-    with that padding misses none.
+    Candidates by a sound search: each edge is cut into pieces of parameter, so that every
+    point z of it lies within ``delta`` (half a piece's arc length bound) of one of the cut
+    points z_j.  ``min(d_a, d_b)`` grows by at most ``max(sqrt(lmax(M_a)), sqrt(lmax(M_b)))
+    delta`` from z_j to z, and a site w closer than it at z is within ``sqrt(lmax(M_w)) delta``
+    more of z_j: :meth:`.SiteIndex.pairs_within` with that padding misses none.  An edge gets
+    ``COVER_INTERVALS`` pieces, or as many as keep its ends' padding within ``COVER_PAD``
+    metric units (the padding is isotropic: a boundary layer's wall edge one tangential size
+    long, cut in 16, padded every site's radius by tens of its normal sizes, and the search
+    returned a hundred times the pairs it kept).
     """
     keys = list(edges.keys())
     if not keys:
@@ -54,25 +61,31 @@ def encroached_edges(tri: DualTriangulation, edges: CurveEdgeRegistry, index: Si
     curve_of = np.asarray([e.curve for e in es], dtype=np.int64)
     ta = np.asarray([e.ta for e in es], dtype=float)
     tb = np.asarray([e.tb for e in es], dtype=float)
-    u = np.linspace(0.0, 1.0, COVER_INTERVALS + 1)
-    z = np.zeros((len(es), len(u), 2))
-    delta = np.zeros(len(es))
-    for c in np.unique(curve_of):
-        k = np.flatnonzero(curve_of == c)
-        curve = edges.curves[int(c)]
-        t = ta[k, None] + (tb - ta)[k, None] * u
-        z[k] = np.asarray(curve.point(t.ravel()), dtype=float).reshape(len(k), len(u), 2)
-        delta[k] = 0.5 * speed_bound(curve, ta[k], tb[k]) * (tb - ta)[k] / COVER_INTERVALS * (1 + 1e-9)
     P, M = tri.P, tri.M
     a, b = ends[:, 0], ends[:, 1]
-    own = np.sqrt(np.minimum(dist2(z, P[a][:, None], M[a][:, None]), dist2(z, P[b][:, None], M[b][:, None])))
-    grow = np.maximum(root_eigenvalues(M[a])[0], root_eigenvalues(M[b])[0]) * delta
-    qi, w = index.pairs_within(z.reshape(-1, 2), ((own + grow[:, None]) ** 2).ravel(),
-                               pad=np.repeat(delta, len(u)))
+    root = np.maximum(root_eigenvalues(M[a])[0], root_eigenvalues(M[b])[0])
+    arc = np.zeros(len(es))
+    for c in np.unique(curve_of):
+        k = np.flatnonzero(curve_of == c)
+        arc[k] = speed_bound(edges.curves[int(c)], ta[k], tb[k]) * (tb - ta)[k]
+    n = np.clip(np.ceil(0.5 * arc * root / COVER_PAD), COVER_INTERVALS, MAX_COVER).astype(np.int64)
+    # the cut points of every edge, edge by edge: query j belongs to edge edge_of[j]
+    edge_of = np.repeat(np.arange(len(es)), n + 1)
+    first = np.cumsum(n + 1) - (n + 1)
+    u = (np.arange(len(edge_of)) - first[edge_of]) / n[edge_of]
+    t = ta[edge_of] + (tb - ta)[edge_of] * u
+    z = np.zeros((len(t), 2))
+    for c in np.unique(curve_of):
+        k = np.flatnonzero(curve_of[edge_of] == c)
+        z[k] = np.asarray(edges.curves[int(c)].point(t[k]), dtype=float).reshape(-1, 2)
+    delta = 0.5 * arc / n * (1 + 1e-9)
+    qa, qb = a[edge_of], b[edge_of]
+    own = np.sqrt(np.minimum(dist2(z, P[qa], M[qa]), dist2(z, P[qb], M[qb])))
+    qi, w = index.pairs_within(z, (own + (root * delta)[edge_of]) ** 2, pad=delta[edge_of])
     # distinct (edge, site) pairs in lexicographic order, by one integer key per pair (a
     # row-wise unique sorts structured rows, several times slower)
     span = int(w.max()) + 1 if len(w) else 1
-    flat = np.unique((qi // len(u)) * span + w)
+    flat = np.unique(edge_of[qi] * span + w)
     pair = np.column_stack([flat // span, flat % span])
     pair = pair[(pair[:, 1] != a[pair[:, 0]]) & (pair[:, 1] != b[pair[:, 0]])]
     hit = np.zeros(len(es), dtype=bool)

@@ -22,6 +22,11 @@ from scipy.spatial import cKDTree
 from ..metric.tensors import eig_abc, spectral_abc
 from .predicates import dist2
 
+#: buckets of fewer than ``SMALL_BUCKET`` sites are bucketed again in cells this many times
+#: wider, up to ``COARSE_LEVELS`` times, before their sites go to the Euclidean groups (a
+#: 1,300:1 layer along curves: the groups' Euclidean balls, one tangential size wide, held a
+#: hundred times the sites the exact test kept)
+COARSEN, COARSE_LEVELS = 2.0, 2
 #: width of the log-tensor cells that make a bucket (sizes within a factor of about 1.6).  0.7
 #: made 2.5 times as many buckets at 100k sites and the whole run 4% slower; but wider cells
 #: loosen the bound c_B, and an ungraded field with jumps (120k triangles from 113 seeds) spent
@@ -130,6 +135,55 @@ def _radius_classes(r2: np.ndarray) -> List[np.ndarray]:
     return [np.flatnonzero(level == v) for v in np.unique(level)]
 
 
+def _buckets(P: np.ndarray, M: np.ndarray, log_m: np.ndarray, sel: np.ndarray, step: float, tile_factor: float
+             ) -> list:
+    """The buckets of the sites ``sel`` (:class:`SiteIndex`'s tuples): their log-tensors
+    ``log_m`` (rows ``(la, lb, lc)``) quantised in cells of ``step``, each class cut into
+    square tiles of ``tile_factor`` times its largest size."""
+    if not len(sel):
+        return []
+    P, M, log_m = P[sel], M[sel], log_m[sel]
+    la, lb, lc = log_m.T
+    cls = _labels(np.floor(log_m / step).astype(np.int64))
+    n_cls = int(cls.max()) + 1
+    count = np.bincount(cls, minlength=n_cls).astype(float)
+    ma, mb, mc = (np.bincount(cls, v, minlength=n_cls) / count for v in (la, lb, lc))
+    # M_B = exp(mean log M) per class; F_B = M_B^(1/2) and its inverse
+    fa, fb, fc = spectral_abc(ma, mb, mc, lambda w: np.exp(0.5 * w))
+    ia, ib, ic = spectral_abc(ma, mb, mc, lambda w: np.exp(-0.5 * w))
+    log_lmax, log_lmin, _ = eig_abc(ma, mb, mc)
+    tile = tile_factor * np.exp(-0.5 * log_lmin)   # the tile times the class's largest size
+    cell = np.floor(P / tile[cls][:, None]).astype(np.int64)
+    label = _labels(np.column_stack([cls, cell]))
+    # c_B per bucket: the smallest eigenvalue of F_B^-1 M_w F_B^-1 over its sites
+    f0, f1, f2 = ia[cls], ib[cls], ic[cls]
+    a, b, c = M[:, 0, 0], 0.5 * (M[:, 0, 1] + M[:, 1, 0]), M[:, 1, 1]
+    r0, r1 = f0 * a + f1 * b, f0 * b + f1 * c
+    r2, r3 = f1 * a + f2 * b, f1 * b + f2 * c
+    lam = eig_abc(r0 * f0 + r1 * f1, r0 * f1 + r1 * f2, r2 * f1 + r3 * f2)[1]
+    lam_max = eig_abc(a, b, c)[0]
+    order = np.argsort(label, kind="stable")
+    first = np.flatnonzero(np.r_[True, np.diff(label[order]) != 0])
+    lo = np.minimum.reduceat(P[order], first, axis=0)
+    hi = np.maximum.reduceat(P[order], first, axis=0)
+    k = cls[order[first]]
+    # rounding: c_B carries a relative error of about eps * cond(M_B); shrink it by a
+    # generous multiple so that the bound stays a bound for very anisotropic classes
+    cond = np.exp(log_lmax - log_lmin)[k]
+    cb = np.minimum.reduceat(lam[order], first) * np.maximum(0.5, 1.0 - 64.0 * EPS * cond)
+    root_lmax = np.sqrt(np.maximum.reduceat(lam_max[order], first)) * (1 + 1e-12)
+    # sites mapped by F_B relative to their bucket's corner (small coordinates: rounding
+    # of the k-d distances stays relative to the bucket's size, not to |P|)
+    g0, g1, g2 = fa[cls], fb[cls], fc[cls]
+    X = P - lo[label]
+    Q = np.column_stack([g0 * X[:, 0] + g1 * X[:, 1], g1 * X[:, 0] + g2 * X[:, 1]])
+    # Euclidean reach per unit metric radius: |x| <= |F_B^-1| |F_B x| <= |F_B x| / sqrt(lmin)
+    stretch = np.exp(-0.5 * log_lmin[k]) / np.sqrt(cb) * (1 + 1e-12)
+    FB = np.stack([np.stack([fa, fb], -1), np.stack([fb, fc], -1)], -2)
+    return [(sel[ids], FB[k[j]], float(cb[j]), cKDTree(Q[ids]), lo[j], hi[j], float(stretch[j]), float(root_lmax[j]))
+            for j, ids in enumerate(np.split(order, first[1:]))]
+
+
 class SiteIndex:
     """k-d trees over sites bucketed by similar metric tensors and by place.
 
@@ -162,53 +216,30 @@ class SiteIndex:
         if not len(P):
             return
         la, lb, lc = spectral_abc(M[:, 0, 0], 0.5 * (M[:, 0, 1] + M[:, 1, 0]), M[:, 1, 1], np.log)
-        key = np.floor(np.stack([la, lb, lc], axis=1) / LOG_STEP).astype(np.int64)
-        cls = _labels(key)
-        n_cls = int(cls.max()) + 1
-        count = np.bincount(cls, minlength=n_cls).astype(float)
-        ma, mb, mc = (np.bincount(cls, v, minlength=n_cls) / count for v in (la, lb, lc))
-        # M_B = exp(mean log M) per class; F_B = M_B^(1/2) and its inverse
-        fa, fb, fc = spectral_abc(ma, mb, mc, lambda w: np.exp(0.5 * w))
-        ia, ib, ic = spectral_abc(ma, mb, mc, lambda w: np.exp(-0.5 * w))
-        log_lmax, log_lmin, _ = eig_abc(ma, mb, mc)
-        tile = self.TILE * np.exp(-0.5 * log_lmin)   # TILE times the class's largest size
-        cell = np.floor(P / tile[cls][:, None]).astype(np.int64)
-        label = _labels(np.column_stack([cls, cell]))
-        # c_B per bucket: the smallest eigenvalue of F_B^-1 M_w F_B^-1 over its sites
-        f0, f1, f2 = ia[cls], ib[cls], ic[cls]
+        log_m = np.stack([la, lb, lc], axis=1)
+        # small buckets' sites are bucketed again in cells COARSEN times wider (a boundary
+        # layer that turns along a curve spreads its sites over many small classes), and only
+        # what stays small goes to the Euclidean groups
+        small, small_root, todo = [], [], np.arange(len(P))
+        for level in range(COARSE_LEVELS + 1):
+            last = level == COARSE_LEVELS
+            for bucket in _buckets(P, M, log_m, todo, LOG_STEP * COARSEN ** level, self.TILE * COARSEN ** level):
+                ids = bucket[0]
+                if len(ids) >= SMALL_BUCKET:
+                    self.buckets.append(bucket)
+                elif last:
+                    small.append(ids)
+                    small_root.append(np.full(len(ids), bucket[7]))
+                    self.small_buckets.append(bucket)
+            if last:
+                break
+            big = np.zeros(len(P), dtype=bool)
+            for bucket in self.buckets:
+                big[bucket[0]] = True
+            todo = todo[~big[todo]]
+            if not len(todo):
+                break
         a, b, c = M[:, 0, 0], 0.5 * (M[:, 0, 1] + M[:, 1, 0]), M[:, 1, 1]
-        r0, r1 = f0 * a + f1 * b, f0 * b + f1 * c
-        r2, r3 = f1 * a + f2 * b, f1 * b + f2 * c
-        lam = eig_abc(r0 * f0 + r1 * f1, r0 * f1 + r1 * f2, r2 * f1 + r3 * f2)[1]
-        lam_max = eig_abc(a, b, c)[0]
-        order = np.argsort(label, kind="stable")
-        first = np.flatnonzero(np.r_[True, np.diff(label[order]) != 0])
-        lo = np.minimum.reduceat(P[order], first, axis=0)
-        hi = np.maximum.reduceat(P[order], first, axis=0)
-        k = cls[order[first]]
-        # rounding: c_B carries a relative error of about eps * cond(M_B); shrink it by a
-        # generous multiple so that the bound stays a bound for very anisotropic classes
-        cond = np.exp(log_lmax - log_lmin)[k]
-        cb = np.minimum.reduceat(lam[order], first) * np.maximum(0.5, 1.0 - 64.0 * EPS * cond)
-        root_lmax = np.sqrt(np.maximum.reduceat(lam_max[order], first)) * (1 + 1e-12)
-        # sites mapped by F_B relative to their bucket's corner (small coordinates: rounding
-        # of the k-d distances stays relative to the bucket's size, not to |P|)
-        g0, g1, g2 = fa[cls], fb[cls], fc[cls]
-        X = P - lo[label]
-        Q = np.column_stack([g0 * X[:, 0] + g1 * X[:, 1], g1 * X[:, 0] + g2 * X[:, 1]])
-        # Euclidean reach per unit metric radius: |x| <= |F_B^-1| |F_B x| <= |F_B x| / sqrt(lmin)
-        stretch = np.exp(-0.5 * log_lmin[k]) / np.sqrt(cb) * (1 + 1e-12)
-        FB = np.stack([np.stack([fa, fb], -1), np.stack([fb, fc], -1)], -2)
-        small, small_root = [], []
-        for j, ids in enumerate(np.split(order, first[1:])):
-            bucket = (ids, FB[k[j]], float(cb[j]), cKDTree(Q[ids]), lo[j], hi[j], float(stretch[j]),
-                      float(root_lmax[j]))
-            if len(ids) < SMALL_BUCKET:
-                small.append(ids)
-                small_root.append(np.full(len(ids), root_lmax[j]))
-                self.small_buckets.append(bucket)
-            else:
-                self.buckets.append(bucket)
         if small:
             ids, root = np.concatenate(small), np.concatenate(small_root)
             lam_min = eig_abc(a[ids], b[ids], c[ids])[1]
