@@ -193,22 +193,26 @@ class CurveProjector:
 
     def _newton(self, c, p: np.ndarray, t: np.ndarray, lo: np.ndarray, hi: np.ndarray, steps: int):
         """At most ``steps`` of Newton on |c(t) - p|^2 from ``t``, clamped to ``[lo, hi]``;
-        returns foot, tangent, parameter."""
+        returns foot, tangent, parameter.  A point whose step did not bring it nearer would
+        take the same step again: it leaves the iteration (most points converge in two or
+        three of the steps, and the curve evaluations are most of the projection's cost)."""
+        t = t.copy()
         xy = np.asarray(c.point(t), float).reshape(-1, 2)
+        todo = np.arange(len(t))
         for _ in range(steps):
-            r = xy - p
-            dv = np.asarray(c.derivative(t), float).reshape(-1, 2)
-            d2 = second_derivative(c, t)
+            tt, pp, r = t[todo], p[todo], xy[todo] - p[todo]
+            dv = np.asarray(c.derivative(tt), float).reshape(-1, 2)
+            d2 = second_derivative(c, tt)
             gn = _dot(dv, dv)
             hh = gn + _dot(d2, r)
             hh = np.where(hh > 0.0, hh, gn)  # Gauss-Newton where Newton's is not convex
             step = np.where(hh > 0.0, _dot(dv, r) / np.where(hh > 0.0, hh, 1.0), 0.0)
-            t_new = np.clip(t - step, lo, hi)
+            t_new = np.clip(tt - step, lo[todo], hi[todo])
             xy_new = np.asarray(c.point(t_new), float).reshape(-1, 2)
-            better = _dot(xy_new - p, xy_new - p) < _dot(r, r)
-            t = np.where(better, t_new, t)
-            xy = np.where(better[:, None], xy_new, xy)
-            if not better.any():
+            better = _dot(xy_new - pp, xy_new - pp) < _dot(r, r)
+            todo = todo[better]
+            t[todo], xy[todo] = t_new[better], xy_new[better]
+            if not len(todo):
                 break
         tan = np.asarray(c.derivative(t), float).reshape(-1, 2)
         return xy, tan, t
