@@ -163,16 +163,27 @@ class CurveProjector:
         t, lo, hi = np.empty(n), np.empty(n), np.empty(n)
         cid, depth = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
         todo = np.arange(n)
+        # an upper bound of each query's distance to the samples of the levels not yet
+        # queried: each level holds the samples of the coarser ones, so a query nearer
+        # than FAR_SPACINGS spacings to a coarser level's sample would descend from the
+        # finer level too, and skips its k-d tree
+        bound = np.full(n, np.inf)
+        last = len(self._levels) - 1
         for k in range(start, len(self._levels)):
             level = self._levels[k]
-            dist, i = level.tree.query(pts[todo])
+            far = FAR_SPACINGS * level.spacing
+            ask = todo if k == last else todo[bound[todo] >= far]
+            dist, i = level.tree.query(pts[ask])
+            bound[ask] = dist
             # far from the curves compared with the spacing: the nearest sample of this
             # level lies next to the foot (or on a branch as near within the sampling error)
-            take = np.full(len(todo), k == len(self._levels) - 1) | (dist >= FAR_SPACINGS * level.spacing)
-            sel, i = todo[take], i[take]
+            take = np.full(len(ask), k == last) | (dist >= far)
+            sel, i = ask[take], i[take]
             t[sel], lo[sel], hi[sel] = level.polyline_guess(pts[sel], i)
             cid[sel], depth[sel] = level.curve[i], k
-            todo = todo[~take]
+            left = np.ones(n, dtype=bool)
+            left[sel] = False
+            todo = todo[left[todo]]
             if not len(todo):
                 break
         return t, lo, hi, cid, depth
