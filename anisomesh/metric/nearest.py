@@ -163,16 +163,27 @@ class CurveProjector:
         t, lo, hi = np.empty(n), np.empty(n), np.empty(n)
         cid, depth = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
         todo = np.arange(n)
+        # an upper bound of each query's distance to the samples of the levels not yet
+        # queried: each level holds the samples of the coarser ones, so a query nearer
+        # than FAR_SPACINGS spacings to a coarser level's sample would descend from the
+        # finer level too, and skips its k-d tree
+        bound = np.full(n, np.inf)
+        last = len(self._levels) - 1
         for k in range(start, len(self._levels)):
             level = self._levels[k]
-            dist, i = level.tree.query(pts[todo])
+            far = FAR_SPACINGS * level.spacing
+            ask = todo if k == last else todo[bound[todo] >= far]
+            dist, i = level.tree.query(pts[ask])
+            bound[ask] = dist
             # far from the curves compared with the spacing: the nearest sample of this
             # level lies next to the foot (or on a branch as near within the sampling error)
-            take = np.full(len(todo), k == len(self._levels) - 1) | (dist >= FAR_SPACINGS * level.spacing)
-            sel, i = todo[take], i[take]
+            take = np.full(len(ask), k == last) | (dist >= far)
+            sel, i = ask[take], i[take]
             t[sel], lo[sel], hi[sel] = level.polyline_guess(pts[sel], i)
             cid[sel], depth[sel] = level.curve[i], k
-            todo = todo[~take]
+            left = np.ones(n, dtype=bool)
+            left[sel] = False
+            todo = todo[left[todo]]
             if not len(todo):
                 break
         return t, lo, hi, cid, depth
@@ -193,22 +204,26 @@ class CurveProjector:
 
     def _newton(self, c, p: np.ndarray, t: np.ndarray, lo: np.ndarray, hi: np.ndarray, steps: int):
         """At most ``steps`` of Newton on |c(t) - p|^2 from ``t``, clamped to ``[lo, hi]``;
-        returns foot, tangent, parameter."""
+        returns foot, tangent, parameter.  A point whose step did not bring it nearer would
+        take the same step again: it leaves the iteration (most points converge in two or
+        three of the steps, and the curve evaluations are most of the projection's cost)."""
+        t = t.copy()
         xy = np.asarray(c.point(t), float).reshape(-1, 2)
+        todo = np.arange(len(t))
         for _ in range(steps):
-            r = xy - p
-            dv = np.asarray(c.derivative(t), float).reshape(-1, 2)
-            d2 = second_derivative(c, t)
+            tt, pp, r = t[todo], p[todo], xy[todo] - p[todo]
+            dv = np.asarray(c.derivative(tt), float).reshape(-1, 2)
+            d2 = second_derivative(c, tt)
             gn = _dot(dv, dv)
             hh = gn + _dot(d2, r)
             hh = np.where(hh > 0.0, hh, gn)  # Gauss-Newton where Newton's is not convex
             step = np.where(hh > 0.0, _dot(dv, r) / np.where(hh > 0.0, hh, 1.0), 0.0)
-            t_new = np.clip(t - step, lo, hi)
+            t_new = np.clip(tt - step, lo[todo], hi[todo])
             xy_new = np.asarray(c.point(t_new), float).reshape(-1, 2)
-            better = _dot(xy_new - p, xy_new - p) < _dot(r, r)
-            t = np.where(better, t_new, t)
-            xy = np.where(better[:, None], xy_new, xy)
-            if not better.any():
+            better = _dot(xy_new - pp, xy_new - pp) < _dot(r, r)
+            todo = todo[better]
+            t[todo], xy[todo] = t_new[better], xy_new[better]
+            if not len(todo):
                 break
         tan = np.asarray(c.derivative(t), float).reshape(-1, 2)
         return xy, tan, t
