@@ -52,7 +52,7 @@ def turning_meshes():
         for bounded in (True, False):
             with pytest.MonkeyPatch.context() as mp:
                 if not bounded:
-                    mp.setattr(turning, "bound_turning", lambda field: field)
+                    mp.setattr(turning, "bound_turning", lambda field, regions=None: field)
                 mesh = anisomesh.generate(d, metric, min_angle=25.0)
             out.append((bounded, mesh.stats["spared_splits"], verify(mesh, d, mesh.metric, min_angle=25.0)))
     return out
