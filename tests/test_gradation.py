@@ -163,6 +163,35 @@ def test_confirming_pass_relaxes_nothing(monkeypatch):
     assert not calls
 
 
+@pytest.mark.parametrize("nx, ny", [(80, 60), (30, 90)])
+def test_sweeps_started_from_refined_nodes_match_a_full_regrade(nx, ny):
+    """A converged grid with a few nodes refined (as metric.turning does) grades to the same
+    tensors when the first pass relaxes only from those nodes' lines, with fewer relaxations."""
+    (A, B, C), xs, ys = grid(nx, ny)
+    log_beta = np.log(1.3)
+    sweeps = G._Sweeps(A, B, C, xs, ys, log_beta, False)
+    while sweeps.sweep_pass():
+        pass
+    conv = [X.copy() for X in sweeps.tensors()]
+    changed = np.random.default_rng(3).choice(nx * ny, 12, replace=False)
+    for X in conv:
+        X.ravel()[changed] *= 9.0     # sizes a third: a refinement the neighbours must follow
+    out = {}
+    for start in (False, True):
+        s2 = G._Sweeps(*(X.copy() for X in conv), xs, ys, log_beta, False)
+        if start:
+            s2.start_from(changed)
+        first = s2.clock
+        s2.sweep_pass()
+        relaxed = s2.clock - first
+        while s2.sweep_pass():
+            pass
+        out[start] = relaxed, np.stack(s2.tensors())
+    np.testing.assert_array_equal(out[True][1], out[False][1])
+    assert not np.array_equal(out[True][1], np.stack(conv))    # the refinement spread
+    assert out[True][0] < out[False][0]
+
+
 def _random_pairs(rng, n):
     """Target and grown tensors (components) from sizes 1e-6..1 with ratios up to 1e4 at
     random angles, the grown ones scaled so that they exceed the targets by up to 20x (in

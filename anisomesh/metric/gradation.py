@@ -348,6 +348,20 @@ class _Sweeps:
         copies: the log and the interpolation afterwards run on them)."""
         return tuple(np.ascontiguousarray(X) for X in self.rows.lines[:, :, 1:-1])
 
+    def start_from(self, changed: np.ndarray) -> None:
+        """Let the first pass relax only from the lines through the nodes ``changed`` (flat,
+        row-major): for tensors that were converged before those nodes were refined, no
+        other line's source has changed, and a refined node cannot be changed by its own
+        unchanged sources (the reduction is monotone).  Same result as sweeping every line,
+        at the cost of the changes (``metric.turning`` re-grades after refining a few nodes:
+        its first full pass relaxed all 94k-node tanh front lines for 7.8k changed nodes)."""
+        rows, cols = np.divmod(np.asarray(changed, dtype=np.int64), self.cols.n_lines)
+        for layout, lines in ((self.rows, rows), (self.cols, cols)):
+            layout.modified[:] = -1
+            layout.modified[np.unique(lines)] = 0
+        for done in self.done.values():
+            done[:] = 0
+
     def sweep_pass(self) -> int:
         """One pass: the sweeps from all 8 neighbours; returns the number of line relaxations
         that changed something (0: converged)."""

@@ -154,6 +154,8 @@ def bound_turning(field: Graded, regions: Optional[Sequence] = None) -> Graded:
         touched = np.unique(np.concatenate(changed_round))
         turned[touched] = True
         sweeps = _Sweeps(*(v.reshape(ny, nx).copy() for v in abc), field.xs, field.ys, log_beta, False)
+        if swept and field.converged:   # only the changed nodes' lines can have moved
+            sweeps.start_from(touched)
         for _ in range(MAX_SWEEPS):
             if not sweeps.sweep_pass():
                 break
