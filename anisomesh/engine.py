@@ -149,9 +149,9 @@ def generate(domain, metric, min_angle: float = MIN_ANGLE, gradation: Optional[f
     below ``MIN_SIZE`` times the domain's size (found by a local search from the samples
     with the smallest sizes: a size that vanishes along a line no sample hits is found too).
     """
-    from .metric import Constant, check_metric, check_vanishing, conform_to_curves, expected_count, graded
+    from .metric import Constant, check_metric, check_vanishing, conform_to_curves, expected_count
     from .metric.count import count_lower_bound
-    from .metric.turning import bound_turning
+    from .metric.turning import grade_for_domain
 
     t0 = time.perf_counter()
     timings = {}
@@ -168,8 +168,8 @@ def generate(domain, metric, min_angle: float = MIN_ANGLE, gradation: Optional[f
     lower = count_lower_bound(metric, domain, h_min)
     _check_budget(lower, max_sites, "at least ")
     if gradation is not None and not isinstance(field, Constant):  # a constant needs no grading
-        # the bound along the long directions, which an oblique thin field's grid cannot carry
-        field = bound_turning(graded(field, gradation, domain.bbox), domain.regions)
+        # with the bound along the long directions, which an oblique thin field's grid cannot carry
+        field = grade_for_domain(field, gradation, domain)
     timings["grade_s"] = time.perf_counter() - t0 - timings["check_s"]
     t_count = time.perf_counter()
     expected = float(expected_count(field, domain))

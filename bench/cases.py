@@ -94,7 +94,9 @@ def build(name: str, quick: bool = False, scale: Optional[float] = None) -> Case
         meta.update(function=raw.fn.describe, target_count=count)
     else:
         domain, raw = examples.CASES[name]()
-    graded = mt.graded(raw, GRADATION, domain.bbox)
+    # the field generate meshes for (mesh.metric): conformed to the curves, graded, bounded
+    # along its long directions
+    graded = mt.grade_for_domain(mt.conform_to_curves(raw, domain.curves, GRADATION), GRADATION, domain)
     return Case(name, domain, raw, graded, float(mt.expected_count(graded, domain)), meta)
 
 

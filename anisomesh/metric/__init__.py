@@ -9,7 +9,9 @@ A metric is any callable ``(N, 2) points -> (N, 2, 2)`` symmetric positive defin
 - :func:`boundary_layer` (thin cells along curves, graded growth beyond the layer)
 - :func:`curvature` (elements per turn of curved curves), :func:`region` (a finer size on
   chosen curves and points), both graded back by the gradation bound's growth
-- :func:`graded` (Borouchaki-Hecht-Frey gradation control on a background grid)
+- :func:`graded` (Borouchaki-Hecht-Frey gradation control on a background grid);
+  :func:`grade_for_domain` (graded, then bounded along the long directions near a domain:
+  the field ``generate`` meshes for)
 - :func:`conform_to_curves` (a tangential size bound where a thin metric meets a tight curve,
   so that straight edges can follow it; ``generate`` applies it itself)
 - :func:`expected_count` (the number of unit triangles a metric asks for over a domain)
@@ -28,6 +30,7 @@ from .curvature import Curvature, curvature
 from .fields import (Constant, FromSizes, Intersection, Metric, as_metric, constant,
                      from_expressions, from_sizes, intersect)
 from .gradation import Graded, graded
+from .turning import grade_for_domain
 from .nodal import NodalMetric
 from .recovery import recover_hessian
 from .region import Region, region
@@ -38,7 +41,7 @@ from .tensors import (deformation, eig_bounds, exp_tensor, intersect_tensors, lo
 __all__ = [
     "Metric", "Constant", "FromSizes", "Intersection", "BoundaryLayer", "Graded",
     "as_metric", "constant", "from_sizes", "from_expressions", "intersect", "boundary_layer",
-    "graded", "conform_to_curves", "expected_count", "check_metric", "check_vanishing",
+    "graded", "grade_for_domain", "conform_to_curves", "expected_count", "check_metric", "check_vanishing",
     "sizes_to_tensor", "tensor_to_sizes", "deformation", "eig_bounds", "intersect_tensors",
     "log_tensor", "exp_tensor",
     "Curvature", "curvature", "Region", "region", "from_field", "peak_weights", "NodalMetric",

@@ -171,3 +171,11 @@ def bound_turning(field: Graded, regions: Optional[Sequence] = None) -> Graded:
     return TurningBounded(field, tuple(v.reshape(ny, nx) for v in abc), int(turned.sum()),
                           time.perf_counter() - start, swept)
 
+
+def grade_for_domain(field, beta: float, domain) -> Graded:
+    """``field`` graded with factor ``beta`` over ``domain``'s bounding box, then bounded
+    along its long directions near the domain (:func:`bound_turning`): the field
+    :func:`anisomesh.generate` meshes for after conformity and clamping (``mesh.metric``), and
+    the one the benchmark hands every mesher."""
+    from .gradation import graded
+    return bound_turning(graded(field, beta, domain.bbox), domain.regions)
