@@ -27,6 +27,7 @@ from ..result_field import DISPLACEMENT_COMPONENTS
 from ..result_mode import sizing_from
 from ..sketch import read_sketch
 from .overlay import MetricOverlay
+from .taskpanel import load_form
 
 #: fields offered in the combo box (it is editable: any field or expression works)
 FIELDS = ["vonMises", "PrincipalMax", "PrincipalMin", "MaxShear", "DisplacementLengths"] + list(DISPLACEMENT_COMPONENTS)
@@ -41,7 +42,7 @@ class AdaptPanel:
     def __init__(self, analysis):
         self.analysis = analysis
         self.mesh = anisomesh_mesh_of(analysis)
-        self.form = FreeCADGui.PySideUic.loadUi(resources.ui("adapt_panel.ui"))
+        self.form = load_form(resources.ui("adapt_panel.ui"))
         self.form.setWindowIcon(QtGui.QIcon(resources.icon("adapt_to_result.svg")))
         f = self.form
         f.field.addItems(FIELDS)

@@ -43,12 +43,33 @@ def geometry_list(text: str, what: str) -> list:
         raise ValueError(f"{what} geometry must be integers separated by commas, got {text!r}") from None
 
 
+#: widget classes of the panels' .ui files whose named children are bound on the form
+_TYPED = ("QDoubleSpinBox", "QSpinBox", "QComboBox", "QLineEdit", "QCheckBox", "QPushButton",
+          "QLabel", "QGroupBox", "QProgressBar", "QPlainTextEdit", "QTextEdit")
+
+
+def load_form(path: str):
+    """The form of the .ui file ``path`` with a typed, lasting reference to each named child
+    widget (``form.h1`` a ``QDoubleSpinBox``).  Under PySide6 (FreeCAD 1.1) ``form.name`` is
+    otherwise looked up among the children on each access, and once the first wrapper has
+    been collected it can come back as a plain ``QWidget`` without ``value()`` (seen once in
+    the Addon-Manager GUI test on Debian sid: ``h1.setValue`` worked when the panel opened,
+    ``h1.value()`` failed at *Mesh*)."""
+    form = FreeCADGui.PySideUic.loadUi(path)
+    for name in _TYPED:
+        cls = getattr(QtGui, name, None)
+        for child in (form.findChildren(cls) if cls is not None else ()):
+            if child.objectName():
+                setattr(form, child.objectName(), child)
+    return form
+
+
 class TaskPanel:
     """Edits one mesh object; ``form`` is loaded from ``resources/ui/taskpanel.ui``."""
 
     def __init__(self, obj):
         self.obj = obj
-        self.form = FreeCADGui.PySideUic.loadUi(resources.ui("taskpanel.ui"))
+        self.form = load_form(resources.ui("taskpanel.ui"))
         self.form.setWindowIcon(QtGui.QIcon(resources.icon("mesh_from_sketch.svg")))
         f = self.form
         f.sizeMode.addItems(list(SIZE_MODES))
