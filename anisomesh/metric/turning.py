@@ -31,7 +31,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..geometry.arrangement import contains_points
-from .gradation import Graded, _Sweeps
+from .gradation import Graded, _Sweeps, graded
 from .tensors import eig_abc, intersect_abc, spectral_abc, split
 
 #: distances, in units of the node's size along its long direction, at which the bound is set
@@ -83,17 +83,16 @@ def _candidates(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     return np.flatnonzero(ratio * np.minimum(np.abs(np.sin(theta)), np.abs(np.cos(theta))) > 1.0)
 
 
-def nodes_near(field: Graded, regions: Sequence) -> np.ndarray:
-    """Which grid nodes (flat, row-major) lie within two cell diagonals of the ``regions``
+def nodes_near(field: Graded, regions: Sequence, points: np.ndarray) -> np.ndarray:
+    """Which of the grid nodes at ``points`` (N, 2) lie within two cell diagonals of the ``regions``
     (shapely polygons, a Domain's ``.regions``): the nodes of every cell the domain meets,
     whose tensors the mesh's metric interpolates.  The bound is needed there only: a thin
     curved domain (campaign seed 357, an annular sector 0.003 thick) covers a thousandth of
     its bounding box's grid, whose 840k oblique nodes took 23 s CPU of bounding."""
     from shapely.ops import unary_union
     margin = 2.0 * float(np.hypot(np.diff(field.xs).max(initial=0.0), np.diff(field.ys).max(initial=0.0)))
-    X, Y = np.meshgrid(field.xs, field.ys)
     near = unary_union(list(regions)).buffer(margin, resolution=2)
-    return contains_points(near, np.column_stack([X.ravel(), Y.ravel()]))
+    return contains_points(near, points)
 
 
 def _bound_pass(field: Graded, P: np.ndarray, abc, nodes: np.ndarray, log_beta: float) -> np.ndarray:
@@ -140,7 +139,7 @@ def bound_turning(field: Graded, regions: Optional[Sequence] = None) -> Graded:
     swept = True
     nodes = _candidates(*(v.ravel() for v in abc))
     if len(nodes) and regions is not None:
-        nodes = nodes[nodes_near(field, regions)[nodes]]
+        nodes = nodes[nodes_near(field, regions, P[nodes])]
     for _ in range(MAX_ROUNDS):
         changed_round = []
         for _ in range(MAX_PASSES):
@@ -177,5 +176,4 @@ def grade_for_domain(field, beta: float, domain) -> Graded:
     along its long directions near the domain (:func:`bound_turning`): the field
     :func:`anisomesh.generate` meshes for after conformity and clamping (``mesh.metric``), and
     the one the benchmark hands every mesher."""
-    from .gradation import graded
     return bound_turning(graded(field, beta, domain.bbox), domain.regions)
