@@ -171,6 +171,7 @@ def generate(domain, metric, min_angle: float = MIN_ANGLE, gradation: Optional[f
         # with the bound along the long directions, which an oblique thin field's grid cannot carry
         field = grade_for_domain(field, gradation, domain)
     timings["grade_s"] = time.perf_counter() - t0 - timings["check_s"]
+    timings["grade_compiled"] = bool(getattr(field, "compiled", False))
     t_count = time.perf_counter()
     expected = float(expected_count(field, domain))
     timings["count_s"] = time.perf_counter() - t_count

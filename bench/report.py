@@ -52,7 +52,9 @@ def _stages(record: Dict) -> str:
     parts = [f"{label} {stats[key]:.3f}" for key, label in STAGES if key in stats]
     if not parts or not record.get("ok"):
         return ""
-    return f"{record['mesher']} stages of the last run (s): " + ", ".join(parts) + "\n"
+    how = {True: " (gradation sweeps compiled by numba)", False: " (gradation sweeps in numpy)"}
+    return (f"{record['mesher']} stages of the last run (s): " + ", ".join(parts)
+            + how.get(stats.get("grade_compiled"), "") + "\n")
 
 
 def markdown(records: List[Dict], meta: Dict) -> str:
@@ -140,4 +142,9 @@ def machine() -> str:
         cpu = f"{names[0]} x{len(names)}" if names else cpu
     except OSError:
         pass
-    return f"{cpu}, Python {platform.python_version()}"
+    try:
+        from importlib.metadata import version
+        numba = f"numba {version('numba')}"
+    except Exception:   # not installed (importlib.metadata.PackageNotFoundError)
+        numba = "no numba"
+    return f"{cpu}, Python {platform.python_version()}, {numba}"

@@ -2,7 +2,9 @@
 grid lines, the line placement (anisomesh.metric.lines), what the graded field guarantees
 (the growth bound on the grid's edges and between random points, never coarser than the
 input, a constant left alone) and a 1e-7 boundary layer in proportion to its mesh."""
+import inspect
 import os
+import subprocess
 import sys
 import time
 import tracemalloc
@@ -151,9 +153,16 @@ def test_diagonals_through_rows_columns_or_pipelined_agree(monkeypatch):
 
 
 def test_confirming_pass_relaxes_nothing(monkeypatch):
-    """Once a pass changed nothing, a further pass finds no line whose source changed."""
+    """Once a pass changed nothing, a further pass finds no line whose source changed (the
+    numpy path: nothing grown or reduced; both paths: no tick of the clock)."""
     (A, B, C), xs, ys = grid(80, 60)
-    sweeps = G._Sweeps(A, B, C, xs, ys, np.log(1.3), False)
+    for compiled in (False, True):
+        sweeps = G._Sweeps(A.copy(), B.copy(), C.copy(), xs, ys, np.log(1.3), False, compiled=compiled)
+        while sweeps.sweep_pass():
+            pass
+        clock = sweeps.clock
+        assert sweeps.sweep_pass() == 0 and sweeps.clock == clock > 0
+    sweeps = G._Sweeps(A, B, C, xs, ys, np.log(1.3), False, compiled=False)
     while sweeps.sweep_pass():
         pass
     calls = []
@@ -161,6 +170,63 @@ def test_confirming_pass_relaxes_nothing(monkeypatch):
     sweeps.reduce = lambda *args: calls.append(1)
     assert sweeps.sweep_pass() == 0
     assert not calls
+
+
+def _state(sweeps):
+    """Everything a pass reads and writes: both layouts' tensors and stamps, and the clock."""
+    return [sweeps.clock] + [x.copy() for lay in (sweeps.rows, sweeps.cols)
+                             for x in (lay.lines, lay.modified, lay.done)]
+
+
+@pytest.mark.parametrize("long_line", [1, 10 ** 9])
+@pytest.mark.parametrize("nx, ny", [(41, 31), (25, 41), (160, 6), (12, 90)])
+def test_compiled_pass_is_the_numpy_pass(monkeypatch, nx, ny, long_line):
+    """With numba, a pass is one compiled call (metric.sweep_compiled); it leaves the tensors,
+    the stamps, the clock and the count of changed lines exactly as the numpy pass does, pass
+    after pass, with the diagonals pipelined through the rows or swept through the columns,
+    on short and long lines (the two change tests), and after start_from."""
+    pytest.importorskip("numba")
+    monkeypatch.setattr(G, "LONG_LINE", long_line)
+    (A, B, C), xs, ys = grid(nx, ny)
+    log_beta = np.log(1.3)
+    pair = [G._Sweeps(A.copy(), B.copy(), C.copy(), xs, ys, log_beta, False, compiled=c) for c in (False, True)]
+    assert pair[0].compiled is None and pair[1].compiled is not None
+    for restart in (False, True):
+        for passes in range(1, 30):   # noqa: B007 (read after the loop)
+            counts = [s.sweep_pass() for s in pair]
+            assert counts[0] == counts[1]
+            for x, y in zip(*(_state(s) for s in pair)):
+                np.testing.assert_array_equal(x, y)
+            if not counts[0]:
+                break
+        assert passes >= 3
+        if not restart:   # refine a few nodes and grade again from them
+            changed = np.random.default_rng(5).choice(nx * ny, 6, replace=False)
+            row, col = np.divmod(changed, nx)
+            for s in pair:
+                s.rows.lines[:, row, col + 1] *= 9.0
+                s.cols.lines[:, col, row + 1] *= 9.0
+                s.start_from(changed)
+
+
+def test_graded_without_numba_is_the_same_field():
+    """``ANISOMESH_NUMBA=0`` (numba off) grades the ``shock`` field to the same tensors, bit
+    for bit, as the default (compiled when numba is there), in fresh processes."""
+    code = "\n".join([
+        "import hashlib, numpy as np",
+        "from anisomesh import accel, metric as am",
+        inspect.getsource(shock),
+        "g = am.graded(am.from_sizes(shock), 1.3, (0, 0, 1, 1))",
+        "print(accel.available(), hashlib.sha1(np.stack(g._log).tobytes()).hexdigest())"])
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    out = {}
+    for flag in ("0", "1"):
+        env = dict(os.environ, ANISOMESH_NUMBA=flag, PYTHONPATH=root)
+        run = subprocess.run([sys.executable, "-c", code], env=env, cwd=root, capture_output=True, text=True)
+        assert run.returncode == 0, run.stderr
+        out[flag] = run.stdout.split()
+    assert out["0"][0] == "False"
+    assert out["0"][1] == out["1"][1]
 
 
 @pytest.mark.parametrize("nx, ny", [(80, 60), (30, 90)])
@@ -425,3 +491,26 @@ def test_thin_wall_layer_in_proportion_to_its_mesh():
     layer = np.log(0.05 / 1e-7) / 0.2 / 0.05
     analytic = (layer + 0.75 / 0.05 ** 2) / (np.sqrt(3) / 4)
     assert analytic * 0.98 < n < analytic * 1.1
+
+
+def test_a_numba_that_cannot_compile_the_sweeps_leaves_numpy(monkeypatch):
+    """When numba is there but fails to compile the pass (a version it does not support), a
+    RuntimeWarning says so and the sweeps run in numpy, to the same tensors."""
+    pytest.importorskip("numba")
+    from anisomesh.metric import sweep_compiled as SC
+
+    def untypable(*args):
+        return "a" + 1   # a TypingError at compilation
+
+    monkeypatch.setattr(SC, "_pass", None)
+    monkeypatch.setattr(SC, "_failed", False)
+    monkeypatch.setattr(SC, "_sweep_pass", untypable)
+    (A, B, C), xs, ys = grid(30, 20)
+    with pytest.warns(RuntimeWarning, match="cannot compile the gradation sweeps"):
+        sweeps = G._Sweeps(A.copy(), B.copy(), C.copy(), xs, ys, np.log(1.3), False, compiled=True)
+    assert sweeps.compiled is None
+    plain = G._Sweeps(A, B, C, xs, ys, np.log(1.3), False, compiled=False)
+    while sweeps.sweep_pass() + plain.sweep_pass():
+        pass
+    np.testing.assert_array_equal(np.stack(sweeps.tensors()), np.stack(plain.tensors()))
+    assert SC.compiled_pass() is None   # once failed, not tried again

@@ -22,6 +22,9 @@ libglu1-mesa libxcursor1 libxfixes3 libxinerama1"
 if [ "${1:-}" = "--fem-bench" ]; then
     PACKAGES="$PACKAGES gmsh"
 fi
+#: optional: numba compiles the gradation sweeps (anisomesh/accel.py); without it (or where
+#: Debian cannot install it) anisomesh takes its numpy path, with the same results
+OPTIONAL="python3-numba"
 #: what Debian 12's ccx 2.20 links against that Debian 13 still ships
 CCX_RUNTIME="libgfortran5 libblas3 liblapack3 libgomp1"
 #: Debian 12 packages unpacked into .deps/calculix on a system without calculix-ccx
@@ -46,6 +49,22 @@ vtk_if_needed() {
     fi
 }
 
+missing_optional() {
+    for p in $OPTIONAL; do installed "$p" || printf '%s ' "$p"; done
+}
+
+install_optional() {
+    o=$(missing_optional)
+    [ -n "$(echo $o)" ] || return 0
+    if [ "$(id -u)" != 0 ]; then
+        echo "setup-debian: optional, not installed: $o(as root: apt-get install $o)" >&2
+        return 0
+    fi
+    # shellcheck disable=SC2086
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends $o \
+        || echo "setup-debian: optional $o not installable here; anisomesh runs without it" >&2
+}
+
 have_ccx() {
     command -v ccx >/dev/null 2>&1 || [ -x "$CCX_DIR/ccx" ]
 }
@@ -57,6 +76,7 @@ if ! command -v apt-get >/dev/null 2>&1 || ! command -v dpkg-query >/dev/null 2>
 fi
 m="$(missing_packages) $(vtk_if_needed)"
 if [ -z "$(echo $m)" ] && have_ccx; then
+    install_optional
     exit 0
 fi
 if [ "$(id -u)" != 0 ]; then
@@ -80,6 +100,7 @@ else
 fi
 # shellcheck disable=SC2086  # word splitting of the package list is intended
 apt-get install -y -q --no-install-recommends $m
+install_optional
 
 if [ "$CCX_FROM_DEBIAN12" = yes ]; then
     echo "setup-debian: this Debian has no calculix-ccx; unpacking Debian 12's into $CCX_DIR"

@@ -37,8 +37,11 @@ sweeps: for each of the 8 neighbour offsets, one sweep through the grid away fro
 neighbour, a whole column or row at a time (vectorised along it), repeated until a pass
 changes no node (at most ``max_passes``, default ``MAX_PASSES``; ``converged`` tells which).
 A line is relaxed again only when the line it is relaxed from has changed since (see
-``_Sweeps``), so a pass after the first costs about as much as the changes it makes.  The cost
-is the number of numpy calls (lines x passes x 8 x about 40), not the arithmetic, so the
+``_Sweeps``), so a pass after the first costs about as much as the changes it makes.  With
+numba installed (optional) a pass runs as one compiled loop over the nodes
+(``metric.sweep_compiled``, same result bit for bit; on large grids, see
+``COMPILED_MIN_LINES``): the tanh front's grading takes 0.17 s CPU instead of 1.03 s.  In
+numpy the cost is the number of numpy calls (lines x passes x 8 x about 40), not the arithmetic, so the
 relaxation of a line is written for few calls: the tensors stacked ``(3, lines, n)`` with a
 zero tensor padding each line's ends (a diagonal's source beyond the edge; ``grow(0) = 0``
 asks nothing), the target line updated in place through a view, and the intersection in the
@@ -77,10 +80,13 @@ from typing import Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from .. import accel
 from ..errors import MetricError
 from .check import check_metric
 from .lines import graded_lines, lines_needed
 from .fields import Metric, MetricFn, as_metric
+from .pencil import diagonal_divisor, exceeds, intersection_weights, pencil, straight_divisor
+from .sweep_compiled import compiled_pass
 from .tensors import Abc, eig_abc, join, spectral_abc, split
 
 #: side of the sampling lattice used to find the metric's smallest size
@@ -98,6 +104,11 @@ GRID_REFINE = 1.0
 #: 1e-6, 1e-4 and 1e-3 gave one test mesh that fails ``curves.encroached`` (the engine's
 #: sampled encroachment test, issue 13: test_engine's front, the README example); 3e-4 none
 CHANGE_RTOL = 3e-4
+#: grid lines (``nx + ny``) from which the sweeps are compiled (numba, when installed) even
+#: if numba is not loaded yet: the numpy sweeps cost about 1.8 ms per grid line (the tanh
+#: front: 19,061 line relaxations of 60 us for its 632 lines), numba's start-up in a process
+#: about 0.6 s CPU (``anisomesh.accel``)
+COMPILED_MIN_LINES = 330
 #: cap on the sweep passes, far above what the bench cases take (2-10 passes; the
 #: direction-keeping reduction 25 on ``shock``): a result stopped by it says so (``converged``)
 MAX_PASSES = 50
@@ -132,19 +143,11 @@ def _grown(S: np.ndarray, length, across: int, along_sq=None, along_2=None) -> n
     lines, whose direction is the
     axis of component ``S[across]`` (0: x, the lines are columns; 2: y, rows), and for a
     diagonal per node along them ``along_sq = v_along^2`` and ``along_2 = 2 v_along``.  This
-    and :func:`_intersect_where` are the hot loop (numpy's per-call overhead dominates, so
-    the temporaries are few and updated in place)."""
+    and :func:`_intersect_where` are the numpy path's hot loop (numpy's per-call overhead
+    dominates); the algebra is ``metric.pencil``'s, shared with the compiled sweeps."""
     if along_sq is None:
-        d = np.sqrt(S[across])
-        d *= abs(length)
-    else:
-        d = S[across] * (length * length)
-        d += S[1] * (along_2 * length)
-        d += S[2 - across] * along_sq
-        np.sqrt(d, out=d)
-    d += 1.0
-    d *= d
-    return S / d
+        return S / straight_divisor(S[across], length)
+    return S / diagonal_divisor(S[across], S[1], S[2 - across], length, along_sq, along_2)
 
 
 def _intersect_where(T: np.ndarray, G: np.ndarray) -> Optional[np.ndarray]:
@@ -155,81 +158,26 @@ def _intersect_where(T: np.ndarray, G: np.ndarray) -> Optional[np.ndarray]:
     (None when nothing changes).
 
     Short lines (numpy's per-call overhead dominates) take the closed form of
-    :func:`_pencil` on every node and keep it where it changes; lines of ``LONG_LINE`` nodes
-    or more (the arithmetic dominates) are first tested by :func:`_exceeds` (fewer
-    operations) and take the closed form on the changing nodes only."""
+    :func:`~anisomesh.metric.pencil.pencil` on every node and keep it where it changes; lines
+    of ``LONG_LINE`` nodes or more (the arithmetic dominates) are first tested by
+    :func:`~anisomesh.metric.pencil.exceeds` (fewer operations) and take the closed form on
+    the changing nodes only."""
     if T.shape[-1] < LONG_LINE:
-        mu_p, det_g, root = _pencil(T, G)
+        mu_p, det_g, root = pencil(*T, *G)
         if not mu_p.max() > 1.0 + CHANGE_RTOL:
             return None
         change = mu_p > 1.0 + CHANGE_RTOL
-        np.copyto(T, _intersection(T, G, mu_p, det_g, root), where=change)
+        c_g, c_t = intersection_weights(mu_p, det_g, root)
+        np.copyto(T, c_g * G + c_t * T, where=change)
         return change
-    change = _exceeds(T, G)
+    change = exceeds(*T, *G, 1.0 + CHANGE_RTOL)
     if not change.any():
         return None
     at = (slice(None),) + np.nonzero(change)
     Tc, Gc = T[at], G[at]
-    T[at] = _intersection(Tc, Gc, *_pencil(Tc, Gc))
+    c_g, c_t = intersection_weights(*pencil(*Tc, *Gc))
+    T[at] = c_g * Gc + c_t * Tc
     return change
-
-
-def _exceeds(T: np.ndarray, G: np.ndarray) -> np.ndarray:
-    """Where ``G > (1 + CHANGE_RTOL) T`` in some direction: ``D = (1 + CHANGE_RTOL) T - G`` is
-    not positive semidefinite (a diagonal entry or ``det D`` negative)."""
-    f = 1.0 + CHANGE_RTOL
-    da, dc, db = T[0] * f, T[2] * f, T[1] * f
-    da -= G[0]
-    dc -= G[2]
-    db -= G[1]
-    change = np.minimum(da, dc) < 0.0
-    da *= dc
-    db *= db
-    change |= da < db
-    return change
-
-
-def _pencil(T: np.ndarray, G: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The larger generalised eigenvalue ``mu+`` of ``G`` against ``T`` (the largest factor by
-    which ``G`` exceeds ``T`` in squared length), with ``det G`` and ``2 det(T) mu+`` for
-    :func:`_intersection`: ``det(G - mu T) = 0`` is ``det(T) mu^2 - e mu + det(G) = 0``."""
-    a1, b1, c1 = T[0], T[1], T[2]
-    a2, b2, c2 = G[0], G[1], G[2]
-    det_t = a1 * c1
-    det_t -= b1 * b1
-    det_g = a2 * c2
-    det_g -= b2 * b2
-    e = a1 * c2
-    e += c1 * a2
-    e -= 2.0 * b1 * b2
-    root = e * e
-    root -= 4.0 * det_t * det_g
-    np.maximum(root, 0.0, out=root)
-    np.sqrt(root, out=root)
-    root += e                                  # 2 det_t mu+
-    return root / (2.0 * det_t), det_g, root
-
-
-def _intersection(T: np.ndarray, G: np.ndarray, mu_p: np.ndarray, det_g: np.ndarray,
-                  root: np.ndarray) -> np.ndarray:
-    """The simultaneous-reduction intersection of ``T`` and ``G`` (as
-    :func:`~anisomesh.metric.tensors.intersect_abc`, within rounding) from :func:`_pencil`'s
-    output, without eigenvectors: with the rank-one projectors ``P+ = (G - mu- T) / (mu+ -
-    mu-)``, ``P- = (mu+ T - G) / (mu+ - mu-)`` (``T = P+ + P-``, ``G = mu+ P+ + mu- P-``) it is
-    ``max(1, mu+) P+ + max(1, mu-) P-``.  Where it is used ``mu+ > 1 + CHANGE_RTOL``, so the
-    gap ``mu+ - mu-`` is either at least ``CHANGE_RTOL`` or both exceed 1 (then the result is
-    ``G``, also when ``G`` is a multiple of ``T``: the ``_TINY`` terms make that 1 * G)."""
-    mu_m = 2.0 * det_g / root                  # mu+ mu- = det_g / det_t
-    low = np.maximum(mu_m, 1.0)
-    gap = mu_p - mu_m
-    gap += _TINY
-    c_g = mu_p - low
-    c_g += _TINY
-    c_g /= gap
-    c_t = low - mu_m
-    c_t *= mu_p
-    c_t /= gap
-    return c_g * G + c_t * T
 
 
 def _keep_directions(T: np.ndarray, G: np.ndarray) -> Optional[np.ndarray]:
@@ -251,8 +199,6 @@ def _keep_directions(T: np.ndarray, G: np.ndarray) -> Optional[np.ndarray]:
     return change
 
 
-#: keeps ``0 / 0`` out of :func:`_intersect_where` (gap and numerator both zero: ``G = mu T``)
-_TINY = 1e-300
 # the 8 neighbour offsets (di, dj) = (row step, column step) of the source relative to the
 # target, in the order of the sweeps of one pass
 _OFFSETS = ((0, -1), (0, 1), (-1, 0), (1, 0), (-1, -1), (-1, 1), (1, -1), (1, 1))
@@ -303,6 +249,14 @@ class _Layout:
             self.along_sq[i, 0, p], self.along_2[i, 0, p] = v * v, 2.0 * v
         self.across = 0 if columns else 2
         self.modified = np.zeros(n_lines, np.int64)
+        #: per offset (in ``offsets`` order) and line, the tick at which it last relaxed it
+        self.done = np.full((len(self.offsets), n_lines), -1, np.int64)
+
+    def arrays(self) -> tuple:
+        """The layout as the compiled pass takes it (``metric.sweep_compiled``)."""
+        return (self.lines, self.modified, self.done, np.array(self.step, np.int64),
+                np.array(self.shift, np.int64), self.length,
+                np.ascontiguousarray(self.along_sq[:, 0]), np.ascontiguousarray(self.along_2[:, 0]))
 
 
 class _Sweeps:
@@ -321,13 +275,18 @@ class _Sweeps:
     direction-preserving reduction are monotone, and the change tolerance grows with the
     target).  Every line relaxation (or pipelined pair) gets a tick of ``clock``; ``modified``
     of a layout's line is the last tick that changed a node of it (an update of a row at
-    columns ``idx`` stamps those columns too, and vice versa) and ``done[offset][line]`` the
+    columns ``idx`` stamps those columns too, and vice versa) and ``done[offset, line]`` the
     last tick at which that offset relaxed the line.  A line is relaxed only when its source
     was modified at that tick or later (a pair's second sweep may change the row the first
-    read in the same batch), so a pass that only confirms convergence costs next to nothing."""
+    read in the same batch), so a pass that only confirms convergence costs next to nothing.
+
+    Compiled: with numba installed, a pass is one call of ``metric.sweep_compiled`` on the
+    same arrays, with the same result bit for bit (``compiled``: None chooses it from
+    ``COMPILED_MIN_LINES`` grid lines or when numba is loaded already, True whenever numba
+    is there, False never; the direction-keeping reduction is numpy only)."""
 
     def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray, xs, ys, log_beta: float,
-                 keep_directions: bool):
+                 keep_directions: bool, compiled: Optional[bool] = None):
         ny, nx = A.shape
         xs, ys = np.asarray(xs, float), np.asarray(ys, float)
         rows = np.zeros((3, ny, nx + 2))
@@ -340,8 +299,14 @@ class _Sweeps:
         self.cols = _Layout(cols, xs, ys, swept[True], True, log_beta)
         self.reduce = _keep_directions if keep_directions else _intersect_where
         self.clock = 0
-        self.done = {off: np.full((self.cols if c else self.rows).n_lines, -1, np.int64)
-                     for offs, c in self.schedule for off in offs}
+        worth = len(xs) + len(ys) >= COMPILED_MIN_LINES or accel.loaded()
+        use = worth if compiled is None else compiled
+        self.compiled = compiled_pass() if use and not keep_directions else None
+        if self.compiled is not None:
+            self._arrays = (self.rows.arrays(), self.cols.arrays(), np.array(
+                [(int(c), (self.cols if c else self.rows).index[offs[0]],
+                  (self.cols if c else self.rows).index[offs[1]] if len(offs) > 1 else -1)
+                 for offs, c in self.schedule], np.int64))
 
     def tensors(self) -> Abc:
         """The components ``(A, B, C)`` of the grid tensors, ``(ny, nx)`` each (contiguous
@@ -359,12 +324,15 @@ class _Sweeps:
         for layout, lines in ((self.rows, rows), (self.cols, cols)):
             layout.modified[:] = -1
             layout.modified[np.unique(lines)] = 0
-        for done in self.done.values():
-            done[:] = 0
+            layout.done[:] = 0
 
     def sweep_pass(self) -> int:
         """One pass: the sweeps from all 8 neighbours; returns the number of line relaxations
         that changed something (0: converged)."""
+        if self.compiled is not None:
+            rows, cols, schedule = self._arrays
+            changed, self.clock = self.compiled(rows, cols, schedule, self.clock, CHANGE_RTOL, LONG_LINE)
+            return changed
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             return sum(self.sweep(offs[0], columns) if len(offs) == 1 else self.sweep_pair(*offs)
                        for offs, columns in self.schedule)
@@ -373,8 +341,8 @@ class _Sweeps:
         """The sweep propagating from the neighbour at ``off``, through the columns or the
         rows, in the direction away from the source; returns the number of lines changed."""
         mine = self.cols if columns else self.rows
-        i, done = mine.index[off], self.done[off]
-        step = mine.step[i]
+        i = mine.index[off]
+        done, step = mine.done[i], mine.step[i]
         changed = 0
         for k in (range(1, mine.n_lines) if step < 0 else range(mine.n_lines - 2, -1, -1)):
             if mine.modified[k + step] >= done[k]:
@@ -396,7 +364,7 @@ class _Sweeps:
         at0, at1 = order.index(i0), order.index(i1)
         along_sq, along_2 = mine.along_sq[list(order), 0], mine.along_2[list(order), 0]
         sources, length = np.empty((3, 2, n)), np.empty((2, 1))
-        lines, done0, done1 = mine.lines, self.done[first], self.done[second]
+        lines, done0, done1 = mine.lines, mine.done[i0], mine.done[i1]
         sh0, sh1 = mine.shift[i0], mine.shift[i1]
         changed = 0
         for s_ in range(n_lines):
@@ -429,7 +397,7 @@ class _Sweeps:
         """Relax line ``k`` of ``mine`` from its source for the offset of index ``i``, in place
         (through views); returns 1 if it changed, else 0."""
         self.clock += 1
-        self.done[mine.offsets[i]][k] = self.clock
+        mine.done[i, k] = self.clock
         n, j, shift = mine.n, k + mine.step[i], mine.shift[i]
         T = mine.lines[:, k:k + 1, 1:n + 1]
         S = mine.lines[:, j:j + 1, 1 + shift:n + 1 + shift]
@@ -488,7 +456,8 @@ class Graded(Metric):
     """See :func:`graded`.  Attributes: ``xs``, ``ys`` (the grid lines), ``shape`` (ny, nx)
     of the grid, ``passes`` run, ``converged`` (the last pass changed no node, so the bound
     of the module docstring holds on every grid edge; False when ``max_passes`` stopped the
-    sweeps first, and then ``describe()`` says so), ``coarsened`` (the factor by which ``max_nodes`` widened the
+    sweeps first, and then ``describe()`` says so), ``compiled`` (the sweeps ran compiled,
+    numba), ``coarsened`` (the factor by which ``max_nodes`` widened the
     lines; 1 when it did not), ``seconds`` spent, ``h_min``/``h_max`` of the graded grid."""
 
     def __init__(self, metric: MetricFn, beta: float, bounds: Bounds,
@@ -518,6 +487,7 @@ class Graded(Metric):
         A, B, C = (v.reshape(ny, nx).copy() for v in split(check_metric(self.raw(nodes), nodes)))
         sweeps = _Sweeps(A, B, C, self.xs, self.ys, log_beta, self.keep_directions)
         self.passes, self.converged = 0, False
+        self.compiled = sweeps.compiled is not None
         while self.passes < max_passes and not self.converged:
             self.passes += 1
             self.converged = not sweeps.sweep_pass()

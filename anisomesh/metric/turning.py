@@ -60,11 +60,11 @@ class TurningBounded(Graded):
     bound refined; ``converged`` is False when the source's sweeps or those run again here
     stopped at their cap."""
 
-    def __init__(self, source: Graded, abc, turned_nodes: int, seconds: float, swept: bool):
+    def __init__(self, source: Graded, log_abc, turned_nodes: int, seconds: float, swept: bool):
         self.__dict__.update(source.__dict__)
         self.converged = bool(source.converged and swept)
-        la, lb, lc = spectral_abc(*abc, np.log)
-        self._log = la.ravel(), lb.ravel(), lc.ravel()
+        self._log = log_abc
+        la, lb, lc = log_abc
         mid, rad = 0.5 * (la + lc), np.hypot(0.5 * (la - lc), lb)
         self.h_min = min(source.h_min, float(np.exp(-0.5 * (mid + rad).max())))
         self.h_max = float(np.exp(-0.5 * (mid - rad).min()))
@@ -136,7 +136,7 @@ def bound_turning(field: Graded, regions: Optional[Sequence] = None) -> Graded:
     work = Graded.__new__(Graded)
     work.__dict__.update(field.__dict__)
     turned = np.zeros(ny * nx, dtype=bool)
-    swept = True
+    swept, logged = True, False
     nodes = _candidates(*(v.ravel() for v in abc))
     if len(nodes) and regions is not None:
         nodes = nodes[nodes_near(field, regions, P[nodes])]
@@ -147,7 +147,10 @@ def bound_turning(field: Graded, regions: Optional[Sequence] = None) -> Graded:
                 break
             nodes = _bound_pass(work, P, abc, nodes, log_beta)
             changed_round.append(nodes)
-            work._log = tuple(v.ravel() for v in spectral_abc(*abc, np.log))
+            # the first update is of every node: work starts with the source's logs, of which
+            # abc is the exp (their log differs from them by rounding)
+            _update_log(work, abc, nodes if logged else None)
+            logged = True
         if not changed_round or not len(np.concatenate(changed_round)):
             break
         touched = np.unique(np.concatenate(changed_round))
@@ -160,15 +163,28 @@ def bound_turning(field: Graded, regions: Optional[Sequence] = None) -> Graded:
                 break
         else:
             swept = False
-        abc = tuple(np.ascontiguousarray(v) for v in sweeps.tensors())
-        work._log = tuple(v.ravel() for v in spectral_abc(*abc, np.log))
+        graded_again = tuple(np.ascontiguousarray(v) for v in sweeps.tensors())
+        moved = np.flatnonzero((graded_again[0] != abc[0]) | (graded_again[1] != abc[1])
+                               | (graded_again[2] != abc[2]))
+        abc = graded_again
+        _update_log(work, abc, moved)
         # the changed nodes again: their sizes shrank, so nearer points may bind now
         nodes = _candidates(*(v.ravel()[touched] for v in abc))
         nodes = touched[nodes]
     if not turned.any():
         return field
-    return TurningBounded(field, tuple(v.reshape(ny, nx) for v in abc), int(turned.sum()),
-                          time.perf_counter() - start, swept)
+    return TurningBounded(field, work._log, int(turned.sum()), time.perf_counter() - start, swept)
+
+
+def _update_log(work: Graded, abc, nodes: Optional[np.ndarray]) -> None:
+    """Set ``work``'s log tensors (what it interpolates) to the log of ``abc`` at ``nodes``
+    (flat indices: the nodes whose tensors changed, so that ``work._log`` stays the log of
+    ``abc`` everywhere; None: every node, new arrays)."""
+    if nodes is None:
+        work._log = tuple(np.array(L) for L in spectral_abc(*(v.ravel() for v in abc), np.log))
+        return
+    for L, v in zip(work._log, spectral_abc(*(v.ravel()[nodes] for v in abc), np.log)):
+        L[nodes] = v
 
 
 def grade_for_domain(field, beta: float, domain) -> Graded:

@@ -1,0 +1,63 @@
+"""Optional numba acceleration of hot kernels.
+
+numba is not a dependency: FreeCAD's own Python may lack it (Debian packages it as
+``python3-numba``; pip as ``numba``).  A kernel written for it is plain Python over numbers
+and arrays; :func:`compiled` returns it compiled by ``numba.njit`` when numba can be
+imported, else None, and the caller then takes its numpy path.  The algebra of a kernel is
+written once and shared with that numpy path (the same functions, applied to numbers in the
+compiled loop and to whole arrays by numpy), so both give the same floating-point results:
+numba compiles without ``fastmath`` (no reassociation, no fused multiply-add), and
+``+ - * /`` and ``sqrt`` are correctly rounded in both (the tests compare them bit for bit).
+
+``ANISOMESH_NUMBA=0`` in the environment turns the compiled kernels off (the numpy path
+everywhere).  numba is imported at the first request, not with anisomesh, since importing
+it costs about half a second; compiled code is cached on disk (``cache=True``: beside the
+module, or numba's user cache when that is read-only), so only the first run of an install
+pays the compilation (about 4 s).  A process still pays numba's start-up, about 0.6 s CPU
+(import and first call of cached code, measured on this project's machine), so a caller
+uses a compiled kernel only where it saves more than that or numba is already
+:func:`loaded`.
+"""
+from __future__ import annotations
+
+import os
+import sys
+from typing import Callable, Optional
+
+_numba = None
+_tried = False
+
+
+def available() -> bool:
+    """Whether compiled kernels are used (numba importable and not turned off)."""
+    global _numba, _tried
+    if not _tried:
+        _tried = True
+        if os.environ.get("ANISOMESH_NUMBA", "1").strip() != "0":
+            try:
+                import numba
+                _numba = numba
+            except Exception:   # absent, or broken (e.g. built for another numpy): numpy path
+                _numba = None
+    return _numba is not None
+
+
+def loaded() -> bool:
+    """Whether numba is already imported in this process (its start-up cost paid), without
+    importing it."""
+    return "numba" in sys.modules and available()
+
+
+def compiled(fn: Callable) -> Optional[Callable]:
+    """``fn`` compiled by ``numba.njit`` (cached on disk), or None without numba.  Division
+    follows numpy (``error_model="numpy"``: ``x / 0`` is inf or nan, as in the numpy path,
+    not ``ZeroDivisionError``)."""
+    if not available():
+        return None
+    return _numba.njit(cache=True, error_model="numpy")(fn)
+
+
+def compile_errors() -> tuple:
+    """The exception types of a kernel numba cannot compile (a numba too old or too new for
+    it); empty without numba."""
+    return (_numba.core.errors.NumbaError,) if available() else ()
