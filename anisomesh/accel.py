@@ -13,8 +13,8 @@ numba compiles without ``fastmath`` (no reassociation, no fused multiply-add), a
 everywhere).  numba is imported at the first request, not with anisomesh, since importing
 it costs about half a second; compiled code is cached on disk (``cache=True``: beside the
 module, or numba's user cache when that is read-only), so only the first run of an install
-pays the compilation (about 4 s).  A process still pays numba's start-up, about 0.6 s CPU
-(import and first call of cached code, measured on this project's machine), so a caller
+pays the compilation (about 4 s).  A process still pays numba's start-up, about 0.84 s CPU
+(import 0.32 s, loading cached code 0.5 s, measured on this project's machine), so a caller
 uses a compiled kernel only where it saves more than that or numba is already
 :func:`loaded`.
 """

@@ -105,10 +105,11 @@ GRID_REFINE = 1.0
 #: sampled encroachment test, issue 13: test_engine's front, the README example); 3e-4 none
 CHANGE_RTOL = 3e-4
 #: grid lines (``nx + ny``) from which the sweeps are compiled (numba, when installed) even
-#: if numba is not loaded yet: the numpy sweeps cost about 1.8 ms per grid line (the tanh
-#: front: 19,061 line relaxations of 60 us for its 632 lines), numba's start-up in a process
-#: about 0.6 s CPU (``anisomesh.accel``)
-COMPILED_MIN_LINES = 330
+#: if numba is not loaded yet.  Numba's start-up costs a process about 0.84 s CPU (import 0.32 s,
+#: loading the cached kernels 0.5 s); the numpy sweeps 0.4-1.6 ms per grid line (CPU: atan
+#: front 0.16 s for 416 lines, shock 0.21 s for 257, tanh front 1.03 s for 632, where the
+#: compiled sweeps take 0.17 s): from about 600 lines compiling pays in a fresh process
+COMPILED_MIN_LINES = 600
 #: cap on the sweep passes, far above what the bench cases take (2-10 passes; the
 #: direction-keeping reduction 25 on ``shock``): a result stopped by it says so (``converged``)
 MAX_PASSES = 50
