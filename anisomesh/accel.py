@@ -13,8 +13,9 @@ numba compiles without ``fastmath`` (no reassociation, no fused multiply-add), a
 everywhere).  numba is imported at the first request, not with anisomesh, since importing
 it costs about half a second; compiled code is cached on disk (``cache=True``: beside the
 module, or numba's user cache when that is read-only), so only the first run of an install
-pays the compilation (about 4 s).  A process still pays numba's start-up, about 0.84 s CPU
-(import 0.32 s, loading cached code 0.5 s, measured on this project's machine), so a caller
+pays the compilation (about 4 s).  A process still pays numba's start-up, about 0.46 s CPU
+(import 0.32 s, loading a cached kernel 0.14 s, measured on this project's machine; 0.84 s
+when every helper was a kernel of its own, hence ``inline``), so a caller
 uses a compiled kernel only where it saves more than that or numba is already
 :func:`loaded`.
 """
@@ -48,12 +49,16 @@ def loaded() -> bool:
     return "numba" in sys.modules and available()
 
 
-def compiled(fn: Callable) -> Optional[Callable]:
+def compiled(fn: Callable, inline: bool = False) -> Optional[Callable]:
     """``fn`` compiled by ``numba.njit`` (cached on disk), or None without numba.  Division
     follows numpy (``error_model="numpy"``: ``x / 0`` is inf or nan, as in the numpy path,
-    not ``ZeroDivisionError``)."""
+    not ``ZeroDivisionError``).  ``inline``: a helper of other compiled functions, inlined
+    into them (numba's ``inline="always"``), so that a process loads one cached kernel, not
+    one per helper."""
     if not available():
         return None
+    if inline:
+        return _numba.njit(inline="always", error_model="numpy")(fn)
     return _numba.njit(cache=True, error_model="numpy")(fn)
 
 

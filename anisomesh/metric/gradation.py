@@ -105,10 +105,10 @@ GRID_REFINE = 1.0
 #: sampled encroachment test, issue 13: test_engine's front, the README example); 3e-4 none
 CHANGE_RTOL = 3e-4
 #: grid lines (``nx + ny``) from which the sweeps are compiled (numba, when installed) even
-#: if numba is not loaded yet.  Numba's start-up costs a process about 0.84 s CPU (import 0.32 s,
-#: loading the cached kernels 0.5 s); the numpy sweeps 0.4-1.6 ms per grid line (CPU: atan
+#: if numba is not loaded yet.  Numba's start-up costs a process about 0.46 s CPU (import 0.32 s,
+#: loading the cached kernel 0.14 s); the numpy sweeps 0.4-1.6 ms per grid line (CPU: atan
 #: front 0.16 s for 416 lines, shock 0.21 s for 257, tanh front 1.03 s for 632, where the
-#: compiled sweeps take 0.17 s): from about 600 lines compiling pays in a fresh process
+#: compiled sweeps take 0.12-0.17 s): from about 600 lines compiling pays in a fresh process
 COMPILED_MIN_LINES = 600
 #: cap on the sweep passes, far above what the bench cases take (2-10 passes; the
 #: direction-keeping reduction 25 on ``shock``): a result stopped by it says so (``converged``)

@@ -120,9 +120,10 @@ def compiled_pass() -> Optional[Callable]:
     this numba cannot compile it (then a warning says so, once, and numpy runs)."""
     global _straight, _diagonal, _pencil, _weights, _exceeds, _relax, _pass, _failed
     if _pass is None and not _failed and accel.available():
-        _straight, _diagonal = accel.compiled(straight_divisor), accel.compiled(diagonal_divisor)
-        _pencil, _weights = accel.compiled(pencil), accel.compiled(intersection_weights)
-        _exceeds, _relax = accel.compiled(exceeds), accel.compiled(_relax_line)
+        helper = lambda fn: accel.compiled(fn, inline=True)   # noqa: E731
+        _straight, _diagonal = helper(straight_divisor), helper(diagonal_divisor)
+        _pencil, _weights = helper(pencil), helper(intersection_weights)
+        _exceeds, _relax = helper(exceeds), helper(_relax_line)
         candidate = accel.compiled(_sweep_pass)
         try:
             _compile_on_a_tiny_grid(candidate)
