@@ -4,7 +4,7 @@
 #   - tools/setup-debian.sh installs Debian's FreeCAD, Python, numpy/scipy/shapely, Xvfb and
 #     CalculiX (on Debian 13, which has none, Debian 12's CalculiX unpacked into .deps/);
 #   - a virtual environment .venv made from Debian's Python holds the pip packages of the core
-#     tier and the benchmark (pytest, meshio, hypothesis, gmsh, triangle, mmgpy), apart from
+#     tier and the benchmark (pytest, meshio, ruff, numba, gmsh, triangle, mmgpy), apart from
 #     the system, which Debian's Python refuses pip into (PEP 668);
 #   - the FreeCAD tier runs under Debian's own Python (FreeCAD's), with Debian's packages only.
 SYS_PYTHON ?= /usr/bin/python3

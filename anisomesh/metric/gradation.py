@@ -40,7 +40,7 @@ A line is relaxed again only when the line it is relaxed from has changed since 
 ``_Sweeps``), so a pass after the first costs about as much as the changes it makes.  With
 numba installed (optional) a pass runs as one compiled loop over the nodes
 (``metric.sweep_compiled``, same result bit for bit; on large grids, see
-``COMPILED_MIN_LINES``): the tanh front's grading takes 0.17 s CPU instead of 1.03 s.  In
+``COMPILED_MIN_LINES``): the tanh front's grading takes 0.12 s CPU instead of 0.68 s.  In
 numpy the cost is the number of numpy calls (lines x passes x 8 x about 40), not the arithmetic, so the
 relaxation of a line is written for few calls: the tensors stacked ``(3, lines, n)`` with a
 zero tensor padding each line's ends (a diagonal's source beyond the edge; ``grow(0) = 0``
@@ -107,8 +107,8 @@ CHANGE_RTOL = 3e-4
 #: grid lines (``nx + ny``) from which the sweeps are compiled (numba, when installed) even
 #: if numba is not loaded yet.  Numba's start-up costs a process about 0.46 s CPU (import 0.32 s,
 #: loading the cached kernel 0.14 s); the numpy sweeps 0.4-1.6 ms per grid line (CPU: atan
-#: front 0.16 s for 416 lines, shock 0.21 s for 257, tanh front 1.03 s for 632, where the
-#: compiled sweeps take 0.12-0.17 s): from about 600 lines compiling pays in a fresh process
+#: front 0.16 s for 416 lines, shock 0.17 s for 257, tanh front 0.68 s for 632, where the
+#: compiled sweeps take 0.12 s): from about 600 lines compiling pays in a fresh process
 COMPILED_MIN_LINES = 600
 #: cap on the sweep passes, far above what the bench cases take (2-10 passes; the
 #: direction-keeping reduction 25 on ``shock``): a result stopped by it says so (``converged``)
