@@ -509,6 +509,11 @@ class Graded(Metric):
         return join(*spectral_abc(*(L.reshape(self.shape) for L in self._log), np.exp))
 
     def _eval(self, pts: np.ndarray) -> np.ndarray:
+        return join(*self.eval_abc(pts))
+
+    def eval_abc(self, pts: np.ndarray) -> Abc:
+        """The field at ``pts`` (N, 2) as its components ``(a, b, c)``, contiguous (what
+        ``_eval`` stacks into tensors; ``metric.turning`` intersects them as they are)."""
         xs, ys = self.xs, self.ys
         x = np.clip(pts[:, 0], xs[0], xs[-1])
         y = np.clip(pts[:, 1], ys[0], ys[-1])
@@ -522,7 +527,7 @@ class Graded(Metric):
         c11 = c10 + 1
         comps = [L.take(c00) * w00 + L.take(c01) * w01 + L.take(c10) * w10 + L.take(c11) * w11
                  for L in self._log]
-        return join(*spectral_abc(*comps, np.exp))
+        return spectral_abc(*comps, np.exp)
 
     def describe(self) -> str:
         ny, nx = self.shape

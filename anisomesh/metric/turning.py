@@ -109,7 +109,7 @@ def _bound_pass(field: Graded, P: np.ndarray, abc, nodes: np.ndarray, log_beta: 
     for s in SCALES:
         for sign in (1.0, -1.0):
             v = (-sign * s * h1)[:, None] * e1                   # x - y
-            ga, gb, gc = split(field(x - v))
+            ga, gb, gc = field.eval_abc(x - v)
             d = np.sqrt(ga * v[:, 0] ** 2 + 2.0 * gb * v[:, 0] * v[:, 1] + gc * v[:, 1] ** 2)
             w = (1.0 + log_beta * d) ** -2 / SLACK
             (ra, rb, rc), g = intersect_abc(ra, rb, rc, ga * w, gb * w, gc * w, return_gain=True)
