@@ -8,6 +8,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import MetricError
+from .fields import Constant
 
 #: relative tolerance on the asymmetry |M01 - M10| / max|M|
 SYMMETRY_RTOL = 1e-9
@@ -92,7 +93,8 @@ def check_vanishing(metric: Callable[[np.ndarray], np.ndarray], samples: ArrayLi
     starts = np.argsort(h, kind="stable")[:SEARCH_STARTS]
     x, hx = pts[starts].copy(), h[starts].copy()
     step = np.full(len(x), max(x1 - x0, y1 - y0) / np.sqrt(len(pts)))
-    for _ in range(SEARCH_STEPS):
+    # a constant field has its one size at every sample: no search can find a smaller one
+    for _ in range(0 if isinstance(metric, Constant) else SEARCH_STEPS):
         active = (step > SEARCH_RESOLVED * hx) & (hx >= min_size)
         if not active.any():
             break

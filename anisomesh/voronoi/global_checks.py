@@ -110,6 +110,7 @@ def arc_wedge_points(tri: DualTriangulation, edges: CurveEdgeRegistry, index: Si
     live = tri.live_ids()
     live = live[tri.vstate[live] == 1]
     tk, ik, e1, e2 = [], [], [], []
+    boundary: List = []      # the boundary arcs' curve edges, of all three sides: one root search
     for i in range(3):
         u = tri.N[live, i]
         a, b = tri.T[live, (i + 1) % 3], tri.T[live, (i + 2) % 3]
@@ -125,11 +126,16 @@ def arc_wedge_points(tri: DualTriangulation, edges: CurveEdgeRegistry, index: Si
         tk.append(live[keep])
         ik.append(np.full(len(keep), i))
         e1.append(tri.V[live[keep]])
-        e2.append(edges.equidistant_points([e for _, e in found_edges if e is not None], tri.P, tri.M))
+        e2.append(None)
+        boundary += [e for _, e in found_edges if e is not None]
     tk, ik = np.concatenate(tk), np.concatenate(ik)
     if not len(tk):
         return None
-    e1, e2 = np.vstack(e1), np.vstack(e2)
+    # the points where the boundary arcs meet their curves, solved together (each point
+    # depends on its own edge only) and put back in place of the placeholders
+    ends = iter(np.split(edges.equidistant_points(boundary, tri.P, tri.M),
+                         np.cumsum([len(x) for x in e1[1::2]])[:-1]))
+    e1, e2 = np.vstack(e1), np.vstack([x if x is not None else next(ends) for x in e2])
     a, b = tri.T[tk, (ik + 1) % 3], tri.T[tk, (ik + 2) % 3]
     Z = wedge_bisector_points(tri.P[a], tri.M[a], tri.P[b], tri.M[b])
     chord = e2 - e1

@@ -125,10 +125,11 @@ class Refiner:
         self.stats: Dict[str, float] = {"inserted": 0, "curve_splits": 0, "flips": 0, "refused": 0,
                                         "deferred": 0, "global_passes": 0, "fallback_vertices": 0,
                                         "rounds": 0, "spared_splits": 0}
-        self.small_angles = small_input_angles(domain, metric)         # exemptions
-        # concentric shells also where the angle facing away from the domain is small
-        small = (a.vertex for a in small_input_angles(domain, metric, outside=True))
-        self.edges = CurveEdgeRegistry(domain.curves, small)
+        # concentric shells also where the angle facing away from the domain is small; the
+        # exemptions are the angles inside the domain (region >= 0), found in the same pass
+        small = small_input_angles(domain, metric, outside=True)
+        self.small_angles = [a for a in small if a.region >= 0]
+        self.edges = CurveEdgeRegistry(domain.curves, (a.vertex for a in small))
 
     # ----------------------------------------------------------------- helpers
     def _enter(self, before: Phase, after: Phase) -> None:
@@ -293,7 +294,7 @@ class Refiner:
 
     def _node_curves(self, T: np.ndarray) -> np.ndarray:
         """The input curve of each site of ``T`` (-1: none), shaped as ``T``."""
-        return np.fromiter((self.site_curve[v] for v in T.ravel()), dtype=np.int64, count=T.size).reshape(T.shape)
+        return np.asarray(self.site_curve, dtype=np.int64)[T]
 
     # ----------------------------------------------------------------- flips
     def flip_pass(self) -> None:

@@ -13,7 +13,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ..errors import RefinementError
-from .curve_edges import CurveEdgeRegistry, key
+from .curve_edges import CurveEdgeRegistry
 from .triangulation import DualTriangulation
 
 
@@ -29,24 +29,35 @@ def classify(tri: DualTriangulation, edges: CurveEdgeRegistry, domain) -> np.nda
     cols = index[nb[open_]]
     graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(len(live), len(live)))
     ncomp, label = connected_components(graph, directed=False)
-    comp_region = np.full(ncomp, -2, dtype=np.int64)
-    d = domain
+    comp_region = np.full(ncomp, -1, dtype=np.int64)
     tk, ik = np.nonzero(tri.C[live])
-    for tl, i in zip(tk, ik):
-        t = live[tl]
-        a, b = int(tri.T[t, (i + 1) % 3]), int(tri.T[t, (i + 2) % 3])
-        e = edges.get(key(a, b))
-        if e is None:
-            continue
+    t = live[tk]
+    a, b = tri.T[t, (ik + 1) % 3], tri.T[t, (ik + 2) % 3]
+    # the registry's edge of each curve side (by one integer key per side; a side whose
+    # sites are no registered edge names no region)
+    es = list(edges.values())
+    if len(tk) and es:
+        ends = np.asarray([(e.a, e.b) for e in es], dtype=np.int64)
+        span = int(max(ends.max(), a.max(), b.max())) + 1
+        want = np.minimum(ends[:, 0], ends[:, 1]) * span + np.maximum(ends[:, 0], ends[:, 1])
+        order = np.argsort(want)
+        side = np.minimum(a, b) * span + np.maximum(a, b)
+        j = order[np.clip(np.searchsorted(want, side, sorter=order), 0, len(want) - 1)]
+        has = want[j] == side
+        tk, a, j = tk[has], a[has], j[has]
+        piece = np.asarray([e.piece for e in es], dtype=np.int64)[j]
         # the triangle is to the left of a -> b (counter-clockwise)
-        left = (a == e.a)
-        reg = int(d.piece_left_region[e.piece] if left else d.piece_right_region[e.piece])
-        c = label[tl]
-        if comp_region[c] == -2:
-            comp_region[c] = reg
-        elif comp_region[c] != reg:
-            raise RefinementError(f"inconsistent region labels around curve {e.curve}")
-    comp_region[comp_region == -2] = -1
+        left = a == ends[j, 0]
+        d = domain
+        reg = np.where(left, np.asarray(d.piece_left_region, dtype=np.int64)[piece],
+                       np.asarray(d.piece_right_region, dtype=np.int64)[piece])
+        c = label[tk]
+        # each component takes the region of its first curve side; every other side must agree
+        comps, first = np.unique(c, return_index=True)
+        comp_region[comps] = reg[first]
+        wrong = np.flatnonzero(reg != comp_region[c])
+        if len(wrong):
+            raise RefinementError(f"inconsistent region labels around curve {es[j[wrong[0]]].curve}")
     regions = np.full(tri.m, -1, dtype=np.int64)
     regions[live] = comp_region[label]
     return regions

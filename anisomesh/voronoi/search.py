@@ -60,6 +60,11 @@ QUERIES_PER_SMALL_BUCKET = 2000
 #: the metric by the stretch); the others in the coordinates of their class
 ROUND_STRETCH = 2.0
 CLASS_TREE_SITES = 64
+#: the throw-away k-d tree of each query group of :meth:`SiteIndex.pairs_within`: large
+#: leaves, sliding-midpoint splits, no node shrinking (it is built once and searched once;
+#: on the tanh front bench case its 597 builds and searches took 0.10 s instead of 0.16 s,
+#: with the same pairs: only the exact test decides)
+QUERY_TREE = dict(leafsize=64, balanced_tree=False, compact_nodes=False)
 
 
 def _labels(key: np.ndarray) -> np.ndarray:
@@ -307,7 +312,7 @@ class SiteIndex:
                 extent = max(float(np.abs(qm).max()), float(np.abs(tree.maxes).max()),
                              float(np.abs(tree.mins).max()), radius)
                 radius = radius * (1 + 1e-12) + 64.0 * EPS * extent
-                pairs = cKDTree(qm).sparse_distance_matrix(tree, radius, output_type="ndarray")
+                pairs = cKDTree(qm, **QUERY_TREE).sparse_distance_matrix(tree, radius, output_type="ndarray")
                 if not len(pairs):
                     continue
                 qi = sel[pairs["i"]]
