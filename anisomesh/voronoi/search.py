@@ -383,22 +383,25 @@ class SiteIndex:
             return np.zeros(len(q), dtype=bool)
         origin = self.P[ids].min(axis=0)
         cs = np.floor((self.P[ids] - origin) / reach).astype(np.int64)
-        nx, ny = int(cs[:, 0].max()) + 3, int(cs[:, 1].max()) + 3
+        # the sites' cells two from the border: after the dilation the outer ring stays
+        # empty, so a query beyond the grid, clipped onto that ring, reads False (one flat
+        # lookup per query instead of a bounds mask and a masked 2-d gather)
+        nx, ny = int(cs[:, 0].max()) + 5, int(cs[:, 1].max()) + 5
         if nx * ny > 16_000_000:
             return np.ones(len(q), dtype=bool)
         occ = np.zeros((nx, ny), dtype=bool)
-        occ[cs[:, 0] + 1, cs[:, 1] + 1] = True
+        occ[cs[:, 0] + 2, cs[:, 1] + 2] = True
         grown = occ.copy()
         grown[1:] |= occ[:-1]
         grown[:-1] |= occ[1:]
         occ = grown.copy()
         occ[:, 1:] |= grown[:, :-1]
         occ[:, :-1] |= grown[:, 1:]
-        cq = np.floor((q - origin) / reach).astype(np.int64) + 1
-        inside = (cq[:, 0] >= 0) & (cq[:, 0] < nx) & (cq[:, 1] >= 0) & (cq[:, 1] < ny)
-        hit = np.zeros(len(q), dtype=bool)
-        hit[inside] = occ[cq[inside, 0], cq[inside, 1]]
-        return hit
+        cq = np.floor((q - origin) / reach) + 2
+        np.fmax(cq, 0.0, out=cq)                       # NaN -> 0: a corner, empty
+        np.fmin(cq, [nx - 1.0, ny - 1.0], out=cq)
+        cq = cq.astype(np.int64)
+        return occ.ravel()[cq[:, 0] * ny + cq[:, 1]]
 
     def any_closer(self, q: np.ndarray, r2: np.ndarray, owners: np.ndarray, rel: float = 1e-9) -> np.ndarray:
         """For each query point, is some site other than its ``owners`` closer than r2?
