@@ -218,6 +218,11 @@ class SiteIndex:
         #: the small buckets themselves, searched one by one for large query batches
         self.small_buckets: list = []
         self._extent = float(np.abs(P).max()) if len(P) else 0.0
+        #: the sites' coordinates and tensor components (``M01 + M10`` as :func:`dist2` sums
+        #: it), contiguous, for the exact test of :meth:`_dist2`
+        self._x, self._y = np.ascontiguousarray(P[:, 0]), np.ascontiguousarray(P[:, 1])
+        self._a, self._c = np.ascontiguousarray(M[:, 0, 0]), np.ascontiguousarray(M[:, 1, 1])
+        self._s = M[:, 0, 1] + M[:, 1, 0]
         if not len(P):
             return
         la, lb, lc = spectral_abc(M[:, 0, 0], 0.5 * (M[:, 0, 1] + M[:, 1, 0]), M[:, 1, 1], np.log)
@@ -280,6 +285,10 @@ class SiteIndex:
         grid: Optional[_QueryGrid] = None
         q_lo, q_hi = q.min(axis=0), q.max(axis=0)
         r_max, all_r2 = float(np.sqrt(r2.max())), r2
+        # the queries by coordinate, gathered once per filter step below (each step keeps
+        # the coordinates and radii of the queries it keeps, instead of gathering them from
+        # ``q`` again)
+        qx, qy = np.ascontiguousarray(q[:, 0]), np.ascontiguousarray(q[:, 1])
         for ids, FB, c, tree, lo, hi, stretch, root_lmax in buckets:
             if pad is not None:
                 r2 = (np.sqrt(all_r2) + root_lmax * pad) ** 2
@@ -289,40 +298,49 @@ class SiteIndex:
                 # the bucket's reach holds every query (one bucket of a constant metric):
                 # no grid to build (it was a fifth of the time of such a call)
                 near = np.arange(len(q))
+                xn, yn, rn = qx, qy, r2
             else:
                 grid = grid if grid is not None else _QueryGrid(q)
                 near = grid.in_rect(box_lo, box_hi)
+                xn, yn, rn = qx[near], qy[near], r2[near]
             if not len(near):
                 continue
-            reach = np.sqrt(r2[near]) * stretch
-            qn = q[near]
-            near = near[(qn[:, 0] >= lo[0] - reach) & (qn[:, 0] <= hi[0] + reach) &
-                        (qn[:, 1] >= lo[1] - reach) & (qn[:, 1] <= hi[1] + reach)]
+            reach = np.sqrt(rn) * stretch
+            keep = (xn >= lo[0] - reach) & (xn <= hi[0] + reach) & (yn >= lo[1] - reach) & (yn <= hi[1] + reach)
+            near, xn, yn, rn = near[keep], xn[keep], yn[keep], rn[keep]
             if len(near) > 64:
-                near = near[self._near_cells(ids, q[near], float(np.sqrt(r2[near].max()) * stretch))]
+                keep = self._near_cells(ids, xn, yn, float(np.sqrt(rn.max()) * stretch))
+                near, xn, yn, rn = near[keep], xn[keep], yn[keep], rn[keep]
             if not len(near):
                 continue
             # all pairs within the largest radius of each radius class at once (C loop),
             # then the exact test; the radius is padded by the rounding of mapped coordinates
             # of the bucket's size
-            for group in _radius_classes(r2[near]):
-                sel = near[group]
-                qm = (q[sel] - lo) @ FB.T
-                radius = float(np.sqrt(r2[sel].max() / c))
+            for group in _radius_classes(rn):
+                xs, ys, rs = xn[group], yn[group], rn[group]
+                qm = np.column_stack([xs - lo[0], ys - lo[1]]) @ FB.T
+                radius = float(np.sqrt(rs.max() / c))
                 extent = max(float(np.abs(qm).max()), float(np.abs(tree.maxes).max()),
                              float(np.abs(tree.mins).max()), radius)
                 radius = radius * (1 + 1e-12) + 64.0 * EPS * extent
                 pairs = cKDTree(qm, **QUERY_TREE).sparse_distance_matrix(tree, radius, output_type="ndarray")
                 if not len(pairs):
                     continue
-                qi = sel[pairs["i"]]
+                i = pairs["i"]
                 w = ids[pairs["j"]]
-                close = dist2(q[qi], self.P[w], self.M[w]) < r2[qi]
-                out_q.append(qi[close])
+                close = self._dist2(xs[i], ys[i], w) < rs[i]
+                out_q.append(near[group][i[close]])
                 out_w.append(w[close])
         if not out_q:
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
         return np.concatenate(out_q), np.concatenate(out_w)
+
+    def _dist2(self, x: np.ndarray, y: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """:func:`dist2` from the points ``(x, y)`` to the sites ``w`` in their metrics, from
+        the contiguous components (the same operations in the same order, so the same bits;
+        gathering the (k, 2, 2) tensors of the pairs was a tenth of a search)."""
+        dx, dy = x - self._x[w], y - self._y[w]
+        return self._a[w] * dx * dx + self._s[w] * dx * dy + self._c[w] * dy * dy
 
     def _small_pairs(self, q: np.ndarray, r2: np.ndarray, pad: Optional[np.ndarray], out_q: list, out_w: list
                      ) -> None:
@@ -368,11 +386,11 @@ class SiteIndex:
                 continue
             w = ids[j]
             bound = r2[qi] if pad is None else (root_r2[qi] + root[j] * pad[qi]) ** 2
-            close = dist2(q[qi], self.P[w], self.M[w]) < bound
+            close = self._dist2(q[qi, 0], q[qi, 1], w) < bound
             out_q.append(qi[close])
             out_w.append(w[close])
 
-    def _near_cells(self, ids: np.ndarray, q: np.ndarray, reach: float) -> np.ndarray:
+    def _near_cells(self, ids: np.ndarray, x: np.ndarray, y: np.ndarray, reach: float) -> np.ndarray:
         """Mask of the queries within ``reach`` (Euclidean, up to a cell) of a site of ``ids``.
 
         A bucket's bounding box can span the domain (a bucket of a long thin shock band); an
@@ -380,7 +398,7 @@ class SiteIndex:
         queries next to its sites.
         """
         if not reach > 0.0:   # no site is closer than a zero radius
-            return np.zeros(len(q), dtype=bool)
+            return np.zeros(len(x), dtype=bool)
         origin = self.P[ids].min(axis=0)
         cs = np.floor((self.P[ids] - origin) / reach).astype(np.int64)
         # the sites' cells two from the border: after the dilation the outer ring stays
@@ -388,7 +406,7 @@ class SiteIndex:
         # lookup per query instead of a bounds mask and a masked 2-d gather)
         nx, ny = int(cs[:, 0].max()) + 5, int(cs[:, 1].max()) + 5
         if nx * ny > 16_000_000:
-            return np.ones(len(q), dtype=bool)
+            return np.ones(len(x), dtype=bool)
         occ = np.zeros((nx, ny), dtype=bool)
         occ[cs[:, 0] + 2, cs[:, 1] + 2] = True
         grown = occ.copy()
@@ -397,11 +415,13 @@ class SiteIndex:
         occ = grown.copy()
         occ[:, 1:] |= grown[:, :-1]
         occ[:, :-1] |= grown[:, 1:]
-        cq = np.floor((q - origin) / reach) + 2
-        np.fmax(cq, 0.0, out=cq)                       # NaN -> 0: a corner, empty
-        np.fmin(cq, [nx - 1.0, ny - 1.0], out=cq)
-        cq = cq.astype(np.int64)
-        return occ.ravel()[cq[:, 0] * ny + cq[:, 1]]
+        cx = np.floor((x - origin[0]) / reach) + 2
+        cy = np.floor((y - origin[1]) / reach) + 2
+        np.fmax(cx, 0.0, out=cx)                       # NaN -> 0: a corner, empty
+        np.fmax(cy, 0.0, out=cy)
+        np.fmin(cx, nx - 1.0, out=cx)
+        np.fmin(cy, ny - 1.0, out=cy)
+        return occ.ravel()[cx.astype(np.int64) * ny + cy.astype(np.int64)]
 
     def any_closer(self, q: np.ndarray, r2: np.ndarray, owners: np.ndarray, rel: float = 1e-9) -> np.ndarray:
         """For each query point, is some site other than its ``owners`` closer than r2?
