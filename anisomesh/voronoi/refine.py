@@ -186,10 +186,10 @@ class Refiner:
         # (1e-6 inside a hole, halfway between two curve sites), where no split could clear it
         guard = self.edges.guard_samples(pending, P, M) if opt.seed_interior else None
         if opt.seed_interior:
-            X = interior_sites(d, self.metric, P, M, guard=guard)
+            X, MX = interior_sites(d, self.metric, P, M, guard=guard, with_tensors=True)
             if len(X):
                 P = np.vstack([P, X])
-                M = np.vstack([M, self._metric(X)])
+                M = np.vstack([M, MX])
                 self._add_free_sites(len(X))
         self.stats["seeded_sites"] = len(P)
         frame, Mframe = initial.frame_sites(d.bbox, M)

@@ -199,13 +199,22 @@ def _clear_of(X: np.ndarray, M: np.ndarray, fixed: np.ndarray, fixed_metrics: np
 def interior_sites(domain, metric, fixed: np.ndarray, fixed_metrics: np.ndarray,
                    spacing_min: float = SPACING_MIN, clearance: float = 0.8,
                    candidate_spacing: float = CANDIDATE_SPACING,
-                   guard: Optional[Tuple[np.ndarray, np.ndarray]] = None) -> np.ndarray:
+                   guard: Optional[Tuple[np.ndarray, np.ndarray]] = None, with_tensors: bool = False):
     """Interior sites about one metric unit apart, clear of the ``fixed`` (curve) sites.
 
     ``guard`` = (points z on the curve edges, squared metric radii r2): a candidate closer
     than ``sqrt(r2)`` to some ``z``, in its own metric, encroaches that curve edge and is
-    dropped.
+    dropped.  With ``with_tensors`` the result is ``(sites, their tensors)``: the metric was
+    evaluated at every candidate, so the caller need not evaluate it at the sites again.
     """
+    X, MX = _interior_sites(domain, metric, fixed, fixed_metrics, spacing_min, clearance, candidate_spacing, guard)
+    return (X, MX) if with_tensors else X
+
+
+def _interior_sites(domain, metric, fixed: np.ndarray, fixed_metrics: np.ndarray, spacing_min: float,
+                    clearance: float, candidate_spacing: float, guard: Optional[Tuple[np.ndarray, np.ndarray]]
+                    ) -> Tuple[np.ndarray, np.ndarray]:
+    """:func:`interior_sites` with their tensors."""
     leaves = np.vstack(_leaves(metric, domain.bbox))
     Mc = np.asarray(metric(leaves[:, :2]), dtype=float)
     # leaves many metric units wide get the unit lattice itself (already well spaced: only
@@ -214,11 +223,9 @@ def interior_sites(domain, metric, fixed: np.ndarray, fixed_metrics: np.ndarray,
     wide = 2.0 * leaves[:, 2] / h_small >= WIDE_LEAF
     spacing = np.where(wide, 1.0, candidate_spacing)
     X = _lattices(leaves, Mc, spacing)
+    X = X[inside_domain(domain, X)] if len(X) else X
     if not len(X):
-        return X
-    X = X[inside_domain(domain, X)]
-    if not len(X):
-        return X
+        return X, np.zeros((0, 2, 2))
     MX = np.asarray(metric(X), dtype=float)
     # one index of the candidates and the fixed sites, one search of its close pairs: the
     # candidates' pairs with fixed sites (both ways) are the clearance test, their pairs with
@@ -243,5 +250,6 @@ def interior_sites(domain, metric, fixed: np.ndarray, fixed_metrics: np.ndarray,
     inner = (qi < n) & (w < n)
     qi, w = qi[inner], w[inner]
     both = keep[qi] & keep[w]
-    X = X[keep]
-    return X[_thin(len(X), new_id[qi[both]], new_id[w[both]])]
+    X, MX = X[keep], MX[keep]
+    kept = _thin(len(X), new_id[qi[both]], new_id[w[both]])
+    return X[kept], MX[kept]
