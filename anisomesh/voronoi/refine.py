@@ -218,7 +218,8 @@ class Refiner:
         """Voronoi vertex and violation flags of every triangle made since the last call;
         returns the ids evaluated."""
         tri = self.tri
-        ids = np.asarray([t for t in tri.pending if tri.alive[t]], dtype=np.int64)
+        ids = np.asarray(tri.pending, dtype=np.int64)
+        ids = ids[tri.alive[ids]]
         tri.pending = []
         if not len(ids):
             return ids
