@@ -114,6 +114,20 @@ def test_regions_label_the_domain_and_drop_the_hole_and_the_frame():
     assert tri.alive[tri.vert_tri[np.unique(tri.T[live])]].all()
 
 
+def test_regions_refuse_a_component_whose_curve_sides_name_two_regions():
+    """A curve edge read the wrong way round (its ends swapped) names, for the triangles on
+    its left, the region on its right: the component then has sides naming the domain and
+    the outside, which classify reports with the edge's curve."""
+    from anisomesh.errors import RefinementError
+    from anisomesh.voronoi.curve_edges import CurveEdge
+
+    ref = _square_with_hole_refiner()
+    k, e = next(iter(ref.edges.items()))
+    ref.edges.edges[k] = CurveEdge(e.curve, e.piece, e.b, e.a, e.ta, e.tb)
+    with pytest.raises(RefinementError, match=f"inconsistent region labels around curve {e.curve}$"):
+        regions.classify(ref.tri, ref.edges, ref.domain)
+
+
 def test_the_phases_run_once_each_in_order():
     ref = Refiner(*examples.uniform_iso(scale=0.5), RefineOptions())
     with pytest.raises(RuntimeError, match="needs phase SEEDED, not NEW"):

@@ -229,3 +229,27 @@ def test_targets_reached_as_brute_force_finds():
     assert targets.reached(Z[::-1], MZ[::-1]).tolist() == want[::-1].tolist()
     for k in range(3):
         assert 0 < want[kind == k].sum() < (kind == k).sum()
+
+
+def test_near_cells_keeps_every_query_within_reach_and_drops_non_finite_ones():
+    """The occupancy filter of a bucket's neighbourhood: a query within ``reach`` (Euclidean)
+    of a site is kept, also on cell borders and just beyond the sites' box; a query more
+    than three cells beyond the sites' box, or a NaN or infinite one, is dropped."""
+    rng = np.random.default_rng(7)
+    for trial in range(40):
+        P = rng.random((int(rng.integers(1, 60)), 2)) * rng.uniform(0.1, 3.0, 2)
+        index = SiteIndex(P, np.tile(np.eye(2), (len(P), 1, 1)))
+        ids = np.arange(len(P))
+        reach = float(rng.uniform(0.01, 0.5))
+        q = np.vstack([rng.random((400, 2)) * 6.0 - 2.0,
+                       P.min(axis=0) + reach * rng.integers(-4, 40, (60, 2)),       # on cell borders
+                       [[np.nan, 0.0], [np.inf, 0.5], [-np.inf, np.nan], [0.5, -np.inf]]])
+        keep = index._near_cells(ids, q[:, 0].copy(), q[:, 1].copy(), reach)
+        finite = np.isfinite(q).all(axis=1)
+        assert not keep[~finite].any()
+        near = np.zeros(len(q), dtype=bool)
+        near[finite] = (np.hypot(*(q[finite][:, None] - P[None]).transpose(2, 0, 1)) <= reach).any(axis=1)
+        assert keep[near].all(), trial
+        lo, hi = P.min(axis=0) - 3.5 * reach, P.max(axis=0) + 3.5 * reach
+        far = finite & ((q < lo) | (q > hi)).any(axis=1)
+        assert not keep[far].any(), trial
