@@ -115,13 +115,24 @@ class _QueryGrid:
 
     def in_rect(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """Indices of the queries in the cells meeting the rectangle [lo, hi] (a superset)."""
-        top = np.array([self.nx - 1, self.ny - 1])
-        f0, f1 = (lo - self.origin) // self.side, (hi - self.origin) // self.side
-        if (f1 < 0).any() or (f0 > top).any():
+        # the cell range by Python numbers (2-element array operations cost more than they do)
+        (x0, y0), (x1, y1) = ((lo - self.origin) // self.side).tolist(), ((hi - self.origin) // self.side).tolist()
+        tx, ty = self.nx - 1, self.ny - 1
+        if x1 < 0 or y1 < 0 or x0 > tx or y0 > ty:
             return np.zeros(0, dtype=np.int64)
-        c0, c1 = np.clip(f0, 0, top).astype(np.int64), np.clip(f1, 0, top).astype(np.int64)
-        rows = np.arange(c0[1], c1[1] + 1) * self.nx
-        return self.order[_ranges(self.start[rows + c0[0]], self.start[rows + c1[0] + 1])]
+        i0, i1 = int(min(max(x0, 0), tx)), int(min(max(x1, 0), tx))
+        rows = np.arange(int(min(max(y0, 0), ty)), int(min(max(y1, 0), ty)) + 1) * self.nx
+        return self.order[_ranges(self.start[rows + i0], self.start[rows + i1 + 1])]
+
+
+def _median(v: np.ndarray) -> float:
+    """``np.median`` of a 1-d float array without NaN, by the same partition and mean of the
+    middle values (the same bits), without its generic machinery (40 us a call)."""
+    k = len(v) // 2
+    if len(v) % 2:
+        return float(np.partition(v, k)[k])
+    part = np.partition(v, [k - 1, k])
+    return float((part[k - 1] + part[k]) / 2.0)
 
 
 def _radius_classes(r2: np.ndarray) -> List[np.ndarray]:
@@ -217,6 +228,7 @@ class SiteIndex:
         self.groups: List[Tuple[np.ndarray, cKDTree, float, np.ndarray, float]] = []
         #: the small buckets themselves, searched one by one for large query batches
         self.small_buckets: list = []
+        self._tree_extent: List[float] = []
         self._extent = float(np.abs(P).max()) if len(P) else 0.0
         #: the sites' coordinates and tensor components (``M01 + M10`` as :func:`dist2` sums
         #: it), contiguous, for the exact test of :meth:`_dist2`
@@ -249,6 +261,10 @@ class SiteIndex:
             todo = todo[~big[todo]]
             if not len(todo):
                 break
+        #: per bucket (the big ones, then the small ones, as :meth:`pairs_within` visits them)
+        #: the largest coordinate of its k-d tree's box, for the rounding pad of the search
+        self._tree_extent = [max(float(np.abs(b[3].maxes).max()), float(np.abs(b[3].mins).max()))
+                             for b in self.buckets + self.small_buckets]
         a, b, c = M[:, 0, 0], 0.5 * (M[:, 0, 1] + M[:, 1, 0]), M[:, 1, 1]
         if small:
             ids, root = np.concatenate(small), np.concatenate(small_root)
@@ -283,13 +299,13 @@ class SiteIndex:
         else:
             buckets = self.buckets + self.small_buckets
         grid: Optional[_QueryGrid] = None
-        q_lo, q_hi = q.min(axis=0), q.max(axis=0)
         r_max, all_r2 = float(np.sqrt(r2.max())), r2
         # the queries by coordinate, gathered once per filter step below (each step keeps
         # the coordinates and radii of the queries it keeps, instead of gathering them from
         # ``q`` again)
         qx, qy = np.ascontiguousarray(q[:, 0]), np.ascontiguousarray(q[:, 1])
-        for ids, FB, c, tree, lo, hi, stretch, root_lmax in buckets:
+        q_lo, q_hi = np.array([qx.min(), qy.min()]), np.array([qx.max(), qy.max()])
+        for (ids, FB, c, tree, lo, hi, stretch, root_lmax), tree_extent in zip(buckets, self._tree_extent):
             if pad is not None:
                 r2 = (np.sqrt(all_r2) + root_lmax * pad) ** 2
                 r_max = float(np.sqrt(r2.max()))
@@ -320,8 +336,7 @@ class SiteIndex:
                 xs, ys, rs = xn[group], yn[group], rn[group]
                 qm = np.column_stack([xs - lo[0], ys - lo[1]]) @ FB.T
                 radius = float(np.sqrt(rs.max() / c))
-                extent = max(float(np.abs(qm).max()), float(np.abs(tree.maxes).max()),
-                             float(np.abs(tree.mins).max()), radius)
+                extent = max(float(np.abs(qm).max()), tree_extent, radius)
                 radius = radius * (1 + 1e-12) + 64.0 * EPS * extent
                 pairs = cKDTree(qm, **QUERY_TREE).sparse_distance_matrix(tree, radius, output_type="ndarray")
                 if not len(pairs):
@@ -366,7 +381,7 @@ class SiteIndex:
             around_q = np.arange(len(q))
             qi_parts, j_parts = [], []
             if len(q) > len(ids):
-                wide = radius > WIDE_RADIUS * float(np.median(radius))
+                wide = radius > WIDE_RADIUS * _median(radius)
                 around_q = np.flatnonzero(wide)
                 if not wide.all():
                     if q_tree is None:
