@@ -253,3 +253,15 @@ def test_near_cells_keeps_every_query_within_reach_and_drops_non_finite_ones():
         lo, hi = P.min(axis=0) - 3.5 * reach, P.max(axis=0) + 3.5 * reach
         far = finite & ((q < lo) | (q > hi)).any(axis=1)
         assert not keep[far].any(), trial
+
+
+def test_median_is_numpys_to_the_bit():
+    """_small_pairs' median (partition and the mean of the middle values) gives np.median's
+    bits: which queries count as wide must not move."""
+    from anisomesh.voronoi.search import _median
+
+    rng = np.random.default_rng(3)
+    for n in list(range(1, 40)) + [1000, 1001]:
+        for _ in range(20):
+            v = rng.random(n) * 10.0 ** rng.uniform(-6, 6, n)
+            assert _median(v) == float(np.median(v))
