@@ -138,10 +138,16 @@ class CurveEdgeRegistry:
         """(k,) bool: does the site at ``q[k]`` (tensor ``Mq[k]``) encroach ``edges[k]``?
         :func:`.encroachment.encroached`, vectorised curve by curve; ``P``, ``M`` are the
         positions and tensors of all sites."""
-        out = np.zeros(len(edges), dtype=bool)
         ends = np.asarray([(e.a, e.b) for e in edges], dtype=np.int64).reshape(-1, 2)
         curve_of = np.asarray([e.curve for e in edges], dtype=np.int64)
         t = np.asarray([(e.ta, e.tb) for e in edges], dtype=float).reshape(-1, 2)
+        return self.encroached_by_arrays(curve_of, ends, t, q, Mq, P, M)
+
+    def encroached_by_arrays(self, curve_of: np.ndarray, ends: np.ndarray, t: np.ndarray, q: np.ndarray,
+                             Mq: np.ndarray, P: np.ndarray, M: np.ndarray) -> np.ndarray:
+        """:meth:`encroached_by` for edges given as arrays: curves (k,), end sites (k, 2) and
+        parameters (k, 2) (a caller holding them for many pairs need not list edge objects)."""
+        out = np.zeros(len(curve_of), dtype=bool)
         for c in np.unique(curve_of):
             k = np.flatnonzero(curve_of == c)
             a, b = ends[k, 0], ends[k, 1]

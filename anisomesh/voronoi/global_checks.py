@@ -91,7 +91,8 @@ def encroached_edges(tri: DualTriangulation, edges: CurveEdgeRegistry, index: Si
     hit = np.zeros(len(es), dtype=bool)
     if len(pair):
         e_ids, w_ids = pair[:, 0], pair[:, 1]
-        found = edges.encroached_by([es[i] for i in e_ids], P[w_ids], M[w_ids], P, M)
+        found = edges.encroached_by_arrays(curve_of[e_ids], ends[e_ids], np.column_stack([ta, tb])[e_ids],
+                                           P[w_ids], M[w_ids], P, M)
         hit[e_ids[found]] = True
     return [k for k, h in zip(keys, hit) if h]
 
