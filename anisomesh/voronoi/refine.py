@@ -125,10 +125,11 @@ class Refiner:
         self.stats: Dict[str, float] = {"inserted": 0, "curve_splits": 0, "flips": 0, "refused": 0,
                                         "deferred": 0, "global_passes": 0, "fallback_vertices": 0,
                                         "rounds": 0, "spared_splits": 0}
-        self.small_angles = small_input_angles(domain, metric)         # exemptions
-        # concentric shells also where the angle facing away from the domain is small
-        small = (a.vertex for a in small_input_angles(domain, metric, outside=True))
-        self.edges = CurveEdgeRegistry(domain.curves, small)
+        # concentric shells also where the angle facing away from the domain is small; the
+        # exemptions are the angles inside the domain (region >= 0), found in the same pass
+        small = small_input_angles(domain, metric, outside=True)
+        self.small_angles = [a for a in small if a.region >= 0]
+        self.edges = CurveEdgeRegistry(domain.curves, (a.vertex for a in small))
 
     # ----------------------------------------------------------------- helpers
     def _enter(self, before: Phase, after: Phase) -> None:
@@ -185,10 +186,10 @@ class Refiner:
         # (1e-6 inside a hole, halfway between two curve sites), where no split could clear it
         guard = self.edges.guard_samples(pending, P, M) if opt.seed_interior else None
         if opt.seed_interior:
-            X = interior_sites(d, self.metric, P, M, guard=guard)
+            X, MX = interior_sites(d, self.metric, P, M, guard=guard, with_tensors=True)
             if len(X):
                 P = np.vstack([P, X])
-                M = np.vstack([M, self._metric(X)])
+                M = np.vstack([M, MX])
                 self._add_free_sites(len(X))
         self.stats["seeded_sites"] = len(P)
         frame, Mframe = initial.frame_sites(d.bbox, M)
@@ -217,7 +218,8 @@ class Refiner:
         """Voronoi vertex and violation flags of every triangle made since the last call;
         returns the ids evaluated."""
         tri = self.tri
-        ids = np.asarray([t for t in tri.pending if tri.alive[t]], dtype=np.int64)
+        ids = np.asarray(tri.pending, dtype=np.int64)
+        ids = ids[tri.alive[ids]]
         tri.pending = []
         if not len(ids):
             return ids
@@ -293,7 +295,7 @@ class Refiner:
 
     def _node_curves(self, T: np.ndarray) -> np.ndarray:
         """The input curve of each site of ``T`` (-1: none), shaped as ``T``."""
-        return np.fromiter((self.site_curve[v] for v in T.ravel()), dtype=np.int64, count=T.size).reshape(T.shape)
+        return np.asarray(self.site_curve, dtype=np.int64)[T]
 
     # ----------------------------------------------------------------- flips
     def flip_pass(self) -> None:

@@ -60,6 +60,11 @@ QUERIES_PER_SMALL_BUCKET = 2000
 #: the metric by the stretch); the others in the coordinates of their class
 ROUND_STRETCH = 2.0
 CLASS_TREE_SITES = 64
+#: the throw-away k-d tree of each query group of :meth:`SiteIndex.pairs_within`: large
+#: leaves, sliding-midpoint splits, no node shrinking (it is built once and searched once;
+#: on the tanh front bench case its 597 builds and searches took 0.10 s instead of 0.16 s,
+#: with the same pairs: only the exact test decides)
+QUERY_TREE = dict(leafsize=64, balanced_tree=False, compact_nodes=False)
 
 
 def _labels(key: np.ndarray) -> np.ndarray:
@@ -110,13 +115,24 @@ class _QueryGrid:
 
     def in_rect(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """Indices of the queries in the cells meeting the rectangle [lo, hi] (a superset)."""
-        top = np.array([self.nx - 1, self.ny - 1])
-        f0, f1 = (lo - self.origin) // self.side, (hi - self.origin) // self.side
-        if (f1 < 0).any() or (f0 > top).any():
+        # the cell range by Python numbers (2-element array operations cost more than they do)
+        (x0, y0), (x1, y1) = ((lo - self.origin) // self.side).tolist(), ((hi - self.origin) // self.side).tolist()
+        tx, ty = self.nx - 1, self.ny - 1
+        if x1 < 0 or y1 < 0 or x0 > tx or y0 > ty:
             return np.zeros(0, dtype=np.int64)
-        c0, c1 = np.clip(f0, 0, top).astype(np.int64), np.clip(f1, 0, top).astype(np.int64)
-        rows = np.arange(c0[1], c1[1] + 1) * self.nx
-        return self.order[_ranges(self.start[rows + c0[0]], self.start[rows + c1[0] + 1])]
+        i0, i1 = int(min(max(x0, 0), tx)), int(min(max(x1, 0), tx))
+        rows = np.arange(int(min(max(y0, 0), ty)), int(min(max(y1, 0), ty)) + 1) * self.nx
+        return self.order[_ranges(self.start[rows + i0], self.start[rows + i1 + 1])]
+
+
+def _median(v: np.ndarray) -> float:
+    """``np.median`` of a 1-d float array without NaN, by the same partition and mean of the
+    middle values (the same bits), without its generic machinery (40 us a call)."""
+    k = len(v) // 2
+    if len(v) % 2:
+        return float(np.partition(v, k)[k])
+    part = np.partition(v, [k - 1, k])
+    return float((part[k - 1] + part[k]) / 2.0)
 
 
 def _radius_classes(r2: np.ndarray) -> List[np.ndarray]:
@@ -212,7 +228,13 @@ class SiteIndex:
         self.groups: List[Tuple[np.ndarray, cKDTree, float, np.ndarray, float]] = []
         #: the small buckets themselves, searched one by one for large query batches
         self.small_buckets: list = []
+        self._tree_extent: List[float] = []
         self._extent = float(np.abs(P).max()) if len(P) else 0.0
+        #: the sites' coordinates and tensor components (``M01 + M10`` as :func:`dist2` sums
+        #: it), contiguous, for the exact test of :meth:`_dist2`
+        self._x, self._y = np.ascontiguousarray(P[:, 0]), np.ascontiguousarray(P[:, 1])
+        self._a, self._c = np.ascontiguousarray(M[:, 0, 0]), np.ascontiguousarray(M[:, 1, 1])
+        self._s = M[:, 0, 1] + M[:, 1, 0]
         if not len(P):
             return
         la, lb, lc = spectral_abc(M[:, 0, 0], 0.5 * (M[:, 0, 1] + M[:, 1, 0]), M[:, 1, 1], np.log)
@@ -239,6 +261,10 @@ class SiteIndex:
             todo = todo[~big[todo]]
             if not len(todo):
                 break
+        #: per bucket (the big ones, then the small ones, as :meth:`pairs_within` visits them)
+        #: the largest coordinate of its k-d tree's box, for the rounding pad of the search
+        self._tree_extent = [max(float(np.abs(b[3].maxes).max()), float(np.abs(b[3].mins).max()))
+                             for b in self.buckets + self.small_buckets]
         a, b, c = M[:, 0, 0], 0.5 * (M[:, 0, 1] + M[:, 1, 0]), M[:, 1, 1]
         if small:
             ids, root = np.concatenate(small), np.concatenate(small_root)
@@ -273,9 +299,13 @@ class SiteIndex:
         else:
             buckets = self.buckets + self.small_buckets
         grid: Optional[_QueryGrid] = None
-        q_lo, q_hi = q.min(axis=0), q.max(axis=0)
         r_max, all_r2 = float(np.sqrt(r2.max())), r2
-        for ids, FB, c, tree, lo, hi, stretch, root_lmax in buckets:
+        # the queries by coordinate, gathered once per filter step below (each step keeps
+        # the coordinates and radii of the queries it keeps, instead of gathering them from
+        # ``q`` again)
+        qx, qy = np.ascontiguousarray(q[:, 0]), np.ascontiguousarray(q[:, 1])
+        q_lo, q_hi = np.array([qx.min(), qy.min()]), np.array([qx.max(), qy.max()])
+        for (ids, FB, c, tree, lo, hi, stretch, root_lmax), tree_extent in zip(buckets, self._tree_extent):
             if pad is not None:
                 r2 = (np.sqrt(all_r2) + root_lmax * pad) ** 2
                 r_max = float(np.sqrt(r2.max()))
@@ -284,40 +314,48 @@ class SiteIndex:
                 # the bucket's reach holds every query (one bucket of a constant metric):
                 # no grid to build (it was a fifth of the time of such a call)
                 near = np.arange(len(q))
+                xn, yn, rn = qx, qy, r2
             else:
                 grid = grid if grid is not None else _QueryGrid(q)
                 near = grid.in_rect(box_lo, box_hi)
+                xn, yn, rn = qx[near], qy[near], r2[near]
             if not len(near):
                 continue
-            reach = np.sqrt(r2[near]) * stretch
-            qn = q[near]
-            near = near[(qn[:, 0] >= lo[0] - reach) & (qn[:, 0] <= hi[0] + reach) &
-                        (qn[:, 1] >= lo[1] - reach) & (qn[:, 1] <= hi[1] + reach)]
+            reach = np.sqrt(rn) * stretch
+            keep = (xn >= lo[0] - reach) & (xn <= hi[0] + reach) & (yn >= lo[1] - reach) & (yn <= hi[1] + reach)
+            near, xn, yn, rn = near[keep], xn[keep], yn[keep], rn[keep]
             if len(near) > 64:
-                near = near[self._near_cells(ids, q[near], float(np.sqrt(r2[near].max()) * stretch))]
+                keep = self._near_cells(ids, xn, yn, float(np.sqrt(rn.max()) * stretch))
+                near, xn, yn, rn = near[keep], xn[keep], yn[keep], rn[keep]
             if not len(near):
                 continue
             # all pairs within the largest radius of each radius class at once (C loop),
             # then the exact test; the radius is padded by the rounding of mapped coordinates
             # of the bucket's size
-            for group in _radius_classes(r2[near]):
-                sel = near[group]
-                qm = (q[sel] - lo) @ FB.T
-                radius = float(np.sqrt(r2[sel].max() / c))
-                extent = max(float(np.abs(qm).max()), float(np.abs(tree.maxes).max()),
-                             float(np.abs(tree.mins).max()), radius)
+            for group in _radius_classes(rn):
+                xs, ys, rs = xn[group], yn[group], rn[group]
+                qm = np.column_stack([xs - lo[0], ys - lo[1]]) @ FB.T
+                radius = float(np.sqrt(rs.max() / c))
+                extent = max(float(np.abs(qm).max()), tree_extent, radius)
                 radius = radius * (1 + 1e-12) + 64.0 * EPS * extent
-                pairs = cKDTree(qm).sparse_distance_matrix(tree, radius, output_type="ndarray")
+                pairs = cKDTree(qm, **QUERY_TREE).sparse_distance_matrix(tree, radius, output_type="ndarray")
                 if not len(pairs):
                     continue
-                qi = sel[pairs["i"]]
+                i = pairs["i"]
                 w = ids[pairs["j"]]
-                close = dist2(q[qi], self.P[w], self.M[w]) < r2[qi]
-                out_q.append(qi[close])
+                close = self._dist2(xs[i], ys[i], w) < rs[i]
+                out_q.append(near[group][i[close]])
                 out_w.append(w[close])
         if not out_q:
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
         return np.concatenate(out_q), np.concatenate(out_w)
+
+    def _dist2(self, x: np.ndarray, y: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """:func:`dist2` from the points ``(x, y)`` to the sites ``w`` in their metrics, from
+        the contiguous components (the same operations in the same order, so the same bits;
+        gathering the (k, 2, 2) tensors of the pairs was a tenth of a search)."""
+        dx, dy = x - self._x[w], y - self._y[w]
+        return self._a[w] * dx * dx + self._s[w] * dx * dy + self._c[w] * dy * dy
 
     def _small_pairs(self, q: np.ndarray, r2: np.ndarray, pad: Optional[np.ndarray], out_q: list, out_w: list
                      ) -> None:
@@ -343,7 +381,7 @@ class SiteIndex:
             around_q = np.arange(len(q))
             qi_parts, j_parts = [], []
             if len(q) > len(ids):
-                wide = radius > WIDE_RADIUS * float(np.median(radius))
+                wide = radius > WIDE_RADIUS * _median(radius)
                 around_q = np.flatnonzero(wide)
                 if not wide.all():
                     if q_tree is None:
@@ -363,11 +401,11 @@ class SiteIndex:
                 continue
             w = ids[j]
             bound = r2[qi] if pad is None else (root_r2[qi] + root[j] * pad[qi]) ** 2
-            close = dist2(q[qi], self.P[w], self.M[w]) < bound
+            close = self._dist2(q[qi, 0], q[qi, 1], w) < bound
             out_q.append(qi[close])
             out_w.append(w[close])
 
-    def _near_cells(self, ids: np.ndarray, q: np.ndarray, reach: float) -> np.ndarray:
+    def _near_cells(self, ids: np.ndarray, x: np.ndarray, y: np.ndarray, reach: float) -> np.ndarray:
         """Mask of the queries within ``reach`` (Euclidean, up to a cell) of a site of ``ids``.
 
         A bucket's bounding box can span the domain (a bucket of a long thin shock band); an
@@ -375,25 +413,30 @@ class SiteIndex:
         queries next to its sites.
         """
         if not reach > 0.0:   # no site is closer than a zero radius
-            return np.zeros(len(q), dtype=bool)
+            return np.zeros(len(x), dtype=bool)
         origin = self.P[ids].min(axis=0)
         cs = np.floor((self.P[ids] - origin) / reach).astype(np.int64)
-        nx, ny = int(cs[:, 0].max()) + 3, int(cs[:, 1].max()) + 3
+        # the sites' cells two from the border: after the dilation the outer ring stays
+        # empty, so a query beyond the grid, clipped onto that ring, reads False (one flat
+        # lookup per query instead of a bounds mask and a masked 2-d gather)
+        nx, ny = int(cs[:, 0].max()) + 5, int(cs[:, 1].max()) + 5
         if nx * ny > 16_000_000:
-            return np.ones(len(q), dtype=bool)
+            return np.ones(len(x), dtype=bool)
         occ = np.zeros((nx, ny), dtype=bool)
-        occ[cs[:, 0] + 1, cs[:, 1] + 1] = True
+        occ[cs[:, 0] + 2, cs[:, 1] + 2] = True
         grown = occ.copy()
         grown[1:] |= occ[:-1]
         grown[:-1] |= occ[1:]
         occ = grown.copy()
         occ[:, 1:] |= grown[:, :-1]
         occ[:, :-1] |= grown[:, 1:]
-        cq = np.floor((q - origin) / reach).astype(np.int64) + 1
-        inside = (cq[:, 0] >= 0) & (cq[:, 0] < nx) & (cq[:, 1] >= 0) & (cq[:, 1] < ny)
-        hit = np.zeros(len(q), dtype=bool)
-        hit[inside] = occ[cq[inside, 0], cq[inside, 1]]
-        return hit
+        cx = np.floor((x - origin[0]) / reach) + 2
+        cy = np.floor((y - origin[1]) / reach) + 2
+        np.fmax(cx, 0.0, out=cx)                       # NaN -> 0: a corner, empty
+        np.fmax(cy, 0.0, out=cy)
+        np.fmin(cx, nx - 1.0, out=cx)
+        np.fmin(cy, ny - 1.0, out=cy)
+        return occ.ravel()[cx.astype(np.int64) * ny + cy.astype(np.int64)]
 
     def any_closer(self, q: np.ndarray, r2: np.ndarray, owners: np.ndarray, rel: float = 1e-9) -> np.ndarray:
         """For each query point, is some site other than its ``owners`` closer than r2?
