@@ -79,14 +79,15 @@ CASES: Dict[str, Tuple[Callable, dict]] = {
 
 
 def mesh_hash(mesh: anisomesh.Mesh) -> str:
-    """SHA-256 of the mesh's arrays and of its stats without timings (keys ending in ``_s``)."""
+    """SHA-256 of the mesh's arrays and of its stats without timings (keys ending in ``_s``) and
+    without ``grade_compiled`` (whether numba ran the gradation: how, not what; same result)."""
     h = hashlib.sha256()
     for a in (mesh.points, mesh.triangles, mesh.regions, mesh.edges, mesh.edge_curve, mesh.edge_params,
               mesh.exempt):
         a = np.ascontiguousarray(a)
         h.update(f"{a.dtype.str}{a.shape}".encode())
         h.update(a.tobytes())
-    stats = {k: v for k, v in mesh.stats.items() if not k.endswith("_s")}
+    stats = {k: v for k, v in mesh.stats.items() if not k.endswith("_s") and k != "grade_compiled"}
     h.update(json.dumps(stats, sort_keys=True, default=float).encode())
     return h.hexdigest()
 
