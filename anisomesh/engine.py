@@ -16,7 +16,7 @@ from typing import Any, Callable, Optional, Tuple
 import numpy as np
 
 from .defaults import DEFAULT_GRADATION, MAX_SITES, MIN_ANGLE, SIZE_BOUND
-from .errors import AnisomeshError, Cancelled, MetricError, OptionError, SiteBudgetError
+from .errors import AnisomeshError, Cancelled, MetricError, OptionError, RefinementError, SiteBudgetError
 from .mesh import Mesh
 from .voronoi.refine import RefineOptions, Refiner
 
@@ -197,9 +197,35 @@ def generate(domain, metric, min_angle: float = MIN_ANGLE, gradation: Optional[f
     timings["total_s"] = time.perf_counter() - t0
     mesh = _to_mesh(ref, domain, expected, timings)
     mesh.metric = field
+    _refuse_degenerate(mesh, domain)
     if progress is not None:
         progress(1.0, f"done: {mesh.n_triangles} triangles")
     return mesh
+
+
+#: a triangle whose area is at most this times the domain's size squared is degenerate in
+#: floating point (the verifier's ``triangulation.degenerate`` uses the same floor)
+DEGENERATE_AREA = 1e-14
+
+
+def _refuse_degenerate(mesh: Mesh, domain) -> None:
+    """:class:`RefinementError` (with the mesh) when a triangle's area is at most
+    ``DEGENERATE_AREA`` times the domain's size squared: sites that close cannot be told
+    apart in the coordinates, and a mesh with such triangles fails ``verify``.  Campaign seed
+    297 (a 2,000:1 boundary layer, ``h_normal`` 2e-5) ended its refinement with triangles of
+    area 5e-14 that chased the graded field's ripple along the wall, 20x below unit length in
+    its metric; returning it would hand the caller a mesh that fails its own check."""
+    P, T = mesh.points, mesh.triangles
+    a, b, c = P[T[:, 0]], P[T[:, 1]], P[T[:, 2]]
+    area = 0.5 * np.abs((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+    tiny = area <= DEGENERATE_AREA * float(domain.size) ** 2
+    if tiny.any():
+        i = int(np.flatnonzero(tiny)[0])
+        x, y = (a[i] + b[i] + c[i]) / 3.0
+        raise RefinementError(
+            f"refinement made {int(tiny.sum())} triangles too small for floating point (area at most "
+            f"{DEGENERATE_AREA:g} x the domain's size squared; the first, area {area[i]:.3g}, at ({x:.6g}, {y:.6g})): "
+            "the graded metric varies there faster than its sizes, see mesh.metric", mesh=mesh)
 
 
 def _check_budget(count: float, max_sites: int, how: str) -> None:

@@ -282,3 +282,22 @@ def test_loop_joined_within_tolerance_verifies():
                 Segment((0, 1), (0, gap))])
     mesh = anisomesh.generate(d, am.constant(0.1, 0.1))
     check(mesh, d)
+
+
+def test_a_mesh_with_triangles_below_the_floating_point_floor_is_refused(monkeypatch):
+    """generate never returns triangles of area at most DEGENERATE_AREA x size^2 (the
+    verifier's degeneracy floor): it raises RefinementError with the mesh instead.  The floor
+    is raised here so that an ordinary mesh's smallest triangles fall under it; at the real
+    floor the same mesh is returned."""
+    from anisomesh import engine
+    from anisomesh.errors import RefinementError
+    d = Domain(square())
+    m = am.constant(0.1, 0.1)
+    mesh = anisomesh.generate(d, m)
+    P, T = mesh.points, mesh.triangles
+    u, v = P[T[:, 1]] - P[T[:, 0]], P[T[:, 2]] - P[T[:, 0]]
+    area = 0.5 * np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])
+    monkeypatch.setattr(engine, "DEGENERATE_AREA", float(np.median(area)) / d.size ** 2)
+    with pytest.raises(RefinementError, match="too small for floating point") as err:
+        anisomesh.generate(d, m)
+    assert err.value.mesh is not None and err.value.mesh.n_triangles == mesh.n_triangles
