@@ -199,3 +199,25 @@ def test_newton_first_try_gives_one_of_the_roots():
         assert np.nanmin(np.hypot(*(allr[k] - q[k]).T)) < 1e-7 * max(L, np.hypot(*(q[k] - P[k].mean(0))))
     for k in range(50):
         np.testing.assert_allclose(q[k], circumcentre(P[k], M[k, 0]), rtol=1e-8, atol=1e-10)
+
+
+def test_thin_layer_root_is_accepted_at_its_rounding_error():
+    """Campaign seed 297: two wall sites of a 2,000:1 boundary layer with equal tensors and a
+    site one layer above.  Its Voronoi vertex near the triangle (squared distance 0.26) keeps
+    a relative residual of about 1e-10 in double precision however far Newton goes (the
+    squared distances sum terms 4e6 times larger), and was refused: only the far root
+    (squared distance 13.75, with other sites nearer) was returned, and the verifier found
+    no Voronoi vertex for a Delaunay triangle."""
+    P = np.array([[-0.24481826417621438, -0.03609278738395778], [-0.2267050799985704, -0.0221689045236005],
+                  [-0.21359962818822276, -0.012044483462585687]])
+    wall = [[1026396282.2491803, -1332429593.215881], [-1332429593.215881, 1729712418.4860282]]
+    above = [[591826057.0823793, -768286287.5136107], [-768286287.5136107, 997362038.874704]]
+    M = np.array([wall, above, wall])
+    roots = voronoi_vertices_all_roots(P[0], M[0], P[1], M[1], P[2], M[2])
+    r2 = sorted(float(sq_dists(np.array(r), P, M)[0]) for r in roots)
+    assert len(r2) == 2 and r2[0] < 1.0 and r2[1] > 10.0, r2
+    near = voronoi_vertex_newton_batch(P[None], M[None])[0]
+    assert np.isfinite(near).all() and sq_dists(near, P, M)[0] < 1.0
+    # spurious points stay refused: a point off the root by a relative 1e-6 of the triangle
+    off = np.array(min(roots, key=lambda r: sq_dists(np.array(r), P, M)[0])) + 1e-6 * np.array([0.02, 0.0])
+    assert relative_residual(off[None, None], P[None], M[None])[0, 0] > 1e-6

@@ -38,8 +38,14 @@ from typing import List, Tuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-#: accepted relative residual max(|d_a^2-d_b^2|, |d_a^2-d_c^2|) / max(d_a^2, d_b^2, d_c^2)
+#: accepted relative residual max(|d_a^2-d_b^2|, |d_a^2-d_c^2|) / max(d_a^2, d_b^2, d_c^2),
+#: plus ``ROUNDOFF`` units of the rounding error of the squared distances themselves: for a
+#: thin tensor ``d^2 = (q - v)^T M (q - v)`` sums terms about anisotropy^2 times larger than
+#: itself, so a root of a 2,000:1 layer's sites (campaign seed 297) kept a residual of
+#: 1.1e-10 however far Newton went, and the verifier found no Voronoi vertex for a Delaunay
+#: triangle; spurious candidates stay far above either bound
 RESIDUAL_TOL = 1e-10
+ROUNDOFF = 64.0
 #: roots farther than this many site radii from the sites' centroid are dropped
 FAR_LIMIT = 1e8
 #: a candidate is polished when |imag| <= IMAG_TOL * (1 + |real|) in the sites' frame
@@ -268,6 +274,17 @@ def relative_residual(q: ArrayLike, P: ArrayLike, M: ArrayLike) -> np.ndarray:
         return num / np.max(f, axis=-1)
 
 
+def _conditioning(u: np.ndarray, U: np.ndarray, Mn: np.ndarray) -> np.ndarray:
+    """``max_v |q - v|^T |M_v| |q - v| / max_v d_v^2`` at points ``u`` (n, K, 2): how much
+    larger than the squared distances the terms they are summed from are (1 for isotropic
+    tensors, about the anisotropy squared for thin ones), the factor by which their rounding
+    error exceeds the unit roundoff."""
+    diff = np.abs(u[:, :, None, :] - U[:, None, :, :])
+    terms = np.einsum("nksi,nsij,nksj->nks", diff, np.abs(Mn), diff)
+    f, _ = _residuals(u, U, Mn)
+    return terms.max(axis=-1) / f.max(axis=-1)
+
+
 def _as_triples(P: ArrayLike, M: ArrayLike) -> Tuple[np.ndarray, np.ndarray]:
     return (np.asarray(P, dtype=float).reshape(-1, 3, 2),
             np.asarray(M, dtype=float).reshape(-1, 3, 2, 2))
@@ -297,7 +314,8 @@ def _accept(u: np.ndarray, converged: np.ndarray, U: np.ndarray, Mn: np.ndarray,
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         res = relative_residual(u, U, Mn)
         rad = np.sqrt(np.sum(u * u, axis=-1))
-        valid = converged & np.isfinite(res) & (res <= RESIDUAL_TOL) & (rad <= FAR_LIMIT) \
+        tol = RESIDUAL_TOL + ROUNDOFF * np.finfo(float).eps * _conditioning(u, U, Mn)
+        valid = converged & np.isfinite(res) & (res <= tol) & (rad <= FAR_LIMIT) \
             & good[:, None]
     return valid, rad
 
