@@ -95,10 +95,14 @@ def _clamped(metric, h_min: Optional[float], h_max: Optional[float]):
     """The metric with its sizes clamped to [h_min, h_max] (eigenvalues to [1/h_max^2, 1/h_min^2])."""
     if h_min is None and h_max is None:
         return metric
-    from .metric.fields import clamp_tensors
+    lo = 0.0 if h_max is None else 1.0 / h_max ** 2
+    hi = np.inf if h_min is None else 1.0 / h_min ** 2
 
     def field(xy: np.ndarray) -> np.ndarray:
-        return clamp_tensors(metric(xy), h_min, h_max)
+        M = np.asarray(metric(xy), dtype=float)
+        w, v = np.linalg.eigh(M)
+        w = np.clip(w, lo, hi)
+        return np.einsum("nij,nj,nkj->nik", v, w, v)
 
     return field
 
@@ -146,10 +150,8 @@ def generate(domain, metric, min_angle: float = MIN_ANGLE, gradation: Optional[f
     with the smallest sizes: a size that vanishes along a line no sample hits is found too).
     """
     from .metric import Constant, check_metric, check_vanishing, conform_to_curves, expected_count
-    from .metric.attached import attach_exact
     from .metric.count import count_lower_bound
-    from .metric.gradation import graded
-    from .metric.turning import bound_turning
+    from .metric.turning import grade_for_domain
 
     t0 = time.perf_counter()
     timings = {}
@@ -157,8 +159,7 @@ def generate(domain, metric, min_angle: float = MIN_ANGLE, gradation: Optional[f
         metric, min_angle, gradation, max_sites, progress, h_min, h_max, seed, size_bound)
     samples = _sample_domain(domain)
     check_metric(np.asarray(metric(samples), dtype=float), samples)
-    conformed = conform_to_curves(metric, domain.curves, gradation)
-    field = _clamped(conformed, h_min, h_max)
+    field = _clamped(conform_to_curves(metric, domain.curves, gradation), h_min, h_max)
     check_vanishing(field, samples, domain.bbox, MIN_SIZE * domain.size, describe=metric)
     timings["check_s"] = time.perf_counter() - t0
     # a lower bound first (no quadrature, no grid): a boundary layer asking for far more
@@ -167,12 +168,8 @@ def generate(domain, metric, min_angle: float = MIN_ANGLE, gradation: Optional[f
     lower = count_lower_bound(metric, domain, h_min)
     _check_budget(lower, max_sites, "at least ")
     if gradation is not None and not isinstance(field, Constant):  # a constant needs no grading
-        grid = graded(field, gradation, domain.bbox)
-        # the boundary layers exact where the grid's interpolation is coarser than a thin
-        # oblique layer at its wall (docs/design.md §7.1 item 8); else, as grade_for_domain,
         # with the bound along the long directions, which an oblique thin field's grid cannot carry
-        exact = attach_exact(conformed, grid, gradation, h_min, h_max)
-        field = exact if exact is not None else bound_turning(grid, domain.regions)
+        field = grade_for_domain(field, gradation, domain)
     timings["grade_s"] = time.perf_counter() - t0 - timings["check_s"]
     t_count = time.perf_counter()
     expected = float(expected_count(field, domain))

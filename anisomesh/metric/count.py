@@ -188,9 +188,6 @@ def expected_count(metric: MetricFn, domain_or_polygons, n: int = 16, rtol: floa
     converge to; the quadrature levels took 0.04-0.1 s, a tenth of meshing a 2.7k-triangle
     domain).
     """
-    own = getattr(metric, "expected_triangles", None)
-    if own is not None:   # a field that integrates itself (metric.attached.AttachedGraded)
-        return float(own(domain_or_polygons, n=n, rtol=rtol))
     polys = _polygons_of(domain_or_polygons)
     valid = [p for p in polys if p.bounds[2] > p.bounds[0] and p.bounds[3] > p.bounds[1]]
     if not valid:

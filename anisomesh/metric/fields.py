@@ -159,16 +159,6 @@ def from_expressions(h1: str, h2: str, angle: str = "0") -> FromSizes:
     return FromSizes(sizes, label=f"h1={h1!s} h2={h2!s} angle={angle!s}")
 
 
-def clamp_tensors(M: np.ndarray, h_min: Optional[float], h_max: Optional[float]) -> np.ndarray:
-    """Tensors ``M`` (N, 2, 2) with their sizes clamped to ``[h_min, h_max]`` (eigenvalues to
-    ``[1 / h_max^2, 1 / h_min^2]``; None leaves that side open)."""
-    lo = 0.0 if h_max is None else 1.0 / h_max ** 2
-    hi = np.inf if h_min is None else 1.0 / h_min ** 2
-    w, v = np.linalg.eigh(np.asarray(M, dtype=float))
-    w = np.clip(w, lo, hi)
-    return np.einsum("nij,nj,nkj->nik", v, w, v)
-
-
 class Intersection(Metric):
     """Pointwise intersection of metrics (the smaller size wins in every direction)."""
 
