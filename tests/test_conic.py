@@ -213,11 +213,13 @@ def test_thin_layer_root_is_accepted_at_its_rounding_error():
     wall = [[1026396282.2491803, -1332429593.215881], [-1332429593.215881, 1729712418.4860282]]
     above = [[591826057.0823793, -768286287.5136107], [-768286287.5136107, 997362038.874704]]
     M = np.array([wall, above, wall])
-    roots = voronoi_vertices_all_roots(P[0], M[0], P[1], M[1], P[2], M[2])
+    roots = voronoi_vertices_all_roots(P[0], M[0], P[1], M[1], P[2], M[2], roundoff=True)
     r2 = sorted(float(sq_dists(np.array(r), P, M)[0]) for r in roots)
     assert len(r2) == 2 and r2[0] < 1.0 and r2[1] > 10.0, r2
-    near = voronoi_vertex_newton_batch(P[None], M[None])[0]
+    near = voronoi_vertex_newton_batch(P[None], M[None], roundoff=True)[0]
     assert np.isfinite(near).all() and sq_dists(near, P, M)[0] < 1.0
+    # the engine's calls keep the strict bound (docs/design.md section 6.3)
+    assert len(voronoi_vertices_all_roots(P[0], M[0], P[1], M[1], P[2], M[2])) == 1
     # spurious points stay refused: a point off the root by a relative 1e-6 of the triangle
     off = np.array(min(roots, key=lambda r: sq_dists(np.array(r), P, M)[0])) + 1e-6 * np.array([0.02, 0.0])
     assert relative_residual(off[None, None], P[None], M[None])[0, 0] > 1e-6

@@ -34,11 +34,11 @@ def check_delaunay(topo: Topology, index: SiteIndex, domain, report: Report) -> 
         tc = T[start:start + ROOT_CHUNK]
         Pc, Mc = P[tc], M[tc]
         # cheap first try (Newton from the averaged circumcentre), then all roots
-        first = voronoi_vertex_newton_batch(Pc, Mc)
+        first = voronoi_vertex_newton_batch(Pc, Mc, roundoff=True)
         todo = np.arange(len(tc))
         todo = _accept_roots(topo, index, todo, first, tc, start, q, r2, ok)
         if len(todo):
-            roots = voronoi_vertices_all_roots_batch(Pc[todo], Mc[todo])    # (k, 4, 2)
+            roots = voronoi_vertices_all_roots_batch(Pc[todo], Mc[todo], roundoff=True)    # (k, 4, 2)
             pos = np.full(len(tc), -1, dtype=np.int64)
             pos[todo] = np.arange(len(todo))
             for j in range(roots.shape[1]):

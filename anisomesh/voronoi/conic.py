@@ -38,12 +38,16 @@ from typing import List, Tuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-#: accepted relative residual max(|d_a^2-d_b^2|, |d_a^2-d_c^2|) / max(d_a^2, d_b^2, d_c^2),
-#: plus ``ROUNDOFF`` units of the rounding error of the squared distances themselves: for a
-#: thin tensor ``d^2 = (q - v)^T M (q - v)`` sums terms about anisotropy^2 times larger than
-#: itself, so a root of a 2,000:1 layer's sites (campaign seed 297) kept a residual of
-#: 1.1e-10 however far Newton went, and the verifier found no Voronoi vertex for a Delaunay
-#: triangle; spurious candidates stay far above either bound
+#: accepted relative residual max(|d_a^2-d_b^2|, |d_a^2-d_c^2|) / max(d_a^2, d_b^2, d_c^2);
+#: with ``roundoff`` (the verifier's calls) plus ``ROUNDOFF`` units of the rounding error of
+#: the squared distances themselves: for a thin tensor ``d^2 = (q - v)^T M (q - v)`` sums
+#: terms about anisotropy^2 times larger than itself, so a root of a 2,000:1 layer's sites
+#: (campaign seed 297 under an exact layer) kept a residual of 1.1e-10 however far Newton
+#: went, and the verifier found no Voronoi vertex for a Delaunay triangle; spurious candidates
+#: stay far above either bound.  The engine's fallback keeps the strict bound: with the
+#: rounding term, seeds 89 and 297 (whose graded grid ripples at the wall, docs/design.md
+#: §7.1 item 8) finished refining, 3.96x their count, with degenerate triangles, instead of
+#: running out of time
 RESIDUAL_TOL = 1e-10
 ROUNDOFF = 64.0
 #: roots farther than this many site radii from the sites' centroid are dropped
@@ -309,24 +313,25 @@ def _setup(P: np.ndarray, M: np.ndarray):
 
 
 def _accept(u: np.ndarray, converged: np.ndarray, U: np.ndarray, Mn: np.ndarray,
-            good: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+            good: np.ndarray, roundoff: bool) -> Tuple[np.ndarray, np.ndarray]:
     """Which polished points are roots (converged, residual, not too far); their radii."""
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         res = relative_residual(u, U, Mn)
         rad = np.sqrt(np.sum(u * u, axis=-1))
-        tol = RESIDUAL_TOL + ROUNDOFF * np.finfo(float).eps * _conditioning(u, U, Mn)
+        tol = RESIDUAL_TOL + (ROUNDOFF * np.finfo(float).eps * _conditioning(u, U, Mn) if roundoff else 0.0)
         valid = converged & np.isfinite(res) & (res <= tol) & (rad <= FAR_LIMIT) \
             & good[:, None]
     return valid, rad
 
 
-def voronoi_vertex_newton_batch(P: ArrayLike, M: ArrayLike) -> np.ndarray:
+def voronoi_vertex_newton_batch(P: ArrayLike, M: ArrayLike, roundoff: bool = False) -> np.ndarray:
     """One root per triple, by Newton from the circumcentre in the averaged metric.
 
     The cheap first try (docs/design.md section 6.3): ``(n, 2)`` points that satisfy the equations
     like the all-roots solver's (same polishing and acceptance), NaN where Newton failed.
     Which root it reaches is not controlled: callers check it, and fall back to
-    :func:`voronoi_vertices_all_roots_batch`.
+    :func:`voronoi_vertices_all_roots_batch`.  ``roundoff``: accept a root at the rounding
+    error of its squared distances too (see ``RESIDUAL_TOL``; the verifier's calls).
     """
     P, M = _as_triples(P, M)
     if not len(P):
@@ -335,18 +340,20 @@ def voronoi_vertex_newton_batch(P: ArrayLike, M: ArrayLike) -> np.ndarray:
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         start = _circumcentre_avg(U, Mn)[:, None, :]
         u, converged = _newton(start, C1, C2)
-    valid, _ = _accept(u, converged, U, Mn, good)
+    valid, _ = _accept(u, converged, U, Mn, good, roundoff)
     q = origin + scale[:, None] * u[:, 0]
     return np.where(valid[:, :1], q, np.nan)
 
 
-def voronoi_vertices_all_roots_batch(P: ArrayLike, M: ArrayLike) -> np.ndarray:
+def voronoi_vertices_all_roots_batch(P: ArrayLike, M: ArrayLike, roundoff: bool = False) -> np.ndarray:
     """All real equidistant points of many site triples at once.
 
     Parameters
     ----------
     P : (n, 3, 2) sites (a, b, c) of each triple.
     M : (n, 3, 2, 2) their SPD metric tensors.
+    roundoff : accept a root at the rounding error of its squared distances too (see
+        ``RESIDUAL_TOL``; the verifier's calls).
 
     Returns
     -------
@@ -366,7 +373,7 @@ def voronoi_vertices_all_roots_batch(P: ArrayLike, M: ArrayLike) -> np.ndarray:
         re = np.where(nearly_real[..., None], re, np.nan)
         start = np.concatenate([re, _circumcentre_avg(U, Mn)[:, None, :]], axis=1)
         u, converged = _newton(start, C1, C2)
-    valid, rad = _accept(u, converged, U, Mn, good)
+    valid, rad = _accept(u, converged, U, Mn, good, roundoff)
     rad = np.where(valid, rad, np.inf)
     order = np.argsort(rad, axis=1, kind="stable")
     u = np.take_along_axis(u, order[..., None], axis=1)
@@ -390,13 +397,14 @@ def voronoi_vertices_all_roots_batch(P: ArrayLike, M: ArrayLike) -> np.ndarray:
 
 
 def voronoi_vertices_all_roots(pa: ArrayLike, Ma: ArrayLike, pb: ArrayLike, Mb: ArrayLike,
-                               pc: ArrayLike, Mc: ArrayLike) -> List[Tuple[float, float]]:
+                               pc: ArrayLike, Mc: ArrayLike, roundoff: bool = False) -> List[Tuple[float, float]]:
     """All real points q with d_a(q) = d_b(q) = d_c(q), each site in its own metric.
 
     ``pa``, ``pb``, ``pc`` are (2,) sites, ``Ma``, ``Mb``, ``Mc`` their SPD (2, 2) tensors.
-    Returns 0 to 4 points ``(x, y)``, nearest to the sites' centroid first.
+    Returns 0 to 4 points ``(x, y)``, nearest to the sites' centroid first (``roundoff`` as
+    in :func:`voronoi_vertices_all_roots_batch`).
     """
     P = np.stack([np.asarray(p, dtype=float) for p in (pa, pb, pc)])[None]
     M = np.stack([np.asarray(m, dtype=float) for m in (Ma, Mb, Mc)])[None]
-    roots = voronoi_vertices_all_roots_batch(P, M)[0]
+    roots = voronoi_vertices_all_roots_batch(P, M, roundoff)[0]
     return [(float(x), float(y)) for x, y in roots if np.isfinite(x)]
