@@ -75,6 +75,12 @@ def spectral_abc(a: np.ndarray, b: np.ndarray, c: np.ndarray,
     (any unit reflection serves when ``r = 0``: both eigenvalues are then the same).
     """
     lam_max, lam_min, _, h, r = _eigenvalues_abc(a, b, c)
+    return _spectral_from(lam_max, lam_min, h, r, b, f)
+
+
+def _spectral_from(lam_max, lam_min, h, r, b, f) -> Abc:
+    """:func:`spectral_abc` from the parts :func:`_eigenvalues_abc` returned (``b`` the
+    tensors' off-diagonal component)."""
     f1, f2 = f(lam_max), f(lam_min)
     mean, half = 0.5 * (f1 + f2), 0.5 * (f1 - f2)
     split_ = r > 0.0
@@ -107,13 +113,14 @@ def intersect_abc(a1: np.ndarray, b1: np.ndarray, c1: np.ndarray,
     ta, tb = ia * a2 + ib * b2, ia * b2 + ib * c2      # first row of F^-1 B
     tc, td = ib * a2 + ic * b2, ib * b2 + ic * c2      # second row
     ca, cb, cc = ta * ia + tb * ib, ta * ib + tb * ic, tc * ib + td * ic
-    ga, gb, gc = spectral_abc(ca, cb, cc, lambda lam: np.maximum(lam, 1.0))
+    lam_max, lam_min, _, h, r = _eigenvalues_abc(ca, cb, cc)   # once: the gain is lam_max
+    ga, gb, gc = _spectral_from(lam_max, lam_min, h, r, cb, lambda lam: np.maximum(lam, 1.0))
     # R = F G F
     ua, ub = fa * ga + fb * gb, fa * gb + fb * gc
     uc, ud = fb * ga + fc * gb, fb * gb + fc * gc
     ra, rb, rc = ua * fa + ub * fb, ua * fb + ub * fc, uc * fb + ud * fc
     if return_gain:
-        return (ra, rb, rc), eig_abc(ca, cb, cc)[0]
+        return (ra, rb, rc), lam_max
     return ra, rb, rc
 
 
