@@ -514,3 +514,24 @@ def test_a_numba_that_cannot_compile_the_sweeps_leaves_numpy(monkeypatch):
         pass
     np.testing.assert_array_equal(np.stack(sweeps.tensors()), np.stack(plain.tensors()))
     assert SC.compiled_pass() is None   # once failed, not tried again
+
+
+def test_a_process_compiles_small_grids_from_its_second_grading():
+    """In a fresh process a small grid (under COMPILED_MIN_LINES lines) is graded in numpy the
+    first time (a one-shot run does not pay numba's start-up) and compiled from the second on
+    (the process is meshing repeatedly), to the same tensors; with numba off, numpy always."""
+    pytest.importorskip("numba")
+    code = "\n".join([
+        "import numpy as np",
+        "from anisomesh import metric as am",
+        "from anisomesh.metric import gradation as G",
+        inspect.getsource(shock),
+        "runs = [am.graded(am.from_sizes(shock), 1.3, (0, 0, 1, 1)) for _ in range(3)]",
+        "assert sum(runs[0].shape) < G.COMPILED_MIN_LINES",
+        "print(*[g.compiled for g in runs], all(np.array_equal(np.stack(g._log), np.stack(runs[0]._log)) for g in runs))"])
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    for flag, expected in (("1", "False True True True"), ("0", "False False False True")):
+        env = dict(os.environ, ANISOMESH_NUMBA=flag, PYTHONPATH=root)
+        run = subprocess.run([sys.executable, "-c", code], env=env, cwd=root, capture_output=True, text=True)
+        assert run.returncode == 0, run.stderr
+        assert run.stdout.split() == expected.split()

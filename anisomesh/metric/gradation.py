@@ -110,6 +110,11 @@ CHANGE_RTOL = 3e-4
 #: front 0.16 s for 416 lines, shock 0.17 s for 257, tanh front 0.68 s for 632, where the
 #: compiled sweeps take 0.12 s): from about 600 lines compiling pays in a fresh process
 COMPILED_MIN_LINES = 600
+#: gradings this process ran with the numpy sweeps; from the second on, smaller grids are
+#: compiled too: a process that grades again is meshing repeatedly (a FreeCAD session, a
+#: script's loop, the benchmark's repetitions), and pays numba's start-up once for all of
+#: them, while a one-shot run of a small sketch never pays it
+_numpy_gradings = 0
 #: cap on the sweep passes, far above what the bench cases take (2-10 passes; the
 #: direction-keeping reduction 25 on ``shock``): a result stopped by it says so (``converged``)
 MAX_PASSES = 50
@@ -283,8 +288,9 @@ class _Sweeps:
 
     Compiled: with numba installed, a pass is one call of ``metric.sweep_compiled`` on the
     same arrays, with the same result bit for bit (``compiled``: None chooses it from
-    ``COMPILED_MIN_LINES`` grid lines or when numba is loaded already, True whenever numba
-    is there, False never; the direction-keeping reduction is numpy only)."""
+    ``COMPILED_MIN_LINES`` grid lines, after a first grading in numpy in this process, or
+    when numba is loaded already; True whenever numba is there, False never; the
+    direction-keeping reduction is numpy only)."""
 
     def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray, xs, ys, log_beta: float,
                  keep_directions: bool, compiled: Optional[bool] = None):
@@ -300,7 +306,7 @@ class _Sweeps:
         self.cols = _Layout(cols, xs, ys, swept[True], True, log_beta)
         self.reduce = _keep_directions if keep_directions else _intersect_where
         self.clock = 0
-        worth = len(xs) + len(ys) >= COMPILED_MIN_LINES or accel.loaded()
+        worth = len(xs) + len(ys) >= COMPILED_MIN_LINES or _numpy_gradings > 0 or accel.loaded()
         use = worth if compiled is None else compiled
         self.compiled = compiled_pass() if use and not keep_directions else None
         if self.compiled is not None:
@@ -489,6 +495,9 @@ class Graded(Metric):
         sweeps = _Sweeps(A, B, C, self.xs, self.ys, log_beta, self.keep_directions)
         self.passes, self.converged = 0, False
         self.compiled = sweeps.compiled is not None
+        if not self.compiled and not self.keep_directions:
+            global _numpy_gradings
+            _numpy_gradings += 1
         while self.passes < max_passes and not self.converged:
             self.passes += 1
             self.converged = not sweeps.sweep_pass()

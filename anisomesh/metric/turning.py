@@ -155,7 +155,9 @@ def bound_turning(field: Graded, regions: Optional[Sequence] = None) -> Graded:
             break
         touched = np.unique(np.concatenate(changed_round))
         turned[touched] = True
-        sweeps = _Sweeps(*(v.reshape(ny, nx).copy() for v in abc), field.xs, field.ys, log_beta, False)
+        # compiled as the source was: its call decided whether this process pays numba's start-up
+        sweeps = _Sweeps(*(v.reshape(ny, nx).copy() for v in abc), field.xs, field.ys, log_beta, False,
+                         compiled=getattr(field, "compiled", None))
         if swept and field.converged:   # only the changed nodes' lines can have moved
             sweeps.start_from(touched)
         for _ in range(MAX_SWEEPS):
