@@ -528,7 +528,8 @@ def test_a_process_compiles_small_grids_from_its_second_grading():
         inspect.getsource(shock),
         "runs = [am.graded(am.from_sizes(shock), 1.3, (0, 0, 1, 1)) for _ in range(3)]",
         "assert sum(runs[0].shape) < G.COMPILED_MIN_LINES",
-        "print(*[g.compiled for g in runs], all(np.array_equal(np.stack(g._log), np.stack(runs[0]._log)) for g in runs))"])
+        "same = all(np.array_equal(np.stack(g._log), np.stack(runs[0]._log)) for g in runs)",
+        "print(*[g.compiled for g in runs], same)"])
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     for flag, expected in (("1", "False True True True"), ("0", "False False False True")):
         env = dict(os.environ, ANISOMESH_NUMBA=flag, PYTHONPATH=root)
