@@ -75,3 +75,26 @@ def test_a_field_the_grid_bounds_comes_back_itself():
 
     g = am.graded(aligned, 1.3, BOX)
     assert turning.bound_turning(g) is g
+
+
+def test_the_screen_keeps_every_node_the_bound_changes(monkeypatch):
+    """The screen of _bound_pass (each bound's gain against the node's own tensor) leaves out
+    only nodes the intersections would leave alone: without it (a margin that keeps every
+    candidate) the result is the same bit for bit, with more nodes intersected (on this field,
+    which turns everywhere, half the candidates pass the screen; on shock_fine 2%)."""
+    g = am.graded(turning_field, 1.3, BOX)
+    intersected = {}
+    real = turning.intersect_abc
+
+    def counting(*args, **kwargs):
+        intersected[key] = intersected.get(key, 0) + len(args[0])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(turning, "intersect_abc", counting)
+    out = {}
+    for key, margin in (("screened", turning.SCREEN_MARGIN), ("all", 1.0)):
+        monkeypatch.setattr(turning, "SCREEN_MARGIN", margin)
+        out[key] = turning.bound_turning(g).grid_tensors()
+    np.testing.assert_array_equal(out["screened"], out["all"])
+    assert not np.array_equal(out["all"], g.grid_tensors())      # the bound changed nodes
+    assert intersected["all"] > 1.5 * intersected["screened"] > 0   # 2.1x on this field

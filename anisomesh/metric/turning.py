@@ -32,6 +32,7 @@ import numpy as np
 
 from ..geometry.arrangement import contains_points
 from .gradation import Graded, _Sweeps, graded
+from .pencil import pencil
 from .tensors import eig_abc, intersect_abc, spectral_abc, split
 
 #: distances, in units of the node's size along its long direction, at which the bound is set
@@ -95,25 +96,51 @@ def nodes_near(field: Graded, regions: Sequence, points: np.ndarray) -> np.ndarr
     return contains_points(near, points)
 
 
-def _bound_pass(field: Graded, P: np.ndarray, abc, nodes: np.ndarray, log_beta: float) -> np.ndarray:
-    """One pass of the bound over ``nodes`` (flat indices; the tensors ``abc`` of all nodes
-    are updated in place, ``field`` is evaluated as it stands); returns the nodes changed."""
-    a, b, c = (X.ravel() for X in abc)
-    ta, tb, tc = a[nodes], b[nodes], c[nodes]
-    _, lam_min, theta = eig_abc(ta, tb, tc)
+def _bounds(field: Graded, x: np.ndarray, lam_min: np.ndarray, theta: np.ndarray, log_beta: float):
+    """The bounds at the points ``x`` (N, 2) whose tensors have smallest eigenvalue ``lam_min``
+    and long direction at angle ``theta + pi/2``: for each scale of :data:`SCALES` and each
+    side, ``grow(M(y), x - y) / SLACK`` (components) for ``y = x -/+ s h1 e1``."""
     h1 = 1.0 / np.sqrt(lam_min)
     e1 = np.column_stack([-np.sin(theta), np.cos(theta)])   # the long direction (lam_min's)
-    x = P[nodes]
-    gain = np.ones(len(nodes))
-    ra, rb, rc = ta.copy(), tb.copy(), tc.copy()
     for s in SCALES:
         for sign in (1.0, -1.0):
             v = (-sign * s * h1)[:, None] * e1                   # x - y
             ga, gb, gc = field.eval_abc(x - v)
             d = np.sqrt(ga * v[:, 0] ** 2 + 2.0 * gb * v[:, 0] * v[:, 1] + gc * v[:, 1] ** 2)
             w = (1.0 + log_beta * d) ** -2 / SLACK
-            (ra, rb, rc), g = intersect_abc(ra, rb, rc, ga * w, gb * w, gc * w, return_gain=True)
-            gain = np.maximum(gain, g)
+            yield ga * w, gb * w, gc * w
+
+
+#: relative margin of the screen of :func:`_bound_pass` below the threshold ``1 + TOL``, far
+#: above the rounding of the two ways of computing a gain
+SCREEN_MARGIN = 1e-6
+
+
+def _bound_pass(field: Graded, P: np.ndarray, abc, nodes: np.ndarray, log_beta: float) -> np.ndarray:
+    """One pass of the bound over ``nodes`` (flat indices; the tensors ``abc`` of all nodes
+    are updated in place, ``field`` is evaluated as it stands); returns the nodes changed.
+
+    A node changes when one of its bounds, intersected in turn into its tensor, asks for more
+    than ``1 + TOL``.  Each intersection only refines, so the gain of a bound against the
+    running result is at most its gain against the node's own tensor: the nodes whose bounds
+    all stay below the threshold against their own tensor (the largest generalised eigenvalue,
+    ``metric.pencil``; on ``shock_fine`` 98% of the 487k candidates) are screened out before
+    the intersections, which run on the rest as they ran on all."""
+    a, b, c = (X.ravel() for X in abc)
+    ta, tb, tc = a[nodes], b[nodes], c[nodes]
+    _, lam_min, theta = eig_abc(ta, tb, tc)
+    x = P[nodes]
+    screen = np.zeros(len(nodes))
+    for ga, gb, gc in _bounds(field, x, lam_min, theta, log_beta):
+        screen = np.maximum(screen, pencil(ta, tb, tc, ga, gb, gc)[0])
+    keep = screen > (1.0 + TOL) * (1.0 - SCREEN_MARGIN)
+    nodes, lam_min, theta, x = nodes[keep], lam_min[keep], theta[keep], x[keep]
+    ta, tb, tc = ta[keep], tb[keep], tc[keep]
+    gain = np.ones(len(nodes))
+    ra, rb, rc = ta.copy(), tb.copy(), tc.copy()
+    for ga, gb, gc in _bounds(field, x, lam_min, theta, log_beta):
+        (ra, rb, rc), g = intersect_abc(ra, rb, rc, ga, gb, gc, return_gain=True)
+        gain = np.maximum(gain, g)
     hit = gain > 1.0 + TOL
     changed = nodes[hit]
     a[changed], b[changed], c[changed] = ra[hit], rb[hit], rc[hit]
