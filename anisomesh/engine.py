@@ -18,6 +18,7 @@ import numpy as np
 from .defaults import DEFAULT_GRADATION, MAX_SITES, MIN_ANGLE, SIZE_BOUND
 from .errors import AnisomeshError, Cancelled, MetricError, OptionError, RefinementError, SiteBudgetError
 from .mesh import Mesh
+from .voronoi.predicates import orient
 from .voronoi.refine import RefineOptions, Refiner
 
 ProgressCallback = Callable[[float, str], Optional[bool]]
@@ -217,7 +218,7 @@ def _refuse_degenerate(mesh: Mesh, domain) -> None:
     its metric; returning it would hand the caller a mesh that fails its own check."""
     P, T = mesh.points, mesh.triangles
     a, b, c = P[T[:, 0]], P[T[:, 1]], P[T[:, 2]]
-    area = 0.5 * np.abs((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+    area = 0.5 * np.abs(orient(a, b, c))
     tiny = area <= DEGENERATE_AREA * float(domain.size) ** 2
     if tiny.any():
         i = int(np.flatnonzero(tiny)[0])

@@ -125,7 +125,9 @@ def _bound_pass(field: Graded, P: np.ndarray, abc, nodes: np.ndarray, log_beta: 
     running result is at most its gain against the node's own tensor: the nodes whose bounds
     all stay below the threshold against their own tensor (the largest generalised eigenvalue,
     ``metric.pencil``; on ``shock_fine`` 98% of the 487k candidates) are screened out before
-    the intersections, which run on the rest as they ran on all."""
+    the intersections, which run on the rest as they ran on all.  The kept nodes' bounds are
+    evaluated again for them rather than stored for every candidate (30 arrays of the
+    candidates' length: 117 MB on ``shock_fine``, for the 2% that pass)."""
     a, b, c = (X.ravel() for X in abc)
     ta, tb, tc = a[nodes], b[nodes], c[nodes]
     _, lam_min, theta = eig_abc(ta, tb, tc)
