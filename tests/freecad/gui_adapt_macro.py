@@ -44,7 +44,7 @@ def ccx_children():
 
 
 def table(tp):
-    t = tp.form.history
+    t = tp.widgets.history
     return [[t.item(r, c).text() for c in range(t.columnCount())] for r in range(t.rowCount())]
 
 
@@ -65,17 +65,17 @@ try:
     FreeCADGui.updateGui()
     step("panel_open", bool(FreeCADGui.Control.activeDialog()))
     tp = adapt_panel()
-    tp.form.targetNodes.setValue(400)
-    tp.form.iterations.setValue(1)
-    tp.form.field.setEditText("vonMises")
+    tp.widgets.targetNodes.setValue(400)
+    tp.widgets.iterations.setValue(1)
+    tp.widgets.field.setEditText("vonMises")
     step("adapt_ok", tp.adapt())
-    step("panel_error", tp.form.error.text())
+    step("panel_error", tp.widgets.error.text())
     step("table", table(tp))
     step("ellipses_drawn", list(tp.ellipses_drawn))
     step("size_mode", mesh.SizeMode)
     step("mesh_nodes", int(mesh.FemMesh.NodeCount))
     step("history_nodes", [s.nodes for s in tp.history.steps])
-    step("buttons_after", [tp.form.adaptButton.isEnabled(), tp.form.cancelButton.isEnabled()])
+    step("buttons_after", [tp.widgets.adaptButton.isEnabled(), tp.widgets.cancelButton.isEnabled()])
     mw = FreeCADGui.getMainWindow()
     mw.grab().save(shot)
     step("screenshot", os.path.exists(shot))
@@ -88,9 +88,9 @@ try:
     seen_solving = []
 
     def watch():
-        if "CalculiX running" in tp.form.progress.format() and not seen_solving:
+        if "CalculiX running" in tp.widgets.progress.format() and not seen_solving:
             seen_solving.append(ccx_children())
-            tp.form.cancelButton.click()
+            tp.widgets.cancelButton.click()
             watcher.stop()
 
     watcher = QtCore.QTimer()
@@ -101,7 +101,7 @@ try:
     watcher.stop()
     step("ccx_seen_while_solving", seen_solving)
     step("ccx_left_after_cancel", ccx_children())
-    step("cancel_error", tp.form.error.text())
+    step("cancel_error", tp.widgets.error.text())
     step("nodes_after_cancel", int(mesh.FemMesh.NodeCount) == nodes_before)
     step("results_after_cancel",
          [o.Name for o in doc.Objects if o.isDerivedFrom("Fem::FemResultObject")] == results_before)

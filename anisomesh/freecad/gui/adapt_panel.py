@@ -37,14 +37,15 @@ COLUMNS = (("Step", "step", "{}"), ("Nodes", "nodes", "{}"), ("Triangles", "tria
 
 
 class AdaptPanel:
-    """Adapts the anisomesh mesh of ``analysis``; ``form`` is ``resources/ui/adapt_panel.ui``."""
+    """Adapts the anisomesh mesh of ``analysis``; ``form`` is ``resources/ui/adapt_panel.ui``, ``widgets``
+    its widgets (:func:`~anisomesh.freecad.gui.taskpanel.load_form`)."""
 
     def __init__(self, analysis):
         self.analysis = analysis
         self.mesh = anisomesh_mesh_of(analysis)
-        self.form = load_form(resources.ui("adapt_panel.ui"))
+        self.form, self.widgets = load_form(resources.ui("adapt_panel.ui"))
         self.form.setWindowIcon(QtGui.QIcon(resources.icon("adapt_to_result.svg")))
-        f = self.form
+        f = self.widgets
         f.field.addItems(FIELDS)
         sizing = sizing_from(self.mesh)
         f.field.setEditText(sizing.field)
@@ -65,8 +66,8 @@ class AdaptPanel:
 
     # --- progress and metric hooks of adapt_analysis ----------------------------------------
     def _progress(self, fraction: float, message: str) -> bool:
-        self.form.progress.setValue(int(1000 * max(0.0, min(1.0, fraction))))
-        self.form.progress.setFormat(f"{message} %p%")
+        self.widgets.progress.setValue(int(1000 * max(0.0, min(1.0, fraction))))
+        self.widgets.progress.setFormat(f"{message} %p%")
         QtGui.QApplication.processEvents()
         return not self.cancel_asked
 
@@ -74,14 +75,14 @@ class AdaptPanel:
         """Draw the metric step ``step`` meshes with over the face, before it is meshed: the one
         derived from the result, intersected with the object's local sizes."""
         self.overlay.remove()
-        if not self.form.showEllipses.isChecked():
+        if not self.widgets.showEllipses.isChecked():
             return
         try:
             sg = read_sketch(self.mesh.Sketch)
             combined = object_settings(self.mesh).metric(sg, base=metric)
             drawn = self.overlay.show(combined, sg, self.mesh.Shape.Shape)
         except (AnisomeshError, ValueError, RuntimeError) as exc:   # drawing is not worth a failed step
-            self.form.error.setText(f"cannot draw the metric of step {step}: {exc}")
+            self.widgets.error.setText(f"cannot draw the metric of step {step}: {exc}")
             return
         self.ellipses_drawn.append(drawn)
         FreeCADGui.updateGui()
@@ -91,7 +92,7 @@ class AdaptPanel:
         """Run the adaptation with the panel's settings; True when every step succeeded."""
         if self.running:
             return False
-        f = self.form
+        f = self.widgets
         f.error.setText("")
         self.cancel_asked = False
         self.set_running(True)
@@ -126,13 +127,13 @@ class AdaptPanel:
 
     def set_running(self, running: bool) -> None:
         self.running = running
-        self.form.adaptButton.setEnabled(not running)
-        self.form.cancelButton.setEnabled(running)
+        self.widgets.adaptButton.setEnabled(not running)
+        self.widgets.cancelButton.setEnabled(running)
 
     def show_history(self) -> None:
         """Fill the table with the steps of the last adaptation."""
         steps: List[AdaptStep] = self.history.steps if self.history else []
-        table = self.form.history
+        table = self.widgets.history
         table.setRowCount(len(steps))
         for row, s in enumerate(steps):
             for col, (_, attr, fmt) in enumerate(COLUMNS):

@@ -13,7 +13,8 @@ report view.
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Callable, Optional
+from types import SimpleNamespace
+from typing import Callable, Optional, Tuple
 
 import FreeCADGui
 from PySide import QtCore, QtGui
@@ -43,35 +44,43 @@ def geometry_list(text: str, what: str) -> list:
         raise ValueError(f"{what} geometry must be integers separated by commas, got {text!r}") from None
 
 
-#: widget classes of the panels' .ui files whose named children are bound on the form
+#: widget classes of the panels' .ui files whose named children the panels use
 _TYPED = ("QDoubleSpinBox", "QSpinBox", "QComboBox", "QLineEdit", "QCheckBox", "QPushButton",
-          "QLabel", "QGroupBox", "QProgressBar", "QPlainTextEdit", "QTextEdit")
+          "QLabel", "QGroupBox", "QProgressBar", "QPlainTextEdit", "QTextEdit", "QTableWidget")
 
 
-def load_form(path: str):
-    """The form of the .ui file ``path`` with a typed, lasting reference to each named child
-    widget (``form.h1`` a ``QDoubleSpinBox``).  Under PySide6 (FreeCAD 1.1) ``form.name`` is
-    otherwise looked up among the children on each access, and once the first wrapper has
-    been collected it can come back as a plain ``QWidget`` without ``value()`` (seen once in
-    the Addon-Manager GUI test on Debian sid: ``h1.setValue`` worked when the panel opened,
-    ``h1.value()`` failed at *Mesh*)."""
+def load_form(path: str) -> Tuple[object, SimpleNamespace]:
+    """The form of the .ui file ``path`` and a namespace holding a typed, lasting reference to
+    each of its named child widgets (``widgets.h1`` a ``QDoubleSpinBox``).
+
+    The panels read their widgets from the namespace, never as attributes of the form: PySide
+    resolves ``form.name`` among the QObject's children, and once a first wrapper has been
+    collected that lookup can hand back a plain ``QWidget`` without ``value()``/``text()``
+    (seen intermittently in the Addon-Manager GUI test: ``form.h1.value()`` on FreeCAD 1.1 /
+    PySide6, and ``form.angleExpr.text()`` on FreeCAD 1.0 / PySide2, even with the typed child
+    stored as an attribute of the form).  The namespace is plain Python, so what it holds stays
+    the wrapper ``findChildren`` made for the widget's class.
+    """
     form = FreeCADGui.PySideUic.loadUi(path)
+    widgets = SimpleNamespace()
     for name in _TYPED:
         cls = getattr(QtGui, name, None)
         for child in (form.findChildren(cls) if cls is not None else ()):
             if child.objectName():
-                setattr(form, child.objectName(), child)
-    return form
+                setattr(widgets, child.objectName(), child)
+    return form, widgets
 
 
 class TaskPanel:
-    """Edits one mesh object; ``form`` is loaded from ``resources/ui/taskpanel.ui``."""
+    """Edits one mesh object; ``form`` is loaded from ``resources/ui/taskpanel.ui`` and ``ui``
+    holds its widgets (:func:`load_form`; not named ``ui``, which FreeCAD's task dialog reads
+    as the path of a .ui file)."""
 
     def __init__(self, obj):
         self.obj = obj
-        self.form = load_form(resources.ui("taskpanel.ui"))
+        self.form, self.widgets = load_form(resources.ui("taskpanel.ui"))
         self.form.setWindowIcon(QtGui.QIcon(resources.icon("mesh_from_sketch.svg")))
-        f = self.form
+        f = self.widgets
         f.sizeMode.addItems(list(SIZE_MODES))
         f.order.addItems(["1st (tria3)", "2nd (tria6, nodes on curves)"])
         self.overlay = MetricOverlay()
@@ -98,7 +107,7 @@ class TaskPanel:
 
     # --- settings <-> widgets -------------------------------------------------------------
     def load(self, s: MeshSettings) -> None:
-        f = self.form
+        f = self.widgets
         f.sizeMode.setCurrentIndex(SIZE_MODES.index(s.size_mode))
         f.h1.setValue(s.h1)
         f.h2.setValue(s.h2)
@@ -121,7 +130,7 @@ class TaskPanel:
 
     def settings(self) -> MeshSettings:
         """The settings shown in the panel (ValueError for an unreadable geometry list)."""
-        f = self.form
+        f = self.widgets
         bl = geometry_list(f.blGeometry.text(), "boundary layer")
         region = geometry_list(f.regionGeometry.text(), "mesh region")
         return MeshSettings(curvature_per_turn=f.curvaturePerTurn.value(), region_geometry=region,
@@ -135,19 +144,19 @@ class TaskPanel:
                             order=f.order.currentIndex() + 1)
 
     def update_enabled(self, *_):
-        const = self.form.sizeMode.currentIndex() == 0
+        const = self.widgets.sizeMode.currentIndex() == 0
         for w in ("h1", "h2", "angle"):
-            getattr(self.form, w).setEnabled(const)
+            getattr(self.widgets, w).setEnabled(const)
         for w in ("h1Expr", "h2Expr", "angleExpr"):
-            getattr(self.form, w).setEnabled(not const)
+            getattr(self.widgets, w).setEnabled(not const)
         self.update_overlay()
 
     def show_error(self, message: str) -> None:
-        self.form.error.setText(message)
+        self.widgets.error.setText(message)
 
     def show_results(self) -> None:
         o = self.obj
-        self.form.results.setText(
+        self.widgets.results.setText(
             f"{o.Status}\nNodes {o.NodeCount}, triangles {o.TriangleCount}, min metric angle "
             f"{o.MinMetricAngle:.1f}°, time {o.MeshingTime:.2f} s")
 
@@ -169,7 +178,7 @@ class TaskPanel:
         if not geos:
             self.show_error("select edges of the sketch or of its face in the 3D view first")
             return
-        self.form.blGeometry.setText(", ".join(str(g) for g in sorted(set(geos))))
+        self.widgets.blGeometry.setText(", ".join(str(g) for g in sorted(set(geos))))
         self.show_error("")
         self.update_overlay()
 
@@ -181,7 +190,7 @@ class TaskPanel:
     def update_overlay(self, *_):
         """Redraw the metric ellipses (when shown) for the settings in the panel."""
         self.overlay.remove()
-        if not self.form.showEllipses.isChecked() or self.meshing:
+        if not self.widgets.showEllipses.isChecked() or self.meshing:
             return
         try:
             sg = read_sketch(self.obj.Sketch)
@@ -228,7 +237,7 @@ class TaskPanel:
 
     def set_running(self, running: bool) -> None:
         """Buttons and polling for a running (or ended) mesh."""
-        f = self.form
+        f = self.widgets
         f.meshButton.setEnabled(not running)
         f.cancelButton.setEnabled(running)
         if self.buttons is not None:
@@ -245,8 +254,8 @@ class TaskPanel:
         job = self.job
         if job is None:
             return
-        self.form.progress.setValue(int(1000 * max(0.0, min(1.0, job.fraction))))
-        self.form.progress.setFormat(f"{job.message} %p%")
+        self.widgets.progress.setValue(int(1000 * max(0.0, min(1.0, job.fraction))))
+        self.widgets.progress.setFormat(f"{job.message} %p%")
         if job.running:
             return
         self.job = None
@@ -263,7 +272,7 @@ class TaskPanel:
             self.obj.ViewObject.Visibility = True
             ok = True
         self.set_running(False)
-        self.form.progress.setValue(1000 if ok else 0)
+        self.widgets.progress.setValue(1000 if ok else 0)
         self.show_results()
         FreeCADGui.updateGui()
         when_done, self.when_done = self.when_done, None
