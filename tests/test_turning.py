@@ -98,3 +98,67 @@ def test_the_screen_keeps_every_node_the_bound_changes(monkeypatch):
     np.testing.assert_array_equal(out["screened"], out["all"])
     assert not np.array_equal(out["all"], g.grid_tensors())      # the bound changed nodes
     assert intersected["all"] > 1.5 * intersected["screened"] > 0   # 2.1x on this field
+
+
+def test_the_compiled_screen_gives_the_numpy_screens_gains(monkeypatch):
+    """With numba, the screen is one compiled call (metric.turning_compiled): its gains are the
+    numpy screen's to rounding (a relative 1e-12, far inside SCREEN_MARGIN = 1e-6), at every
+    candidate, on a field whose grid lines are graded (the cell searches start at each node);
+    and the bound it gives is the numpy-screened one bit for bit."""
+    pytest.importorskip("numba")
+    from anisomesh.metric.tensors import eig_abc
+
+    g = am.graded(turning_field, 1.3, BOX)
+    g.compiled = True
+    abc = tuple(v.ravel() for v in split(g.grid_tensors()))
+    nodes = turning._candidates(*abc)
+    X, Y = np.meshgrid(g.xs, g.ys)
+    x = np.column_stack([X.ravel(), Y.ravel()])[nodes]
+    t = tuple(v[nodes] for v in abc)
+    _, lam_min, theta = eig_abc(*t)
+    gains, compiled = {}, turning.compiled_screen
+    for mode, screen in (("compiled", compiled), ("numpy", lambda: None)):
+        monkeypatch.setattr(turning, "compiled_screen", screen)
+        gains[mode] = turning._screen(g, x, *t, lam_min, theta, np.log(1.3), nodes)
+    assert len(nodes) > 1000 and (gains["numpy"] > 1.0 + turning.TOL).sum() > 100
+    np.testing.assert_allclose(gains["compiled"], gains["numpy"], rtol=1e-12)
+    bounded = {}
+    for mode, screen in (("compiled", compiled), ("numpy", lambda: None)):
+        monkeypatch.setattr(turning, "compiled_screen", screen)
+        bounded[mode] = turning.bound_turning(g).grid_tensors()
+    np.testing.assert_array_equal(bounded["compiled"], bounded["numpy"])
+
+
+def test_the_cell_search_from_a_start_is_searchsorted():
+    """``turning_compiled._cell_near`` (plain Python here) finds, from any start cell, the cell
+    ``Graded.eval_abc`` finds by ``searchsorted``: on graded lines, at the lines themselves,
+    between them and at both ends."""
+    from anisomesh.metric.turning_compiled import _cell_near
+
+    lines = np.cumsum(np.r_[0.0, np.geomspace(1e-3, 1.0, 40)])
+    targets = np.r_[lines, 0.5 * (lines[1:] + lines[:-1]), lines[0], lines[-1]]
+    for t in targets:
+        want = int(np.clip(np.searchsorted(lines, t, side="right") - 1, 0, len(lines) - 2))
+        for start in (0, 7, 20, len(lines) - 2):
+            assert _cell_near(lines, t, start) == want
+
+
+def test_a_numba_that_cannot_compile_the_screen_leaves_numpy(monkeypatch):
+    """When numba cannot compile the screen, a RuntimeWarning says so and the numpy screen
+    runs, to the same bound."""
+    pytest.importorskip("numba")
+    from anisomesh.metric import turning_compiled as TC
+
+    def untypable(*args):
+        return "a" + 1   # a TypingError at compilation
+
+    g = am.graded(turning_field, 1.3, BOX)
+    g.compiled = True
+    want = turning.bound_turning(g).grid_tensors()
+    monkeypatch.setattr(TC, "_screen", None)
+    monkeypatch.setattr(TC, "_failed", False)
+    monkeypatch.setattr(TC, "_screen_gains", untypable)
+    with pytest.warns(RuntimeWarning, match="cannot compile the turning bound's screen"):
+        got = turning.bound_turning(g).grid_tensors()
+    np.testing.assert_array_equal(got, want)
+    assert TC.compiled_screen() is None   # once failed, not tried again

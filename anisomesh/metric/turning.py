@@ -34,6 +34,7 @@ from ..geometry.arrangement import contains_points
 from .gradation import Graded, _Sweeps, graded
 from .pencil import pencil
 from .tensors import eig_abc, intersect_abc, spectral_abc, split
+from .turning_compiled import compiled_screen
 
 #: distances, in units of the node's size along its long direction, at which the bound is set
 #: (the binding one is about 1-1.5 units of the *bounded* size, which may be several times
@@ -116,6 +117,24 @@ def _bounds(field: Graded, x: np.ndarray, lam_min: np.ndarray, theta: np.ndarray
 SCREEN_MARGIN = 1e-6
 
 
+def _screen(field: Graded, x: np.ndarray, ta, tb, tc, lam_min, theta, log_beta: float,
+            nodes: np.ndarray) -> np.ndarray:
+    """The largest gain of the bounds at ``x`` (:func:`_bounds`) against the tensors ``(ta, tb,
+    tc)`` there: compiled (``metric.turning_compiled``) when the field's sweeps were, since
+    the process has then paid numba's start-up; numpy otherwise.  ``nodes``: the flat grid
+    indices of the points ``x``."""
+    compiled = compiled_screen() if getattr(field, "compiled", False) else None
+    if compiled is not None:
+        h1 = 1.0 / np.sqrt(lam_min)
+        return compiled(field.xs, field.ys, *field._log, np.ascontiguousarray(x[:, 0]),
+                        np.ascontiguousarray(x[:, 1]), -np.sin(theta), np.cos(theta), h1,
+                        ta, tb, tc, np.array(SCALES), log_beta, SLACK, nodes)
+    screen = np.zeros(len(x))
+    for ga, gb, gc in _bounds(field, x, lam_min, theta, log_beta):
+        screen = np.maximum(screen, pencil(ta, tb, tc, ga, gb, gc)[0])
+    return screen
+
+
 def _bound_pass(field: Graded, P: np.ndarray, abc, nodes: np.ndarray, log_beta: float) -> np.ndarray:
     """One pass of the bound over ``nodes`` (flat indices; the tensors ``abc`` of all nodes
     are updated in place, ``field`` is evaluated as it stands); returns the nodes changed.
@@ -132,9 +151,7 @@ def _bound_pass(field: Graded, P: np.ndarray, abc, nodes: np.ndarray, log_beta: 
     ta, tb, tc = a[nodes], b[nodes], c[nodes]
     _, lam_min, theta = eig_abc(ta, tb, tc)
     x = P[nodes]
-    screen = np.zeros(len(nodes))
-    for ga, gb, gc in _bounds(field, x, lam_min, theta, log_beta):
-        screen = np.maximum(screen, pencil(ta, tb, tc, ga, gb, gc)[0])
+    screen = _screen(field, x, ta, tb, tc, lam_min, theta, log_beta, nodes)
     keep = screen > (1.0 + TOL) * (1.0 - SCREEN_MARGIN)
     nodes, lam_min, theta, x = nodes[keep], lam_min[keep], theta[keep], x[keep]
     ta, tb, tc = ta[keep], tb[keep], tc[keep]
