@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import os
 import sys
+import warnings
 from typing import Callable, Optional
 
 _numba = None
@@ -66,3 +67,19 @@ def compile_errors() -> tuple:
     """The exception types of a kernel numba cannot compile (a numba too old or too new for
     it); empty without numba."""
     return (_numba.core.errors.NumbaError,) if available() else ()
+
+
+def compiled_checked(fn: Callable, first_call: Callable[[Callable], object], what: str) -> Optional[Callable]:
+    """``fn`` compiled as by :func:`compiled`, once ``first_call(kernel)`` has run it (which
+    compiles it, or loads it from the cache); None without numba, or when this numba cannot
+    compile it: then a RuntimeWarning says so, naming ``what``, and the caller takes its numpy
+    path."""
+    kernel = compiled(fn)
+    if kernel is None:
+        return None
+    try:
+        first_call(kernel)
+    except compile_errors() as exc:
+        warnings.warn(f"anisomesh: numba cannot compile {what}, using numpy: {exc}", RuntimeWarning, stacklevel=3)
+        return None
+    return kernel

@@ -18,7 +18,6 @@ second offset's index or -1.
 """
 from __future__ import annotations
 
-import warnings
 from typing import Callable, Optional
 
 import numpy as np
@@ -124,15 +123,8 @@ def compiled_pass() -> Optional[Callable]:
         _straight, _diagonal = helper(straight_divisor), helper(diagonal_divisor)
         _pencil, _weights = helper(pencil), helper(intersection_weights)
         _exceeds, _relax = helper(exceeds), helper(_relax_line)
-        candidate = accel.compiled(_sweep_pass)
-        try:
-            _compile_on_a_tiny_grid(candidate)
-        except accel.compile_errors() as exc:
-            _failed = True
-            warnings.warn(f"anisomesh: numba cannot compile the gradation sweeps, using numpy: {exc}",
-                          RuntimeWarning, stacklevel=2)
-            return None
-        _pass = candidate
+        _pass = accel.compiled_checked(_sweep_pass, _compile_on_a_tiny_grid, "the gradation sweeps")
+        _failed = _pass is None
     return _pass
 
 

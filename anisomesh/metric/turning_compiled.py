@@ -23,7 +23,6 @@ the sequential intersections).  Measured (CPU, bound_turning): ``shock_fine`` 1.
 from __future__ import annotations
 
 import math
-import warnings
 from typing import Callable, Optional
 
 import numpy as np
@@ -126,15 +125,8 @@ def compiled_screen() -> Optional[Callable]:
     if _screen is None and not _failed and accel.available():
         _pencil = accel.compiled(pencil, inline=True)
         _cell = accel.compiled(_cell_near, inline=True)
-        candidate = accel.compiled(_screen_gains)
-        try:
-            _screen_on_a_tiny_grid(candidate)
-        except accel.compile_errors() as exc:
-            _failed = True
-            warnings.warn(f"anisomesh: numba cannot compile the turning bound's screen, using numpy: {exc}",
-                          RuntimeWarning, stacklevel=2)
-            return None
-        _screen = candidate
+        _screen = accel.compiled_checked(_screen_gains, _screen_on_a_tiny_grid, "the turning bound's screen")
+        _failed = _screen is None
     return _screen
 
 
