@@ -43,6 +43,16 @@ REPORT_EVERY = 256
 #: and again and the splits cascaded (the bench's tanh front at 1500 triangles: curve edges
 #: down to 0.008 metric units without the bound, 0.49 with it; at 6000, 8% fewer nodes)
 BLOCKED_SPLIT_MIN = 0.7
+#: a NONLOCAL violator's point is not a vertex of the diagram (a site is nearer to it than
+#: its own three), and it can lie right next to that site: it is refused (and the triangle's
+#: centroid tried, as for any refused point) when it is closer than this (metric units, in
+#: either metric) to a site of its cavity.  Campaign seed 89 (a 4,937:1 layer): two such
+#: points 0.00017 units apart started a cascade of ever smaller triangles along the layer
+#: that ended in triangles of area 4e-14; with the floor, no degenerate triangle.  Poor and
+#: size violators are Voronoi vertices, as far from every site as from their own three
+NONLOCAL_SEPARATION = 0.05
+
+
 class Phase(enum.Enum):
     """Where a run is: :meth:`Refiner.run` calls :meth:`Refiner.seed`,
     :meth:`Refiner.recover_curves` and :meth:`Refiner.refine` once each, in this order."""
@@ -411,7 +421,8 @@ class Refiner:
             # when the edge cannot be split, the caller may try another point
             return (Outcome.DONE if self.split_edges([hit]) > 0 else Outcome.REFUSED), None
         try:
-            tri.fill_cavity(q, Mq, cav, boundary)
+            nonlocal_point = grow and bool(tri.flags[t] & criteria.NONLOCAL)
+            tri.fill_cavity(q, Mq, cav, boundary, separation=NONLOCAL_SEPARATION if nonlocal_point else 0.0)
         except Refused:
             return Outcome.REFUSED, None
         self._add_free_sites(1)

@@ -476,9 +476,13 @@ class DualTriangulation:
         return self.fill_cavity(q, Mq, cav, boundary, split_edge)
 
     def fill_cavity(self, q: np.ndarray, Mq: np.ndarray, cav: List[int],
-                    boundary: List[Tuple[int, int, int, bool]], split_edge: Optional[Edge] = None
-                    ) -> Tuple[int, List[int]]:
-        """Replace a cavity (from :meth:`cavity`) by the fan of new site q over its boundary."""
+                    boundary: List[Tuple[int, int, int, bool]], split_edge: Optional[Edge] = None,
+                    separation: float = 0.0) -> Tuple[int, List[int]]:
+        """Replace a cavity (from :meth:`cavity`) by the fan of new site q over its boundary.
+
+        Refused when q is within 1e-4 metric units of a boundary vertex in that vertex's
+        metric (sites that close are one point for the predicates), or within ``separation``
+        units of one in either metric."""
         verts = {int(v) for t in cav for v in self.T[t]}
         bverts = {e[0] for e in boundary} | {e[1] for e in boundary}
         if verts - bverts:
@@ -488,7 +492,9 @@ class DualTriangulation:
         if len(loop_verts) not in allowed:  # a closed loop, or the open chain of a boundary split
             raise Refused("cavity boundary is not a simple loop")
         near = list(bverts)
-        if (dist2(q, self.P[near], self.M[near]) < 1e-8).any():
+        to_near = dist2(q, self.P[near], self.M[near])
+        if (to_near < 1e-8).any() or (separation > 0.0 and (
+                (to_near < separation ** 2).any() or (dist2(self.P[near], q, Mq) < separation ** 2).any())):
             raise Refused("new site too close to an existing site")
         s = self.add_site(q, Mq)
         new = [(a, b, s) for a, b, _, _ in boundary]
