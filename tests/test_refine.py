@@ -183,6 +183,32 @@ def test_insertion_outcomes_done_then_deferred_then_refused():
     assert tri.n == n0 + 1
 
 
+def _near_site_point(ref, units: float):
+    """An interior triangle ``t``, and a point ``units`` metric units (its first vertex's
+    metric) from that vertex toward the centroid."""
+    tri = ref.tri
+    t, c = _interior_triangle(ref)
+    v = int(tri.T[t, 0])
+    e = c - tri.P[v]
+    return t, tri.P[v] + units * e / np.sqrt(e @ tri.M[v] @ e)
+
+
+@pytest.mark.parametrize("flags, units, outcome", [("NONLOCAL", 0.6, "REFUSED"), ("POOR", 0.6, "DONE"),
+                                                   ("NONLOCAL", 1.6, "DONE")])
+def test_a_nonlocal_violators_point_next_to_a_site_is_refused(flags, units, outcome):
+    """A NONLOCAL violator's point (not a vertex of the diagram) closer than
+    NONLOCAL_SEPARATION metric units to a site of its cavity is refused, so the caller tries
+    the centroid; a poor violator's point there, or a NONLOCAL one a little farther, goes in."""
+    from anisomesh.voronoi import criteria
+    from anisomesh.voronoi.refine import NONLOCAL_SEPARATION, Outcome
+    ref = _evaluated_refiner()
+    t, q = _near_site_point(ref, units * NONLOCAL_SEPARATION)
+    ref.tri.flags[t] = getattr(criteria, flags)
+    n0 = ref.tri.n
+    assert ref._try_insert(t, q, ref._metric(q)[0], home=None, grow=True) == (Outcome[outcome], None)
+    assert ref.tri.n == n0 + (outcome == "DONE")
+
+
 def test_a_point_behind_a_curve_edge_splits_it_once_per_violator_or_spares_it_when_short(monkeypatch):
     """From a triangle on the hole's edge, a point inside the hole is blocked by the curve
     edge: it is split (DONE), once only for that violator (then REFUSED); an edge shorter
