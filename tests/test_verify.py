@@ -6,6 +6,7 @@ for a constant metric that is exactly the anisotropic Delaunay triangulation.  E
 variant changes one thing and must be caught by the matching check.
 """
 import json
+import os
 
 import numpy as np
 import pytest
@@ -477,3 +478,34 @@ def test_site_index_examines_few_sites_under_a_stretched_metric(monkeypatch):
     qi, _, _ = index.candidates(Q, np.full(len(Q), 1.0))
     within = len(qi) / len(Q)
     assert within > 1 and sum(examined) / len(Q) < 4 * within
+
+
+def test_a_lone_crossing_on_another_branch_of_the_bisector_is_no_wedge_exit():
+    """280 triangles of campaign seed 89's mesh (a 4,937:1 layer; ``tests/data/seed89_wedge.npz``,
+    the nodes' tensors stored) by the boundary edges (2, 3) and (3, 4): the wedge line through
+    one end meets the bisector at a point that projects between the arc's ends and has no
+    nearer site (beyond the boundary curve, where the mesh has none), while the line's other
+    point has a nearer site.  An arc with both ends inside the wedge crosses a line twice or
+    not at all, so that lone point is another branch: the verifier used to call the arcs
+    leaving their wedge, and does not now."""
+    from scipy.spatial import cKDTree
+
+    from anisomesh.mesh import Mesh
+    from anisomesh.voronoi.predicates import dist2, wedge_bisector_points
+    from campaign import cases
+
+    data = np.load(os.path.join(os.path.dirname(__file__), "data", "seed89_wedge.npz"))
+    domain, _, _ = cases.build(cases.draw(89))
+    P, M = data["points"], data["metric"]
+    mesh = Mesh(points=P, triangles=data["triangles"], regions=data["regions"], edges=data["edges"],
+                edge_curve=data["edge_curve"], edge_params=data["edge_params"], exempt=data["exempt"],
+                curves=list(domain.curves))
+    tree = cKDTree(P)
+    rep = verify(mesh, domain, lambda xy: M[tree.query(np.atleast_2d(xy))[1]])
+    assert not [f for f in rep.failures if f.check.startswith("delaunay")], str(rep)
+    a, b = int(data["a"]), int(data["b"])
+    Z = wedge_bisector_points(P[[a]], M[[a]], P[[b]], M[[b]])[0]
+    nearest = [int(np.argmin(dist2(np.broadcast_to(z, P.shape), P, M))) if np.isfinite(z).all() else -1 for z in Z]
+    lines = [nearest[:2], nearest[2:]]
+    # one line has a point owned by a or b and a partner owned by another site
+    assert any((n[0] in (a, b)) != (n[1] in (a, b)) and -1 not in n for n in lines), nearest

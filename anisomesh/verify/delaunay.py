@@ -154,16 +154,50 @@ def _check_arc_wedges(topo: Topology, index: SiteIndex, domain, report: Report,
     with np.errstate(invalid="ignore", divide="ignore"):
         t = np.einsum("kmi,ki->km", Z - e1[:, None], chord) / L2[:, None]
         between = np.all(np.isfinite(Z), axis=2) & (t > 1e-6) & (t < 1 - 1e-6)
-    ki, mi = np.nonzero(between)
-    bad = np.zeros(len(en), dtype=bool)
-    where = np.full((len(en), 2), np.nan)
-    if len(ki):
+    finite = np.all(np.isfinite(Z), axis=2)
+    owned = np.zeros(between.shape, dtype=bool)       # no site nearer than a and b
+
+    def own(ki: np.ndarray, mi: np.ndarray) -> None:
+        if not len(ki):
+            return
         z = Z[ki, mi]
         owners = np.column_stack([a[ki], b[ki]])
-        r2 = d2(z, P[a[ki]], Ma[ki])
-        on_arc = index.closer_than(z, r2, owners) < 0
-        bad[sel[ki[on_arc]]] = True
-        where[sel[ki[on_arc]]] = z[on_arc]
+        owned[ki, mi] = index.closer_than(z, d2(z, P[a[ki]], Ma[ki]), owners) < 0
+
+    own(*np.nonzero(between))
+    on_arc = owned & between
+    # the other point of each line met by the arc (mi ^ 1: the same line's other root)
+    ki, mi = np.nonzero(on_arc)
+    partner = finite[ki, mi ^ 1] & ~between[ki, mi ^ 1]
+    own(ki[partner], mi[partner] ^ 1)
+    # A conic meets a wedge line at most twice, and an arc whose ends are both inside the
+    # wedge crosses each of its lines an even number of times: it leaves through a line where
+    # it meets it between its ends and the line's other point is on the Voronoi edge of a and b
+    # too (owned; it may project beyond the chord where the arc bulges).  A point whose partner
+    # has a nearer site lies on another branch of the bisector (campaign seed 89: beyond the
+    # boundary curve, where the mesh has no site to own it, on three boundary arcs of a
+    # 4,937:1 layer).  An end beyond a wedge line (a boundary arc's curve point, or a vertex
+    # the vertex test reports too) puts the arc's part next to it outside the wedge.
+    beyond = np.zeros((len(sel), 2), dtype=bool)
+    outer_end = np.full((len(sel), 2), np.nan)
+    for o, other in ((a, b), (b, a)):
+        for j, e in enumerate((e1, e2)):
+            with np.errstate(invalid="ignore"):
+                out = np.isfinite(e).all(axis=1) & (_wedge_cos(topo, e, o, other) < -TIE)
+            beyond[:, j] |= out
+            outer_end[out] = e[out]
+    leaves = np.zeros(on_arc.shape, dtype=bool)
+    for j in range(2):
+        pair = on_arc[:, 2 * j:2 * j + 2]
+        leaves[:, 2 * j:2 * j + 2] = pair & owned[:, 2 * j:2 * j + 2].all(axis=1)[:, None]
+    bad = np.zeros(len(en), dtype=bool)
+    where = np.full((len(en), 2), np.nan)
+    k_end, j_end = np.nonzero(beyond)
+    bad[sel[k_end]] = True
+    where[sel[k_end]] = outer_end[k_end]
+    k_bad, m_bad = np.nonzero(leaves)
+    bad[sel[k_bad]] = True
+    where[sel[k_bad]] = Z[k_bad, m_bad]
     report.add_many("delaunay.wedge", bad,
                  lambda i: f"Voronoi arc of edge {ids_tuple(en[i])} leaves wedge({en[i][0]}, {en[i][1]})",
                  lambda i: where[i], lambda i: tuple(en[i]))
