@@ -47,3 +47,13 @@ def test_workbench_command_and_mesh_in_gui(out_dir, user_home, tmp_path):
     # worker shares the GIL with it, so on a loaded machine it ticks less often than 100/s,
     # but a responsive GUI answers well within half a second)
     assert c["ticks"] >= c["ran"] / 0.25 and c["max_gap"] < 0.5, c
+
+
+@pytest.mark.gui
+def test_panel_forms_give_typed_widgets_load_after_load(user_home, tmp_path):
+    """40 loads of the two panels' forms, each shown and closed: load_form's namespace holds
+    every named child with its Qt class (a plain QWidget wrapper is re-wrapped), and the typed
+    widgets work."""
+    r = run_gui_macro("gui_forms_macro.py", user_home, str(tmp_path / "forms.json"), "", timeout=240)
+    assert r["loads"] == 40 and r["wrong"] == [], r["wrong"][:5]
+    assert r["values"] == [[1.25, "x + y"]] * 20

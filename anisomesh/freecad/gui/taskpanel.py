@@ -44,31 +44,50 @@ def geometry_list(text: str, what: str) -> list:
         raise ValueError(f"{what} geometry must be integers separated by commas, got {text!r}") from None
 
 
-#: widget classes of the panels' .ui files whose named children the panels use
+#: widget classes of the panels' .ui files whose named children the panels use (Qt class names)
 _TYPED = ("QDoubleSpinBox", "QSpinBox", "QComboBox", "QLineEdit", "QCheckBox", "QPushButton",
           "QLabel", "QGroupBox", "QProgressBar", "QPlainTextEdit", "QTextEdit", "QTableWidget")
 
 
 def load_form(path: str) -> Tuple[object, SimpleNamespace]:
-    """The form of the .ui file ``path`` and a namespace holding a typed, lasting reference to
-    each of its named child widgets (``widgets.h1`` a ``QDoubleSpinBox``).
+    """The form of the .ui file ``path`` and a namespace holding a typed reference to each of
+    its named child widgets (``widgets.h1`` a ``QDoubleSpinBox``).
 
-    The panels read their widgets from the namespace, never as attributes of the form: PySide
-    resolves ``form.name`` among the QObject's children, and once a first wrapper has been
-    collected that lookup can hand back a plain ``QWidget`` without ``value()``/``text()``
-    (seen intermittently in the Addon-Manager GUI test: ``form.h1.value()`` on FreeCAD 1.1 /
-    PySide6, and ``form.angleExpr.text()`` on FreeCAD 1.0 / PySide2, even with the typed child
-    stored as an attribute of the form).  The namespace is plain Python, so what it holds stays
-    the wrapper ``findChildren`` made for the widget's class.
+    A child's Python wrapper can come back as a plain ``QWidget`` (no ``value()`` or
+    ``text()``), from ``form.name`` and from ``findChildren(cls)`` alike, which then leaves it
+    out: measured in FreeCAD 1.0 (PySide2) under Xvfb, 14 children in 40 forms of this panel
+    loaded and closed in turn, right after loading (seen as ``form.h1.value()`` failing on 1.1
+    and ``widgets.h1Expr`` missing on 1.0 in the GUI tests); most likely shiboken's wrapper map,
+    keyed by address, still held the wrapper of a widget of an earlier, deleted form at the
+    same address.  So each named child is taken from ``findChildren(QObject)``, its class read from Qt's meta
+    object, and a wrapper of another type replaced by one of that class (:func:`_rewrapped`).
+    The panels read their widgets from the namespace only.
     """
     form = FreeCADGui.PySideUic.loadUi(path)
     widgets = SimpleNamespace()
-    for name in _TYPED:
-        cls = getattr(QtGui, name, None)
-        for child in (form.findChildren(cls) if cls is not None else ()):
-            if child.objectName():
-                setattr(widgets, child.objectName(), child)
+    for child in form.findChildren(QtCore.QObject):
+        name, class_name = child.objectName(), child.metaObject().className()
+        cls = getattr(QtGui, class_name, None) if class_name in _TYPED else None
+        if name and cls is not None:
+            setattr(widgets, name, child if isinstance(child, cls) else _rewrapped(form, child, cls))
     return form, widgets
+
+
+def _rewrapped(form, child, cls):
+    """A wrapper of class ``cls`` for the Qt object behind ``child``, a named child of ``form``:
+    shiboken's ``wrapInstance`` of its pointer (a new wrapper with PySide2), else, where that
+    hands back the same wrapper (PySide6, FreeCAD 1.1), that wrapper taken out of shiboken's
+    map (``invalidate``) and the child found again by name and class."""
+    try:
+        import shiboken6 as shiboken
+    except ImportError:
+        import shiboken2 as shiboken
+    wrapper = shiboken.wrapInstance(shiboken.getCppPointer(child)[0], cls)
+    if isinstance(wrapper, cls):
+        return wrapper
+    name = child.objectName()
+    shiboken.invalidate(child)
+    return form.findChild(cls, name)
 
 
 class TaskPanel:
