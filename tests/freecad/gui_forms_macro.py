@@ -1,8 +1,8 @@
 # Run inside the real FreeCAD GUI (under xvfb-run) by test_fc_gui.py; not a pytest module.
 # Loads both task panels' forms again and again, each shown as a task dialog and closed, and
-# records every named child widget that load_form's namespace lacks or holds with another
-# class than Qt's meta object gives (PySide could hand back a plain QWidget wrapper: 14 of
-# 40 loads on FreeCAD 1.0 before load_form re-wrapped them).  Writes the findings as JSON to
+# records every named widget of the .ui file that load_form's namespace lacks or holds with
+# another class (PySide could hand back a plain QWidget wrapper: 14 children in 40 loads on
+# FreeCAD 1.0 before load_form replaced such wrappers).  Writes the findings as JSON to
 # $ANISOMESH_GUI_RESULT and exits FreeCAD.
 import gc
 import os
@@ -19,19 +19,18 @@ result = {"loads": 0, "wrong": [], "rewrapped": 0}
 out = os.environ["ANISOMESH_GUI_RESULT"]
 
 try:
-    from PySide import QtCore, QtGui
+    from PySide import QtGui
 
     from anisomesh.freecad import resources
     from anisomesh.freecad.gui import taskpanel
 
-    real = getattr(taskpanel, "_rewrapped", None)
+    real = taskpanel._shiboken
 
-    def counting(*args):
+    def counting():
         result["rewrapped"] += 1
-        return real(*args)
+        return real()
 
-    if real is not None:
-        taskpanel._rewrapped = counting
+    taskpanel._shiboken = counting
 
     class Shown:
         """A task dialog of one loaded form."""
@@ -39,14 +38,13 @@ try:
         def __init__(self, ui_file):
             self.form, self.widgets = taskpanel.load_form(resources.ui(ui_file))
 
+    ui_files = ("taskpanel.ui", "adapt_panel.ui")
     for k in range(LOADS):
-        panel = Shown(("taskpanel.ui", "adapt_panel.ui")[k % 2])
-        for child in panel.form.findChildren(QtCore.QObject):
-            name, cls = child.objectName(), child.metaObject().className()
-            if name and cls in taskpanel._TYPED:
-                held = getattr(panel.widgets, name, None)
-                if held is None or type(held).__name__ != cls:
-                    result["wrong"].append([k, name, cls, type(held).__name__])
+        panel = Shown(ui_files[k % 2])
+        for name, cls in taskpanel._named_widgets(resources.ui(ui_files[k % 2])):
+            held = getattr(panel.widgets, name, None)
+            if held is None or type(held).__name__ != cls or held.objectName() != name:
+                result["wrong"].append([k, name, cls, type(held).__name__])
         w = panel.widgets
         if hasattr(w, "h1Expr"):                      # the typed widgets work
             w.h1.setValue(1.25)

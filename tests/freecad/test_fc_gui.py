@@ -52,7 +52,7 @@ def test_workbench_command_and_mesh_in_gui(out_dir, user_home, tmp_path):
 @pytest.mark.gui
 def test_panel_forms_give_typed_widgets_load_after_load(user_home, tmp_path):
     """40 loads of the two panels' forms, each shown and closed: load_form's namespace holds
-    every named child with its Qt class (a plain QWidget wrapper is re-wrapped), and the typed
+    every named widget of the .ui file with its class (a plain QWidget wrapper is replaced), and the typed
     widgets work."""
     r = run_gui_macro("gui_forms_macro.py", user_home, str(tmp_path / "forms.json"), "", timeout=240)
     assert r["loads"] == 40 and r["wrong"] == [], r["wrong"][:5]

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 from types import SimpleNamespace
-from typing import Callable, Optional, Tuple
+from typing import Callable, List, Optional, Tuple
 
 import FreeCADGui
 from PySide import QtCore, QtGui
@@ -54,40 +54,49 @@ def load_form(path: str) -> Tuple[object, SimpleNamespace]:
     its named child widgets (``widgets.h1`` a ``QDoubleSpinBox``).
 
     A child's Python wrapper can come back as a plain ``QWidget`` (no ``value()`` or
-    ``text()``), from ``form.name`` and from ``findChildren(cls)`` alike, which then leaves it
-    out: measured in FreeCAD 1.0 (PySide2) under Xvfb, 14 children in 40 forms of this panel
-    loaded and closed in turn, right after loading (seen as ``form.h1.value()`` failing on 1.1
-    and ``widgets.h1Expr`` missing on 1.0 in the GUI tests); most likely shiboken's wrapper map,
-    keyed by address, still held the wrapper of a widget of an earlier, deleted form at the
-    same address.  So each named child is taken from ``findChildren(QObject)``, its class read from Qt's meta
-    object, and a wrapper of another type replaced by one of that class (:func:`_rewrapped`).
-    The panels read their widgets from the namespace only.
+    ``text()``), from ``form.name``, ``findChild`` and ``findChildren`` alike: measured under
+    Xvfb, 14 children in 40 forms of this panel loaded and closed in turn on FreeCAD 1.0
+    (PySide2), about 1 in 40 on 1.1 (PySide6); most likely shiboken's wrapper map, keyed by
+    address, still held the wrapper of a widget of an earlier, deleted form at the same
+    address.  Such a wrapper must not be used at all (on 1.1, ``objectName()`` on one crashed
+    FreeCAD).  So the names and classes are read from the .ui file itself and each child is
+    found by both (``findChild``, a search on the live form); where PySide leaves it out, the
+    wrapper it has (found as a ``QObject``, and not called) is taken out of shiboken's map
+    (``invalidate``), so that the second search makes a new one of the right class.  The panels
+    read their widgets from the namespace only.
     """
     form = FreeCADGui.PySideUic.loadUi(path)
     widgets = SimpleNamespace()
-    for child in form.findChildren(QtCore.QObject):
-        name, class_name = child.objectName(), child.metaObject().className()
-        cls = getattr(QtGui, class_name, None) if class_name in _TYPED else None
-        if name and cls is not None:
-            setattr(widgets, name, child if isinstance(child, cls) else _rewrapped(form, child, cls))
+    for name, class_name in _named_widgets(path):
+        cls = getattr(QtGui, class_name, None)
+        if cls is None:
+            continue
+        child = form.findChild(cls, name)
+        if child is None:      # PySide leaves out a child whose wrapper is of another class
+            stale = form.findChild(QtCore.QObject, name)
+            if stale is not None:
+                _shiboken().invalidate(stale)
+                child = form.findChild(cls, name)
+        if child is None or not isinstance(child, cls):
+            raise RuntimeError(f"{path}: the form has no {class_name} named {name!r}")
+        setattr(widgets, name, child)
     return form, widgets
 
 
-def _rewrapped(form, child, cls):
-    """A wrapper of class ``cls`` for the Qt object behind ``child``, a named child of ``form``:
-    shiboken's ``wrapInstance`` of its pointer (a new wrapper with PySide2), else, where that
-    hands back the same wrapper (PySide6, FreeCAD 1.1), that wrapper taken out of shiboken's
-    map (``invalidate``) and the child found again by name and class."""
+def _named_widgets(path: str) -> List[Tuple[str, str]]:
+    """``(name, class)`` of the widgets of the .ui file ``path`` whose class is in ``_TYPED``."""
+    import xml.etree.ElementTree as ET
+    return [(w.get("name"), w.get("class")) for w in ET.parse(path).iter("widget")
+            if w.get("name") and w.get("class") in _TYPED]
+
+
+def _shiboken():
+    """shiboken6 (PySide6, FreeCAD 1.1) or shiboken2 (PySide2)."""
     try:
         import shiboken6 as shiboken
     except ImportError:
         import shiboken2 as shiboken
-    wrapper = shiboken.wrapInstance(shiboken.getCppPointer(child)[0], cls)
-    if isinstance(wrapper, cls):
-        return wrapper
-    name = child.objectName()
-    shiboken.invalidate(child)
-    return form.findChild(cls, name)
+    return shiboken
 
 
 class TaskPanel:
