@@ -153,8 +153,8 @@ def _check_arc_wedges(topo: Topology, index: SiteIndex, domain, report: Report,
     L2 = np.einsum("ki,ki->k", chord, chord)
     with np.errstate(invalid="ignore", divide="ignore"):
         t = np.einsum("kmi,ki->km", Z - e1[:, None], chord) / L2[:, None]
-        between = np.all(np.isfinite(Z), axis=2) & (t > 1e-6) & (t < 1 - 1e-6)
-    finite = np.all(np.isfinite(Z), axis=2)
+        finite = np.all(np.isfinite(Z), axis=2)
+        between = finite & (t > 1e-6) & (t < 1 - 1e-6)
     owned = np.zeros(between.shape, dtype=bool)       # no site nearer than a and b
 
     def own(ki: np.ndarray, mi: np.ndarray) -> None:
@@ -178,24 +178,21 @@ def _check_arc_wedges(topo: Topology, index: SiteIndex, domain, report: Report,
     # boundary curve, where the mesh has no site to own it, on three boundary arcs of a
     # 4,937:1 layer).  An end beyond a wedge line (a boundary arc's curve point, or a vertex
     # the vertex test reports too) puts the arc's part next to it outside the wedge.
-    beyond = np.zeros((len(sel), 2), dtype=bool)
+    end_out = np.zeros(len(sel), dtype=bool)
     outer_end = np.full((len(sel), 2), np.nan)
     for o, other in ((a, b), (b, a)):
-        for j, e in enumerate((e1, e2)):
+        for e in (e1, e2):
             with np.errstate(invalid="ignore"):
                 out = np.isfinite(e).all(axis=1) & (_wedge_cos(topo, e, o, other) < -TIE)
-            beyond[:, j] |= out
+            end_out |= out
             outer_end[out] = e[out]
-    leaves = np.zeros(on_arc.shape, dtype=bool)
-    for j in range(2):
-        pair = on_arc[:, 2 * j:2 * j + 2]
-        leaves[:, 2 * j:2 * j + 2] = pair & owned[:, 2 * j:2 * j + 2].all(axis=1)[:, None]
+    # per line (columns 0-1 through a, 2-3 through b): both of its points owned
+    both = np.repeat(owned.reshape(len(sel), 2, 2).all(axis=2), 2, axis=1)
+    k_bad, m_bad = np.nonzero(on_arc & both)
     bad = np.zeros(len(en), dtype=bool)
     where = np.full((len(en), 2), np.nan)
-    k_end, j_end = np.nonzero(beyond)
-    bad[sel[k_end]] = True
-    where[sel[k_end]] = outer_end[k_end]
-    k_bad, m_bad = np.nonzero(leaves)
+    bad[sel[end_out]] = True
+    where[sel[end_out]] = outer_end[end_out]
     bad[sel[k_bad]] = True
     where[sel[k_bad]] = Z[k_bad, m_bad]
     report.add_many("delaunay.wedge", bad,

@@ -492,9 +492,9 @@ class DualTriangulation:
         if len(loop_verts) not in allowed:  # a closed loop, or the open chain of a boundary split
             raise Refused("cavity boundary is not a simple loop")
         near = list(bverts)
-        to_near = dist2(q, self.P[near], self.M[near])
-        if (to_near < 1e-8).any() or (separation > 0.0 and (
-                (to_near < separation ** 2).any() or (dist2(self.P[near], q, Mq) < separation ** 2).any())):
+        floor = max(1e-8, separation ** 2)
+        if (dist2(q, self.P[near], self.M[near]) < floor).any() or (
+                separation > 0.0 and (dist2(self.P[near], q, Mq) < floor).any()):
             raise Refused("new site too close to an existing site")
         s = self.add_site(q, Mq)
         new = [(a, b, s) for a, b, _, _ in boundary]

@@ -100,9 +100,9 @@ def _shiboken():
 
 
 class TaskPanel:
-    """Edits one mesh object; ``form`` is loaded from ``resources/ui/taskpanel.ui`` and ``ui``
-    holds its widgets (:func:`load_form`; not named ``ui``, which FreeCAD's task dialog reads
-    as the path of a .ui file)."""
+    """Edits one mesh object; ``form`` is loaded from ``resources/ui/taskpanel.ui`` and
+    ``widgets`` holds its widgets (:func:`load_form`; not named ``ui``, which FreeCAD's task
+    dialog reads as the path of a .ui file)."""
 
     def __init__(self, obj):
         self.obj = obj
