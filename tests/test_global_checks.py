@@ -1,5 +1,6 @@
 """The refiner's global checks (voronoi/global_checks.py) find what the local tests miss."""
 import numpy as np
+import pytest
 
 from anisomesh import examples
 from anisomesh.voronoi import global_checks
@@ -64,3 +65,61 @@ def test_the_global_pass_finds_a_site_owning_a_sliver_between_fixed_samples():
     assert (d_w >= d_own).all()                     # no old sample is owned
     index = SiteIndex(np.vstack([tri.P[: tri.n], w]), np.vstack([tri.M[: tri.n], Me[None]]))
     assert k in global_checks.encroached_edges(tri, ref.edges, index)
+
+
+@pytest.mark.parametrize("seed", [76, 86])
+def test_each_incremental_pass_finds_what_a_full_pass_finds(seed):
+    """Every global pass of a refinement that needs several (campaign seeds 76 and 86: 5
+    and 7 passes): what the passes find against the sites added since the last
+    (``Cleared``) is what the same checks find over all sites with nothing cleared."""
+    import anisomesh
+    from campaign import cases
+
+    domain, metric, options = cases.build(cases.draw(seed))
+    passes = []
+    incremental = Refiner.global_checks
+
+    def both(self):
+        tri = self.tri
+        index = SiteIndex(tri.P[: tri.n], tri.M[: tri.n])
+        full = (global_checks.intruded_vertices(tri, index).tolist(),
+                global_checks.encroached_edges(tri, self.edges, index),
+                global_checks.arc_wedge_points(tri, self.edges, index))
+        before = self.cleared
+        cleared = global_checks.Cleared()      # a copy: the refiner's own pass starts from it
+        cleared.n_sites, cleared.triangles, cleared.edges = before.n_sites, before.triangles, dict(before.edges)
+        cleared.owned_points, cleared.free_points = set(before.owned_points), set(before.free_points)
+        mine = (global_checks.intruded_vertices(tri, index, cleared).tolist(),
+                global_checks.encroached_edges(tri, self.edges, index, cleared))
+        assert mine == full[:2]
+        points = global_checks.arc_wedge_points(tri, self.edges, index, cleared)
+        assert (points is None) == (full[2] is None)
+        if points is not None:
+            assert [t for t, _ in points] == [t for t, _ in full[2]]
+            assert np.array_equal(np.array([z for _, z in points]).reshape(-1, 2),
+                                  np.array([z for _, z in full[2]]).reshape(-1, 2))
+        passes.append((tri.n, before.n_sites, len(full[0]) + len(full[1])))
+        return incremental(self)
+
+    Refiner.global_checks = both
+    try:
+        anisomesh.generate(domain, metric, **options)
+    finally:
+        Refiner.global_checks = incremental
+    assert len(passes) >= 3
+    assert any(n > n0 > 0 for n, n0, _ in passes)      # a pass tested added sites only
+
+
+def test_a_site_added_after_a_pass_is_found_against_what_it_cleared():
+    ref = _refined()
+    tri, cleared = ref.tri, ref.cleared
+    assert cleared.n_sites == tri.n and cleared.triangles.any() and cleared.edges
+    t = int(np.flatnonzero(cleared.triangles)[0])
+    k, e = next(iter(cleared.edges.items()))
+    z = np.asarray(ref.domain.curves[e.curve].point(0.5 * (e.ta + e.tb)), dtype=float).reshape(2)
+    for p in (tri.V[t].copy(), z):               # sites not in the triangulation, tested anyway
+        tri.add_site(p, tri.M[e.a])
+    index = SiteIndex(tri.P[: tri.n], tri.M[: tri.n])
+    assert t in global_checks.intruded_vertices(tri, index, cleared)
+    assert k in global_checks.encroached_edges(tri, ref.edges, index, cleared)
+    assert not cleared.triangles[t] and k not in cleared.edges

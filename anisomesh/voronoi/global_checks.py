@@ -5,14 +5,20 @@ metric bucket, radii from eigenvalue bounds, docs/design.md section 6.4) finds V
 vertices with a closer site than their own, curve edges a foreign site encroaches, and
 Voronoi arcs that leave their wedge between two wedged ends (docs/design.md section 3.7).
 These functions only find; the refiner marks and inserts.
+
+A pass tests what the previous pass cleared against the sites added since only
+(:class:`Cleared`): once refinement has few violators left, a pass adds a few dozen sites to
+thousands (campaign seed 281: six passes after the first, 5 to 291 new sites each among
+6,000), and testing every triangle and curve edge against every site again was a third of
+that case's refinement.
 """
 from __future__ import annotations
 
-from typing import List, Optional, Tuple
+from typing import Dict, List, Optional, Set, Tuple
 
 import numpy as np
 
-from .curve_edges import CurveEdgeRegistry, Key, key
+from .curve_edges import CurveEdge, CurveEdgeRegistry, Key, key
 from .encroachment import root_eigenvalues, speed_bound
 from .predicates import dist2, wedge_bisector_points
 from .search import SiteIndex
@@ -29,19 +35,79 @@ COVER_PAD = 0.5
 MAX_COVER = 4096
 
 
-def intruded_vertices(tri: DualTriangulation, index: SiteIndex) -> np.ndarray:
+class Cleared:
+    """What the previous global pass found clean (no site closer to a triangle's Voronoi
+    vertex than its own, no foreign site encroaching a curve edge, which wedge-line points
+    of the Voronoi arcs a third site owns), and how many sites it tested them against;
+    :meth:`added` indexes the sites added since.
+
+    The next pass tests these against the added sites only, and that finds what a test
+    against every site would: nothing such a test reads changes once made.  Sites are only
+    appended during refinement (positions and tensors are never edited after seeding), a
+    triangle is killed and never edited (its Voronoi vertex and radius are set once, when it
+    is evaluated, and its id is never reused), and a curve edge is split, never edited (an
+    edge counts as cleared only while the registry holds the same object).  So every pair of
+    a cleared item and an old site fails the exact test again, and only pairs with a new site
+    are left; what was found, not cleared, is tested against every site again.
+    """
+
+    def __init__(self) -> None:
+        self.n_sites = 0
+        #: by triangle id (up to the triangle count of the last pass): cleared
+        self.triangles = np.zeros(0, dtype=bool)
+        #: the cleared curve edges by key, as the registry held them then
+        self.edges: Dict[Key, CurveEdge] = {}
+        #: the arcs' wedge-line points (see :func:`arc_wedge_points`) a third site owned,
+        #: and those none did
+        self.owned_points: Set[Tuple[int, int, int]] = set()
+        self.free_points: Set[Tuple[int, int, int]] = set()
+        self._added: Optional[SiteIndex] = None
+
+    def added(self, tri: DualTriangulation) -> Optional[SiteIndex]:
+        """A :class:`.SiteIndex` of the sites added since the last pass (site ``k`` of it is
+        site ``n_sites + k`` of ``tri``), or None when there are none."""
+        if tri.n == self.n_sites:
+            return None
+        if self._added is None or len(self._added.P) != tri.n - self.n_sites:
+            self._added = SiteIndex(tri.P[self.n_sites: tri.n], tri.M[self.n_sites: tri.n])
+        return self._added
+
+    def finish(self, tri: DualTriangulation) -> None:
+        """The pass is over: the sites it tested are those of ``tri`` now."""
+        self.n_sites, self._added = tri.n, None
+
+
+def intruded_vertices(tri: DualTriangulation, index: SiteIndex, cleared: Optional[Cleared] = None) -> np.ndarray:
     """The live triangles with a Voronoi vertex that a site other than their own is closer to
-    (in its own metric) than their radius."""
+    (in its own metric) than their radius.  With ``cleared``, the triangles it cleared are
+    tested against the added sites only, and it is updated with those found clean."""
     live = tri.live_ids()
     ids = live[tri.vstate[live] == 1]
     if not len(ids):
         return ids
-    return ids[index.any_closer(tri.V[ids], tri.R2[ids], tri.T[ids])]
+    old = np.zeros(len(ids), dtype=bool)
+    if cleared is not None:
+        known = ids < len(cleared.triangles)
+        old[known] = cleared.triangles[ids[known]]
+    hit = np.zeros(len(ids), dtype=bool)
+    fresh = ids[~old]
+    hit[~old] = index.any_closer(tri.V[fresh], tri.R2[fresh], tri.T[fresh])
+    added = cleared.added(tri) if cleared is not None else None
+    if old.any() and added is not None:
+        # no added site is a vertex of a triangle made before them: nothing to exclude
+        kept = ids[old]
+        hit[old] = added.any_closer(tri.V[kept], tri.R2[kept], np.full((len(kept), 1), -1, dtype=np.int64))
+    if cleared is not None:
+        cleared.triangles = np.zeros(tri.m, dtype=bool)
+        cleared.triangles[ids[~hit]] = True
+    return ids[hit]
 
 
-def encroached_edges(tri: DualTriangulation, edges: CurveEdgeRegistry, index: SiteIndex) -> List[Key]:
+def encroached_edges(tri: DualTriangulation, edges: CurveEdgeRegistry, index: SiteIndex,
+                     cleared: Optional[Cleared] = None) -> List[Key]:
     """The curve edges that a site other than their ends encroaches (the exact predicate of
-    :mod:`.encroachment`), in registry order.
+    :mod:`.encroachment`), in registry order.  With ``cleared``, the edges it cleared are
+    tested against the added sites only, and it is updated with those found clean.
 
     Candidates by a sound search: each edge is cut into pieces of parameter, so that every
     point z of it lies within ``delta`` (half a piece's arc length bound) of one of the cut
@@ -81,7 +147,18 @@ def encroached_edges(tri: DualTriangulation, edges: CurveEdgeRegistry, index: Si
     delta = 0.5 * arc / n * (1 + 1e-9)
     qa, qb = a[edge_of], b[edge_of]
     own = np.sqrt(np.minimum(dist2(z, P[qa], M[qa]), dist2(z, P[qb], M[qb])))
-    qi, w = index.pairs_within(z, (own + (root * delta)[edge_of]) ** 2, pad=delta[edge_of])
+    r2, pad = (own + (root * delta)[edge_of]) ** 2, delta[edge_of]
+    old = np.zeros(len(es), dtype=bool)
+    if cleared is not None:
+        old = np.asarray([cleared.edges.get(k) is e for k, e in zip(keys, es)], dtype=bool)
+    fresh = np.flatnonzero(~old[edge_of])
+    qi, w = index.pairs_within(z[fresh], r2[fresh], pad=pad[fresh])
+    qi = fresh[qi]
+    added = cleared.added(tri) if cleared is not None else None
+    if old.any() and added is not None:
+        kept = np.flatnonzero(old[edge_of])
+        qi_old, w_old = added.pairs_within(z[kept], r2[kept], pad=pad[kept])
+        qi, w = np.concatenate([qi, kept[qi_old]]), np.concatenate([w, w_old + cleared.n_sites])
     # distinct (edge, site) pairs in lexicographic order, by one integer key per pair (a
     # row-wise unique sorts structured rows, several times slower)
     span = int(w.max()) + 1 if len(w) else 1
@@ -94,11 +171,13 @@ def encroached_edges(tri: DualTriangulation, edges: CurveEdgeRegistry, index: Si
         found = edges.encroached_by_arrays(curve_of[e_ids], ends[e_ids], np.column_stack([ta, tb])[e_ids],
                                            P[w_ids], M[w_ids], P, M)
         hit[e_ids[found]] = True
+    if cleared is not None:
+        cleared.edges = {k: e for k, e, h in zip(keys, es, hit) if not h}
     return [k for k, h in zip(keys, hit) if h]
 
 
-def arc_wedge_points(tri: DualTriangulation, edges: CurveEdgeRegistry, index: SiteIndex
-                     ) -> Optional[List[Tuple[int, np.ndarray]]]:
+def arc_wedge_points(tri: DualTriangulation, edges: CurveEdgeRegistry, index: SiteIndex,
+                     cleared: Optional[Cleared] = None) -> Optional[List[Tuple[int, np.ndarray]]]:
     """Where Voronoi arcs leave their wedge between their ends: ``(triangle, point)`` pairs,
     or None when no arc crosses a wedge boundary line between its ends at all.
 
@@ -107,10 +186,16 @@ def arc_wedge_points(tri: DualTriangulation, edges: CurveEdgeRegistry, index: Si
     Where a wedge boundary line meets the bisector between those ends, with no site closer
     than a and b, the arc leaves the wedge: that point is a wedge violator of the edge's
     triangle (the one of lower id for an interior edge).
+
+    With ``cleared``, a point some third site owned at the last pass is owned still, one
+    that none did is tested against the added sites only (a point is known by its arc's
+    triangle, the other triangle or for a boundary arc the side, and which of the
+    bisector's points it is: an arc between the same two immutable triangles, or from the
+    same triangle to its curve, is the same arc), and ``cleared`` is updated.
     """
     live = tri.live_ids()
     live = live[tri.vstate[live] == 1]
-    tk, ik, e1, e2 = [], [], [], []
+    tk, ik, other, e1, e2 = [], [], [], [], []
     boundary: List = []      # the boundary arcs' curve edges, of all three sides: one root search
     for i in range(3):
         u = tri.N[live, i]
@@ -119,6 +204,7 @@ def arc_wedge_points(tri: DualTriangulation, edges: CurveEdgeRegistry, index: Si
         inner[inner] &= tri.vstate[u[inner]] == 1
         tk.append(live[inner])
         ik.append(np.full(int(inner.sum()), i))
+        other.append(u[inner])
         e1.append(tri.V[live[inner]])
         e2.append(tri.V[u[inner]])
         outer = np.flatnonzero((u < 0) & tri.C[live, i])
@@ -126,10 +212,11 @@ def arc_wedge_points(tri: DualTriangulation, edges: CurveEdgeRegistry, index: Si
         keep = np.asarray([k for k, e in found_edges if e is not None], dtype=np.int64)
         tk.append(live[keep])
         ik.append(np.full(len(keep), i))
+        other.append(np.full(len(keep), -1 - i))
         e1.append(tri.V[live[keep]])
         e2.append(None)
         boundary += [e for _, e in found_edges if e is not None]
-    tk, ik = np.concatenate(tk), np.concatenate(ik)
+    tk, ik, other = np.concatenate(tk), np.concatenate(ik), np.concatenate(other)
     if not len(tk):
         return None
     # the points where the boundary arcs meet their curves, solved together (each point
@@ -149,5 +236,21 @@ def arc_wedge_points(tri: DualTriangulation, edges: CurveEdgeRegistry, index: Si
         return None
     z = Z[kk, mm]
     r2 = dist2(z, tri.P[a[kk]], tri.M[a[kk]])
-    on_arc = ~index.any_closer(z, r2, np.column_stack([a[kk], b[kk], b[kk]]))
+    owners = np.column_stack([a[kk], b[kk], b[kk]])
+    names = list(zip(tk[kk].tolist(), other[kk].tolist(), mm.tolist()))
+    # 0: owned by a third site at the last pass, 1: by none then, 2: not tested yet
+    state = np.full(len(kk), 2, dtype=np.int8)
+    if cleared is not None:
+        state = np.asarray([0 if n in cleared.owned_points else 1 if n in cleared.free_points else 2
+                            for n in names], dtype=np.int8)
+    on_arc = state == 1
+    fresh = np.flatnonzero(state == 2)
+    on_arc[fresh] = ~index.any_closer(z[fresh], r2[fresh], owners[fresh])
+    added = cleared.added(tri) if cleared is not None else None
+    again = np.flatnonzero(state == 1)
+    if len(again) and added is not None:
+        on_arc[again] = ~added.any_closer(z[again], r2[again], np.full((len(again), 1), -1, dtype=np.int64))
+    if cleared is not None:
+        cleared.owned_points = {n for n, on in zip(names, on_arc.tolist()) if not on}
+        cleared.free_points = {n for n, on in zip(names, on_arc.tolist()) if on}
     return [(int(tk[k]), zz) for k, zz in zip(kk[on_arc], z[on_arc])]

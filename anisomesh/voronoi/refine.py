@@ -129,6 +129,8 @@ class Refiner:
         self.site_param: List[float] = []
         self.refused: Set[int] = set()
         self.wedge_points: Dict[int, np.ndarray] = {}
+        #: what the last global pass cleared (the next tests it against new sites only)
+        self.cleared = global_checks.Cleared()
         self.blocked_once: Set[int] = set()
         #: seconds of the phases of :meth:`run`
         self.timings: Dict[str, float] = {}
@@ -586,14 +588,14 @@ class Refiner:
         tri = self.tri
         index = SiteIndex(tri.P[: tri.n], tri.M[: tri.n])
         found = False
-        hit = global_checks.intruded_vertices(tri, index)
+        hit = global_checks.intruded_vertices(tri, index, self.cleared)
         if len(hit):
             tri.flags[hit] |= NONLOCAL
             found = True
-        for k in global_checks.encroached_edges(tri, self.edges, index):
+        for k in global_checks.encroached_edges(tri, self.edges, index, self.cleared):
             self.edges.encroached.add(k)
             found = True
-        points = global_checks.arc_wedge_points(tri, self.edges, index)
+        points = global_checks.arc_wedge_points(tri, self.edges, index, self.cleared)
         if points is not None:
             new = False
             for t, z in points:
@@ -603,6 +605,7 @@ class Refiner:
                     new = True
             self.stats["arc_wedge_violators"] = self.stats.get("arc_wedge_violators", 0) + int(new)
             found |= new
+        self.cleared.finish(tri)
         if found and self.stats["global_passes"] > 50:
             raise RefinementError(self._stuck_message())
         return found
