@@ -88,7 +88,7 @@ def test_each_incremental_pass_finds_what_a_full_pass_finds(seed):
         before = self.cleared
         cleared = global_checks.Cleared()      # a copy: the refiner's own pass starts from it
         cleared.n_sites, cleared.triangles, cleared.edges = before.n_sites, before.triangles, dict(before.edges)
-        cleared.owned_points, cleared.free_points = set(before.owned_points), set(before.free_points)
+        cleared.wedge_points = dict(before.wedge_points)
         mine = (global_checks.intruded_vertices(tri, index, cleared).tolist(),
                 global_checks.encroached_edges(tri, self.edges, index, cleared))
         assert mine == full[:2]

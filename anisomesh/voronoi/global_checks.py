@@ -14,7 +14,7 @@ that case's refinement.
 """
 from __future__ import annotations
 
-from typing import Dict, List, Optional, Set, Tuple
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -57,10 +57,9 @@ class Cleared:
         self.triangles = np.zeros(0, dtype=bool)
         #: the cleared curve edges by key, as the registry held them then
         self.edges: Dict[Key, CurveEdge] = {}
-        #: the arcs' wedge-line points (see :func:`arc_wedge_points`) a third site owned,
-        #: and those none did
-        self.owned_points: Set[Tuple[int, int, int]] = set()
-        self.free_points: Set[Tuple[int, int, int]] = set()
+        #: the arcs' wedge-line points tested (see :func:`arc_wedge_points`): owned by a
+        #: third site or not
+        self.wedge_points: Dict[Tuple[int, int, int], bool] = {}
         self._added: Optional[SiteIndex] = None
 
     def added(self, tri: DualTriangulation) -> Optional[SiteIndex]:
@@ -77,6 +76,21 @@ class Cleared:
         self.n_sites, self._added = tri.n, None
 
 
+def _closer_since(tri: DualTriangulation, index: SiteIndex, cleared: Optional[Cleared], q: np.ndarray,
+                  r2: np.ndarray, owners: np.ndarray, old: np.ndarray) -> np.ndarray:
+    """Which points ``q`` (squared radii ``r2``) a site other than their ``owners`` is closer
+    to (:meth:`.SiteIndex.any_closer`): over every site, except for the ``old`` ones, which
+    the last pass cleared: over the sites added since only (none of them is an owner)."""
+    hit = np.zeros(len(q), dtype=bool)
+    fresh = np.flatnonzero(~old)
+    hit[fresh] = index.any_closer(q[fresh], r2[fresh], owners[fresh])
+    added = cleared.added(tri) if cleared is not None else None
+    kept = np.flatnonzero(old)
+    if len(kept) and added is not None:
+        hit[kept] = added.any_closer(q[kept], r2[kept], np.full((len(kept), 1), -1, dtype=np.int64))
+    return hit
+
+
 def intruded_vertices(tri: DualTriangulation, index: SiteIndex, cleared: Optional[Cleared] = None) -> np.ndarray:
     """The live triangles with a Voronoi vertex that a site other than their own is closer to
     (in its own metric) than their radius.  With ``cleared``, the triangles it cleared are
@@ -89,14 +103,7 @@ def intruded_vertices(tri: DualTriangulation, index: SiteIndex, cleared: Optiona
     if cleared is not None:
         known = ids < len(cleared.triangles)
         old[known] = cleared.triangles[ids[known]]
-    hit = np.zeros(len(ids), dtype=bool)
-    fresh = ids[~old]
-    hit[~old] = index.any_closer(tri.V[fresh], tri.R2[fresh], tri.T[fresh])
-    added = cleared.added(tri) if cleared is not None else None
-    if old.any() and added is not None:
-        # no added site is a vertex of a triangle made before them: nothing to exclude
-        kept = ids[old]
-        hit[old] = added.any_closer(tri.V[kept], tri.R2[kept], np.full((len(kept), 1), -1, dtype=np.int64))
+    hit = _closer_since(tri, index, cleared, tri.V[ids], tri.R2[ids], tri.T[ids], old)
     if cleared is not None:
         cleared.triangles = np.zeros(tri.m, dtype=bool)
         cleared.triangles[ids[~hit]] = True
@@ -237,20 +244,16 @@ def arc_wedge_points(tri: DualTriangulation, edges: CurveEdgeRegistry, index: Si
     z = Z[kk, mm]
     r2 = dist2(z, tri.P[a[kk]], tri.M[a[kk]])
     owners = np.column_stack([a[kk], b[kk], b[kk]])
-    names = list(zip(tk[kk].tolist(), other[kk].tolist(), mm.tolist()))
-    # 0: owned by a third site at the last pass, 1: by none then, 2: not tested yet
-    state = np.full(len(kk), 2, dtype=np.int8)
+    owned, free = np.zeros(len(kk), dtype=bool), np.zeros(len(kk), dtype=bool)   # at the last pass
     if cleared is not None:
-        state = np.asarray([0 if n in cleared.owned_points else 1 if n in cleared.free_points else 2
-                            for n in names], dtype=np.int8)
-    on_arc = state == 1
-    fresh = np.flatnonzero(state == 2)
-    on_arc[fresh] = ~index.any_closer(z[fresh], r2[fresh], owners[fresh])
-    added = cleared.added(tri) if cleared is not None else None
-    again = np.flatnonzero(state == 1)
-    if len(again) and added is not None:
-        on_arc[again] = ~added.any_closer(z[again], r2[again], np.full((len(again), 1), -1, dtype=np.int64))
+        names = list(zip(tk[kk].tolist(), other[kk].tolist(), mm.tolist()))
+        before = [cleared.wedge_points.get(n) for n in names]
+        owned = np.asarray([v is True for v in before], dtype=bool)
+        free = np.asarray([v is False for v in before], dtype=bool)
+    hit = owned.copy()
+    test = np.flatnonzero(~owned)
+    hit[test] = _closer_since(tri, index, cleared, z[test], r2[test], owners[test], free[test])
     if cleared is not None:
-        cleared.owned_points = {n for n, on in zip(names, on_arc.tolist()) if not on}
-        cleared.free_points = {n for n, on in zip(names, on_arc.tolist()) if on}
+        cleared.wedge_points = dict(zip(names, hit.tolist()))
+    on_arc = ~hit
     return [(int(tk[k]), zz) for k, zz in zip(kk[on_arc], z[on_arc])]
