@@ -93,19 +93,11 @@ def _check_options(metric, min_angle: Any, gradation: Any, max_sites: Any, progr
 
 
 def _clamped(metric, h_min: Optional[float], h_max: Optional[float]):
-    """The metric with its sizes clamped to [h_min, h_max] (eigenvalues to [1/h_max^2, 1/h_min^2])."""
+    """The metric with its sizes clamped to [h_min, h_max] (:class:`~.metric.fields.Clamped`)."""
     if h_min is None and h_max is None:
         return metric
-    lo = 0.0 if h_max is None else 1.0 / h_max ** 2
-    hi = np.inf if h_min is None else 1.0 / h_min ** 2
-
-    def field(xy: np.ndarray) -> np.ndarray:
-        M = np.asarray(metric(xy), dtype=float)
-        w, v = np.linalg.eigh(M)
-        w = np.clip(w, lo, hi)
-        return np.einsum("nij,nj,nkj->nik", v, w, v)
-
-    return field
+    from .metric.fields import Clamped
+    return Clamped(metric, h_min, h_max)
 
 
 #: smallest size a metric may ask for, relative to the domain's size: the precision nodes are
@@ -169,12 +161,16 @@ def generate(domain, metric, min_angle: float = MIN_ANGLE, gradation: Optional[f
     lower = count_lower_bound(metric, domain, h_min)
     _check_budget(lower, max_sites, "at least ")
     if gradation is not None and not isinstance(field, Constant):  # a constant needs no grading
-        # with the bound along the long directions, which an oblique thin field's grid cannot carry
-        field = grade_for_domain(field, gradation, domain)
+        # with the bound along the long directions, which an oblique thin field's grid cannot
+        # carry, and held to the input between the grid's nodes
+        field = grade_for_domain(field, gradation, domain, input_metric=_clamped(metric, h_min, h_max))
     timings["grade_s"] = time.perf_counter() - t0 - timings["check_s"]
     timings["grade_compiled"] = bool(getattr(field, "compiled", False))
     t_count = time.perf_counter()
-    expected = float(expected_count(field, domain))
+    # the count of the graded field: the cap (``metric.capped``) only trims what lies between
+    # the grid's nodes, and the quadrature of the capped field evaluates the input there too
+    # (a curve projection per point for a boundary layer: 9-12 s of 29 s on campaign seed 393)
+    expected = float(expected_count(getattr(field, "graded", field), domain))
     timings["count_s"] = time.perf_counter() - t_count
     if not np.isfinite(expected):
         raise MetricError("the metric's expected element count is not finite")

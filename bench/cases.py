@@ -96,7 +96,8 @@ def build(name: str, quick: bool = False, scale: Optional[float] = None) -> Case
         domain, raw = examples.CASES[name]()
     # the field generate meshes for (mesh.metric): conformed to the curves, graded, bounded
     # along its long directions
-    graded = mt.grade_for_domain(mt.conform_to_curves(raw, domain.curves, GRADATION), GRADATION, domain)
+    graded = mt.grade_for_domain(mt.conform_to_curves(raw, domain.curves, GRADATION), GRADATION, domain,
+                                 input_metric=raw)
     return Case(name, domain, raw, graded, float(mt.expected_count(graded, domain)), meta)
 
 

@@ -32,7 +32,7 @@ import numpy as np
 
 from ..defaults import DEFAULT_GRADATION
 from ..errors import MetricError
-from .fields import Metric
+from .fields import Clamped, Intersection, Metric
 from .nearest import CurveProjector
 from .tensors import sizes_to_tensor
 
@@ -49,7 +49,9 @@ class BoundaryLayer(Metric):
     """See :func:`boundary_layer`."""
 
     def __init__(self, curves: Sequence, h_normal: float, h_tangent: float, growth: float,
-                 thickness: Optional[float] = None, gradation: float = DEFAULT_GRADATION):
+                 thickness: Optional[float] = None, gradation: float = DEFAULT_GRADATION,
+                 fan: bool = False):
+        self.given_thickness = thickness
         h_normal, h_tangent = _positive(h_normal, "h_normal"), _positive(h_tangent, "h_tangent")
         growth, gradation = float(growth), float(gradation)
         if not (np.isfinite(growth) and growth >= 1.0):
@@ -71,6 +73,8 @@ class BoundaryLayer(Metric):
         self.thickness, self.gradation = float(thickness), gradation
         self.h_min, self.h_max = min(h_normal, h_tangent), None   # unbounded beyond the layer
         self._projector = CurveProjector(self.curves, spacing=min(h_tangent, 10.0 * h_normal))
+        self.fan = bool(fan)
+        self._fan_ends = _fan_ends(self.curves) if self.fan else None
 
     def normal_size(self, d: np.ndarray) -> np.ndarray:
         """``h_n(d)``: size across the curves at distance ``d`` inside the layer (capped at
@@ -84,7 +88,7 @@ class BoundaryLayer(Metric):
         return 1.0 + math.log(self.gradation) * np.maximum(d - self.thickness, 0.0) / edge
 
     def _eval(self, pts: np.ndarray) -> np.ndarray:
-        d, foot, tan, _ = self._projector.project(pts)
+        d, foot, tan, cid = self._projector.project(pts)
         off = pts - foot
         scale = max(self.h_normal, 1e-300)
         on_curve = d <= 1e-6 * scale
@@ -93,8 +97,49 @@ class BoundaryLayer(Metric):
         ty = np.where(on_curve, tan[:, 1], off[:, 0])
         angle = np.arctan2(ty, tx)
         grow = self.growth_factor(d)
-        hn = self.normal_size(np.minimum(d, self.thickness)) * grow
-        return sizes_to_tensor(self.h_tangent * grow, hn, angle)
+        hn = self.normal_size(np.minimum(d, self.thickness))
+        ht = np.full(len(pts), self.h_tangent)
+        if self.fan:
+            ht = np.minimum(ht, self._fan_bound(d, hn, foot, cid))
+        return sizes_to_tensor(ht * grow, hn * grow, angle)
+
+    def size_floor(self, pts: np.ndarray) -> np.ndarray:
+        """A lower bound of the smallest size at each point (:meth:`Metric.size_floor`): the
+        normal size, grown beyond the thickness, at a lower bound of the distance to the
+        curves (:meth:`CurveProjector.distance_floor`; both grow with the distance, and the
+        tangential size and the fan bound are never below it)."""
+        d = self._projector.distance_floor(pts)
+        return self.normal_size(np.minimum(d, self.thickness)) * self.growth_factor(d)
+
+    def _fan_bound(self, d: np.ndarray, hn: np.ndarray, foot: np.ndarray, cid: np.ndarray) -> np.ndarray:
+        """The tangential size bound near the layer's open ends (see :meth:`graded_form`):
+        ``max(h_n, sqrt(8 FAN_SAGITTA d h_n)) + ln(gradation) s``, ``s`` the distance of the
+        foot from the nearest open end of its curve (inf where the curve has none)."""
+        s = np.full(len(d), np.inf)
+        for k, ends in enumerate(self._fan_ends):
+            sel = np.flatnonzero(cid == k)
+            for e in ends:
+                s[sel] = np.minimum(s[sel], np.hypot(*(foot[sel] - e).T))
+        dd = np.minimum(d, self.thickness)
+        return np.maximum(hn, np.sqrt(8.0 * FAN_SAGITTA * dd * hn)) + math.log(self.gradation) * s
+
+    def graded_form(self, beta: float) -> Metric:
+        """This layer as a field the mesh can follow, graded by construction with factor
+        ``beta`` and never coarser than the layer: its growth across capped at ``1 + ln(beta)``
+        (the rate the gradation bound allows), and its tangential size bounded near the open
+        ends (``fan``).  Beyond an open end the nearest curve point is the end itself and the
+        layer's direction fans about it: at distance ``d`` its rows are circles of radius
+        ``d``, which an element ``h_t`` long follows within ``FAN_SAGITTA`` of its thickness
+        only if ``h_t <= sqrt(8 FAN_SAGITTA d h_n)``; the bound grows at the gradation rate
+        along the curve from the end.  Ends where the layer continues smoothly into another
+        of its curves do not fan."""
+        growth = min(self.growth, 1.0 + math.log(beta))
+        out = BoundaryLayer(self.curves, self.h_normal, self.h_tangent, growth, thickness=self.given_thickness,
+                            gradation=self.gradation, fan=True)
+        if self.given_thickness is not None and growth < self.growth:
+            # beyond a given thickness the capped layer's sizes grow from a thinner edge, faster
+            return Intersection([out, self])
+        return out
 
     def area_lower_bound(self, domain, h_min: Optional[float] = None) -> float:
         """A lower bound on this metric's area ``∫ sqrt(det M) dA`` over ``domain`` (sizes
@@ -151,7 +196,44 @@ class BoundaryLayer(Metric):
 
     def describe(self) -> str:
         return (f"boundary_layer on {len(self.curves)} curve(s) h_normal={self.h_normal:g} "
-                f"h_tangent={self.h_tangent:g} growth={self.growth:g} thickness={self.thickness:g}")
+                f"h_tangent={self.h_tangent:g} growth={self.growth:g} thickness={self.thickness:g}"
+                + (" with open-end fan bound" if self.fan else ""))
+
+
+#: bulge, in element thicknesses, of a tangential element on the circles about an open layer
+#: end that :meth:`BoundaryLayer.graded_form` allows (as :data:`anisomesh.metric.conformity.SAGITTA`)
+FAN_SAGITTA = 0.25
+#: two layer curves ending at the same point continue smoothly (no fan) when their tangents
+#: there differ by less than this angle (radians)
+SMOOTH_JOINT = 1e-3
+
+
+def _fan_ends(curves: Sequence) -> list:
+    """For each curve, its open ends as points (2,): both ends of an open curve, less those
+    where another of ``curves`` continues it smoothly (tangents within ``SMOOTH_JOINT``);
+    none on a closed curve."""
+    ends = []
+    for c in curves:
+        t = np.array([float(c.t0), float(c.t1)])
+        xy = np.asarray(c.point(t), float).reshape(2, 2)
+        d = np.asarray(c.derivative(t), float).reshape(2, 2)
+        out = d / np.maximum(np.hypot(*d.T), 1e-300)[:, None] * np.array([[-1.0], [1.0]])  # outward
+        ends.append((xy, out))
+    scale = max(1.0, max(float(np.abs(xy).max()) for xy, _ in ends))
+    result = []
+    for k, (xy, out) in enumerate(ends):
+        if np.hypot(*(xy[0] - xy[1])) <= 1e-12 * scale:
+            result.append([])
+            continue
+        keep = []
+        for i in range(2):
+            smooth = any(np.hypot(*(xy[i] - oxy[j])) <= 1e-9 * scale
+                         and float(out[i] @ -oout[j]) > math.cos(SMOOTH_JOINT)
+                         for m, (oxy, oout) in enumerate(ends) if m != k for j in range(2))
+            if not smooth:
+                keep.append(xy[i].copy())
+        result.append(keep)
+    return result
 
 
 #: growth of the normal size across one band of :meth:`BoundaryLayer.area_lower_bound`
@@ -258,3 +340,26 @@ def boundary_layer(curves: Sequence, h_normal: float, h_tangent: float, growth: 
     metric once the grown sizes pass the base's.  :class:`MetricError` names a bad value.
     """
     return BoundaryLayer(curves, h_normal, h_tangent, growth, thickness=thickness, gradation=gradation)
+
+
+def contains_layer(metric) -> bool:
+    """Whether ``metric`` is a :class:`BoundaryLayer` or intersects or clamps one (through
+    :class:`~.fields.Intersection` and :class:`~.fields.Clamped`; a plain callable is opaque)."""
+    if isinstance(metric, BoundaryLayer):
+        return True
+    if isinstance(metric, Intersection):
+        return any(contains_layer(m) for m in metric.metrics)
+    return isinstance(metric, Clamped) and contains_layer(metric.metric)
+
+
+def with_graded_layers(metric, beta: float):
+    """``metric`` with each :class:`BoundaryLayer` in it (through :class:`~.fields.Intersection`
+    and :class:`~.fields.Clamped`) replaced by its :meth:`~BoundaryLayer.graded_form`:
+    never coarser than ``metric``; ``metric`` itself when it holds no layer."""
+    if isinstance(metric, BoundaryLayer):
+        return metric.graded_form(beta)
+    if isinstance(metric, Intersection) and contains_layer(metric):
+        return Intersection([with_graded_layers(m, beta) for m in metric.metrics])
+    if isinstance(metric, Clamped) and contains_layer(metric.metric):
+        return Clamped(with_graded_layers(metric.metric, beta), *metric.bounds)
+    return metric

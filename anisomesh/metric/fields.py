@@ -41,6 +41,12 @@ class Metric:
     def _eval(self, pts: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
+    def size_floor(self, pts: np.ndarray) -> Optional[np.ndarray]:
+        """A lower bound of the smallest size at each of the ``(N, 2)`` points, cheaper than
+        evaluating the field, or None when this field has none (what
+        :class:`~.capped.InputCapped` uses to skip the points its cap cannot bind)."""
+        return None
+
     def describe(self) -> str:
         return type(self).__name__
 
@@ -86,6 +92,9 @@ class Constant(Metric):
 
     def _eval(self, pts: np.ndarray) -> np.ndarray:
         return np.broadcast_to(self.tensor, (len(pts), 2, 2)).copy()
+
+    def size_floor(self, pts: np.ndarray) -> np.ndarray:
+        return np.full(len(pts), self.h_min)
 
     def describe(self) -> str:
         return (f"constant h1={self.h1:g} h2={self.h2:g} "
@@ -181,6 +190,32 @@ class Intersection(Metric):
 
     def describe(self) -> str:
         return "intersect(" + ", ".join(m.describe() for m in self.metrics) + ")"
+
+
+class Clamped(Metric):
+    """``metric`` with its sizes clamped to ``[h_min, h_max]`` (eigenvalues to ``[1 / h_max^2,
+    1 / h_min^2]``; None leaves that side open): what ``generate`` meshes for with its
+    ``h_min``/``h_max`` options.  No size estimates (the engine's grid and indexes take them
+    from the graded field)."""
+
+    def __init__(self, metric: MetricFn, h_min: Optional[float], h_max: Optional[float]):
+        self.metric = as_metric(metric)
+        self.lo = 0.0 if h_max is None else 1.0 / float(h_max) ** 2
+        self.hi = np.inf if h_min is None else 1.0 / float(h_min) ** 2
+        self.bounds = (h_min, h_max)
+
+    def _eval(self, pts: np.ndarray) -> np.ndarray:
+        w, v = np.linalg.eigh(np.asarray(self.metric(pts), dtype=float))
+        w = np.clip(w, self.lo, self.hi)
+        return np.einsum("nij,nj,nkj->nik", v, w, v)
+
+    def size_floor(self, pts: np.ndarray) -> Optional[np.ndarray]:
+        floor = self.metric.size_floor(pts)
+        h_min, h_max = self.bounds
+        return None if floor is None else np.clip(floor, h_min or 0.0, np.inf if h_max is None else h_max)
+
+    def describe(self) -> str:
+        return f"{self.metric.describe()} clamped to sizes {self.bounds}"
 
 
 def intersect(m1: MetricFn, m2: MetricFn, *more: MetricFn) -> Intersection:

@@ -459,6 +459,28 @@ def _axis_spacings(M: np.ndarray, side: int) -> Tuple[np.ndarray, np.ndarray]:
     return 1.0 / np.sqrt(along_x.max(axis=0)), 1.0 / np.sqrt(along_y.max(axis=1))
 
 
+def regrade_from(field: "Graded", abc, touched: np.ndarray, swept: bool, max_sweeps: int = MAX_PASSES
+                 ) -> Tuple[Tuple[np.ndarray, np.ndarray, np.ndarray], bool]:
+    """The grid sweeps of ``field`` run again on its node tensors ``abc`` (components, flat or
+    ``(ny, nx)``) after the nodes ``touched`` (flat indices) were refined: from their lines
+    only while ``field`` and the re-sweeps before this one (``swept``) converged, else on
+    every line; at most ``max_sweeps`` passes, compiled as ``field``'s were (its first call
+    decided whether this process pays numba's start-up).  Returns the tensors (contiguous,
+    ``(ny, nx)``) and whether these sweeps converged too (what :mod:`.turning` and
+    :mod:`.hold` do after refining nodes)."""
+    ny, nx = field.shape
+    sweeps = _Sweeps(*(np.reshape(v, (ny, nx)).copy() for v in abc), field.xs, field.ys, float(np.log(field.beta)),
+                     False, compiled=getattr(field, "compiled", None))
+    if swept and field.converged:   # only the refined nodes' lines can have moved
+        sweeps.start_from(touched)
+    for _ in range(max_sweeps):
+        if not sweeps.sweep_pass():
+            break
+    else:
+        swept = False
+    return tuple(np.ascontiguousarray(v) for v in sweeps.tensors()), swept
+
+
 class Graded(Metric):
     """See :func:`graded`.  Attributes: ``xs``, ``ys`` (the grid lines), ``shape`` (ny, nx)
     of the grid, ``passes`` run, ``converged`` (the last pass changed no node, so the bound
@@ -512,6 +534,19 @@ class Graded(Metric):
             self.h_min = min(self.h_min, float(self.raw.h_min))
         self.h_max = float(np.exp(-0.5 * (mid - rad).min()))
         self.seconds = time.perf_counter() - start
+
+    def _refined_from(self, source: "Graded", log_abc, seconds: float, swept: bool) -> None:
+        """Become ``source`` with its node tensors refined to the logs ``log_abc`` (flat
+        components), by a step that took ``seconds`` and whose re-sweeps converged or not
+        (``swept``): the size estimates from the new tensors (:mod:`.turning`, :mod:`.hold`)."""
+        self.__dict__.update(source.__dict__)
+        self.converged = bool(source.converged and swept)
+        self._log = log_abc
+        la, lb, lc = log_abc
+        mid, rad = 0.5 * (la + lc), np.hypot(0.5 * (la - lc), lb)
+        self.h_min = min(source.h_min, float(np.exp(-0.5 * (mid + rad).max())))
+        self.h_max = float(np.exp(-0.5 * (mid - rad).min()))
+        self.seconds = source.seconds + seconds
 
     def grid_tensors(self) -> np.ndarray:
         """The graded tensors at the grid nodes, shape ``(ny, nx, 2, 2)``."""

@@ -61,7 +61,8 @@ class _Level:
     """Every ``stride``-th sample of each curve (its last one included), with a k-d tree,
     each sample's neighbours along its curve and the largest gap between neighbours."""
 
-    def __init__(self, t: np.ndarray, xy: np.ndarray, curve: np.ndarray, counts: Sequence[int], stride: int):
+    def __init__(self, t: np.ndarray, xy: np.ndarray, curve: np.ndarray, counts: Sequence[int], stride: int,
+                 along: np.ndarray):
         keep, prev, nxt, base, at = [], [], [], 0, 0
         for n in counts:
             idx = np.unique(np.append(np.arange(0, n, stride), n - 1)) + base
@@ -74,6 +75,9 @@ class _Level:
         self.t, self.xy, self.curve = t[sel], xy[sel], curve[sel]
         self.prev, self.next = np.concatenate(prev), np.concatenate(nxt)
         self.spacing = float(np.hypot(*(self.xy[self.next] - self.xy).T).max())
+        #: the longest stretch of the finest polyline between neighbours (``along``: its
+        #: length from each curve's start at every sample)
+        self.arc = float((along[sel][self.next] - along[sel]).max())
         self.tree = cKDTree(self.xy)
 
     def polyline_guess(self, pts: np.ndarray, i: np.ndarray):
@@ -124,7 +128,10 @@ class CurveProjector:
         first, last = np.cumsum(counts) - counts, np.cumsum(counts) - 1
         self._closed = np.hypot(*(xy[first] - xy[last]).T) <= 1e-12 * max(1.0, float(np.abs(xy).max()))
         #: sample levels, coarsest first; the last holds every sample
-        self._levels = [_Level(t, xy, curve, counts, stride)
+        step = np.hypot(*np.diff(xy, axis=0).T)
+        step[first[1:] - 1] = 0.0                       # no step from one curve to the next
+        along = np.concatenate([[0.0], np.cumsum(step)])
+        self._levels = [_Level(t, xy, curve, counts, stride, along)
                         for stride in _strides(max(counts))]
 
     def project(self, points: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -134,6 +141,26 @@ class CurveProjector:
         (not normalised), ``curve`` the index of the nearest curve.
         """
         return self.locate(points)[:4]
+
+    def distance_floor(self, points: np.ndarray) -> np.ndarray:
+        """A lower bound of each point's distance to the curves, ``(N,)``, from k-d tree
+        queries of the samples, coarse to fine as :meth:`locate` descends: the nearest curve
+        point lies on the curve between two neighbouring samples of a level, within half
+        that stretch of one of them, so the distance is at least the nearest sample's less
+        the level's longest stretch (:attr:`_Level.arc`, measured on the finest polyline;
+        taken whole, not half, for the chords' shortfall).  A point far from a level's
+        samples compared with their spacing takes that level's bound."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        out = np.empty(len(pts))
+        todo = np.arange(len(pts))
+        for k, level in enumerate(self._levels):
+            dist = level.tree.query(pts[todo])[0]
+            take = np.full(len(todo), k == len(self._levels) - 1) | (dist >= FAR_SPACINGS * level.spacing)
+            out[todo[take]] = np.maximum(dist[take] - level.arc, 0.0)
+            todo = todo[~take]
+            if not len(todo):
+                break
+        return out
 
     def locate(self, points: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`project`'s ``(distance, foot, tangent, curve)`` and the foot's parameter on

@@ -31,7 +31,11 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..geometry.arrangement import contains_points
-from .gradation import Graded, _Sweeps, graded
+from .boundary import contains_layer, with_graded_layers
+from .capped import InputCapped
+from .fields import Metric, MetricFn
+from .gradation import Graded, graded, regrade_from
+from .hold import hold_to_input
 from .pencil import pencil
 from .tensors import eig_abc, intersect_abc, spectral_abc, split
 from .turning_compiled import compiled_screen
@@ -63,15 +67,8 @@ class TurningBounded(Graded):
     stopped at their cap."""
 
     def __init__(self, source: Graded, log_abc, turned_nodes: int, seconds: float, swept: bool):
-        self.__dict__.update(source.__dict__)
-        self.converged = bool(source.converged and swept)
-        self._log = log_abc
-        la, lb, lc = log_abc
-        mid, rad = 0.5 * (la + lc), np.hypot(0.5 * (la - lc), lb)
-        self.h_min = min(source.h_min, float(np.exp(-0.5 * (mid + rad).max())))
-        self.h_max = float(np.exp(-0.5 * (mid - rad).min()))
+        self._refined_from(source, log_abc, seconds, swept)
         self.turned_nodes = int(turned_nodes)
-        self.seconds = source.seconds + seconds
 
     def describe(self) -> str:
         return f"turning-bounded ({self.turned_nodes} nodes) {super().describe()}"
@@ -201,17 +198,7 @@ def bound_turning(field: Graded, regions: Optional[Sequence] = None) -> Graded:
             break
         touched = np.unique(np.concatenate(changed_round))
         turned[touched] = True
-        # compiled as the source was: its call decided whether this process pays numba's start-up
-        sweeps = _Sweeps(*(v.reshape(ny, nx).copy() for v in abc), field.xs, field.ys, log_beta, False,
-                         compiled=getattr(field, "compiled", None))
-        if swept and field.converged:   # only the changed nodes' lines can have moved
-            sweeps.start_from(touched)
-        for _ in range(MAX_SWEEPS):
-            if not sweeps.sweep_pass():
-                break
-        else:
-            swept = False
-        graded_again = tuple(np.ascontiguousarray(v) for v in sweeps.tensors())
+        graded_again, swept = regrade_from(field, abc, touched, swept, MAX_SWEEPS)
         moved = np.flatnonzero((graded_again[0] != abc[0]) | (graded_again[1] != abc[1])
                                | (graded_again[2] != abc[2]))
         abc = graded_again
@@ -235,9 +222,27 @@ def _update_log(work: Graded, abc, nodes: Optional[np.ndarray]) -> None:
         L[nodes] = v
 
 
-def grade_for_domain(field, beta: float, domain) -> Graded:
+def grade_for_domain(field, beta: float, domain, input_metric: Optional[MetricFn] = None) -> Metric:
     """``field`` graded with factor ``beta`` over ``domain``'s bounding box, then bounded
     along its long directions near the domain (:func:`bound_turning`): the field
     :func:`anisomesh.generate` meshes for after conformity and clamping (``mesh.metric``), and
-    the one the benchmark hands every mesher."""
-    return bound_turning(graded(field, beta, domain.bbox), domain.regions)
+    the one the benchmark hands every mesher.
+
+    With ``input_metric`` (the user's metric after clamping, which ``field`` refines) the
+    result is also held to it between the grid's nodes, so that no size exceeds
+    :data:`.capped.SLACK` times the input's anywhere: the grid is refined at its nodes where
+    it is coarser at the centres of its cells (:func:`.hold.hold_to_input`), then
+    capped at every point (:class:`.capped.InputCapped`).  A boundary layer caps in its
+    graded form (:meth:`.boundary.BoundaryLayer.graded_form`: growth across at most the
+    gradation's, the tangential size bounded about open ends), which is finer than the layer:
+    capped by the raw layer, refinement stalled where the layer's rows fan about an open end
+    or grow faster than the gradation allows (campaign seeds 105 and 185: ``refinement
+    stagnated``; 393 did not finish).  An input with a layer skips the node check: it would
+    cost a curve projection per checked point (28 s on seed 105's million-node grid)."""
+    grid = graded(field, beta, domain.bbox)
+    if input_metric is None:
+        return bound_turning(grid, domain.regions)
+    if contains_layer(input_metric):
+        return InputCapped(bound_turning(grid, domain.regions), with_graded_layers(input_metric, beta))
+    held = hold_to_input(grid, domain.regions, source=input_metric)
+    return InputCapped(bound_turning(held, domain.regions), input_metric)
