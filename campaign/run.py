@@ -12,13 +12,14 @@ that into an outcome:
 
 - ``meshed``: a valid case gave a mesh that ``verify`` accepts, with at most 2x the expected
   count (3x when the metric's anisotropy exceeds 100:1), in under 30 CPU seconds of
-  ``generate`` and 2 GB;
+  ``generate`` and 2 GB, whose ``mesh.metric`` asks nowhere for a size over 1.15x the
+  input's (:func:`metric_excess`, at the vertices and the triangles' centroids);
 - ``expected_error``: an invalid case raised its expected :mod:`anisomesh.errors` class;
 - a failure kind otherwise (all WRONG): ``crash`` (an exception that is not an anisomesh
   error), ``timeout`` (the CPU limit or the wall guard), ``verify_failed``,
   ``accepted_invalid``, ``wrong_error`` (an anisomesh
   error of another class than expected), ``refused_valid`` (an anisomesh error on a valid
-  input), ``over_count``, ``over_time``, ``over_memory``.
+  input), ``coarse_metric``, ``over_count``, ``over_time``, ``over_memory``.
 """
 from __future__ import annotations
 
@@ -42,9 +43,11 @@ MEMORY_CAP = 6 * 1024 ** 3
 TIME_LIMIT_S = 30.0
 RSS_LIMIT_MB = 2048.0
 COUNT_LIMIT, COUNT_LIMIT_ANISO, ANISO_THRESHOLD = 2.0, 3.0, 100.0
+#: largest factor by which a size of ``mesh.metric`` may exceed the input's, in any direction
+COARSE_LIMIT = 1.15
 
 FAILURES = ("crash", "timeout", "verify_failed", "accepted_invalid", "wrong_error", "refused_valid",
-            "over_count", "over_time", "over_memory")
+            "coarse_metric", "over_count", "over_time", "over_memory")
 
 _ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -87,6 +90,22 @@ def metric_width(mesh, expected: float) -> float:
     return 2.0 * expected * (np.sqrt(3.0) / 4.0) / max(length, 1e-300)
 
 
+def metric_excess(mesh, metric, options: Dict[str, Any]) -> float:
+    """Largest factor by which a size ``mesh.metric`` asks for exceeds the input's in the same
+    direction, at the mesh's vertices and its triangles' centroids: the square root of the
+    largest eigenvalue of ``mesh.metric^-1 input`` (the input clamped by the case's
+    ``h_min``/``h_max`` options, as ``generate`` clamps it).  Above 1 the mesh's metric is
+    coarser than the input somewhere."""
+    from anisomesh.metric.fields import Clamped
+    from anisomesh.metric.tensors import intersect_abc, split
+    P, T = np.asarray(mesh.points, dtype=float), np.asarray(mesh.triangles, dtype=np.int64)
+    X = np.concatenate([P, P[T].mean(axis=1)])
+    if options.get("h_min") is not None or options.get("h_max") is not None:
+        metric = Clamped(metric, options.get("h_min"), options.get("h_max"))
+    gain = intersect_abc(*split(mesh.metric(X)), *split(np.asarray(metric(X), dtype=float)), return_gain=True)[1]
+    return float(np.sqrt(max(float(gain.max()), 0.0)))
+
+
 def execute(seed: int) -> Dict[str, Any]:
     """Build, mesh and verify case ``seed`` in this process; never raises."""
     from . import cases
@@ -110,6 +129,7 @@ def execute(seed: int) -> Dict[str, Any]:
         out["count_ratio"] = out["triangles"] / max(out["expected"], 1e-300)
         out["metric_ratio"] = metric_ratio(metric, mesh.points)
         out["metric_width"] = metric_width(mesh, out["expected"])
+        out["metric_excess"] = metric_excess(mesh, metric, options)
         stage = "verify"
         t2 = time.perf_counter()
         min_angle = float(options.get("min_angle", 20.0))
@@ -192,7 +212,8 @@ def classify(r: Dict[str, Any]) -> str:
         return "verify_failed"
     limit = COUNT_LIMIT_ANISO if max(r.get("metric_ratio", 1.0), r["case"]["ratio"]) > ANISO_THRESHOLD else COUNT_LIMIT
     r["count_limit"] = limit
-    breaches = [kind for kind, over in (("over_count", r["count_ratio"] > limit),
+    breaches = [kind for kind, over in (("coarse_metric", r.get("metric_excess", 1.0) > COARSE_LIMIT),
+                                        ("over_count", r["count_ratio"] > limit),
                                         ("over_time", _mesh_seconds(r) > TIME_LIMIT_S),
                                         ("over_memory", r.get("rss_mb", 0.0) > RSS_LIMIT_MB)) if over]
     r["breaches"] = breaches       # every budget exceeded; the outcome is the first
@@ -256,11 +277,12 @@ def check_determinism(results: List[Dict[str, Any]], n: int = 6) -> Dict[str, An
 
 def table(results: List[Dict[str, Any]], determinism: Optional[Dict[str, Any]] = None) -> str:
     """The Markdown summary: per category, cases, meshed, expected errors, failures by kind,
-    worst count ratio, worst meshing time and worst peak RSS (meshed and failed cases)."""
+    worst count ratio, worst size excess of ``mesh.metric`` over the input
+    (:func:`metric_excess`), worst meshing time and worst peak RSS (meshed and failed cases)."""
     from .cases import CATEGORIES
     rows = ["| category | cases | meshed | expected errors | failures (kind: n, smallest seed) "
-            "| worst count ratio | worst time (CPU s) | worst RSS (MB) |",
-            "|---|---:|---:|---:|---|---:|---:|---:|"]
+            "| worst count ratio | worst size excess | worst time (CPU s) | worst RSS (MB) |",
+            "|---|---:|---:|---:|---|---:|---:|---:|---:|"]
 
     def row(name: str, rs: List[Dict[str, Any]]) -> str:
         fails: Dict[str, List[int]] = {}
@@ -275,13 +297,14 @@ def table(results: List[Dict[str, Any]], determinism: Optional[Dict[str, Any]] =
         if also:
             ftxt += " (of these also " + ", ".join(f"{k}: {n}" for k, n in sorted(also.items())) + ")"
         ratios = [r["count_ratio"] for r in rs if "count_ratio" in r]
+        excess = [r["metric_excess"] for r in rs if "metric_excess" in r]
         times = [_mesh_seconds(r) if "mesh_s" in r else r.get("total_s", 0.0) for r in rs]
         rss = [r["rss_mb"] for r in rs if "rss_mb" in r]
         n_ok = sum(r["outcome"] == "meshed" for r in rs)
         n_err = sum(r["outcome"] == "expected_error" for r in rs)
         fmt = lambda v, f: (f % max(v)) if v else "-"   # noqa: E731
         timeouts = any(r["outcome"] == "timeout" for r in rs)
-        return (f"| {name} | {len(rs)} | {n_ok} | {n_err} | {ftxt} | {fmt(ratios, '%.2f')} | "
+        return (f"| {name} | {len(rs)} | {n_ok} | {n_err} | {ftxt} | {fmt(ratios, '%.2f')} | {fmt(excess, '%.2f')} | "
                 f"{'>60 (timeout)' if timeouts else fmt(times, '%.1f')} | {fmt(rss, '%.0f')} |")
 
     for cat in CATEGORIES:

@@ -122,6 +122,8 @@ def _record(expect=None, **kw):
     (_record(outcome_raw="mesh", verified=True, count_ratio=1.0, mesh_s=31.0, mesh_cpu_s=29.0), "meshed"),
     (_record(outcome_raw="mesh", verified=True, count_ratio=1.0, mesh_s=29.0, mesh_cpu_s=31.0), "over_time"),
     (_record(outcome_raw="mesh", verified=True, count_ratio=1.0, rss_mb=2100.0), "over_memory"),
+    (_record(outcome_raw="mesh", verified=True, count_ratio=1.0, metric_excess=1.3), "coarse_metric"),
+    (_record(outcome_raw="mesh", verified=True, count_ratio=1.0, metric_excess=1.1), "meshed"),
 ])
 def test_classification(record, outcome):
     assert run.classify(record) == outcome
