@@ -18,8 +18,8 @@ near its walls only.
 The cap alone brings back the unresolved feature without the graded halo the refiner needs
 around it (the campaign's fronts made up to 3.4x their count, seed 200): the grid is first
 refined at its nodes by :func:`.hold.hold_to_input`, so that the cap only trims what lies
-between the checked points.  Boundary layers are not capped (see
-:func:`.turning.grade_for_domain`).
+between the checked points.  A boundary layer caps in its graded form, without the node
+check (see :func:`.turning.grade_for_domain`).
 """
 from __future__ import annotations
 

@@ -481,6 +481,17 @@ def regrade_from(field: "Graded", abc, touched: np.ndarray, swept: bool, max_swe
     return tuple(np.ascontiguousarray(v) for v in sweeps.tensors()), swept
 
 
+def update_log(work: Graded, abc, nodes: Optional[np.ndarray]) -> None:
+    """Set ``work``'s log tensors (what it interpolates) to the log of ``abc`` at ``nodes``
+    (flat indices: the nodes whose tensors changed, so that ``work._log`` stays the log of
+    ``abc`` everywhere; None: every node, new arrays)."""
+    if nodes is None:
+        work._log = tuple(np.array(L) for L in spectral_abc(*(v.ravel() for v in abc), np.log))
+        return
+    for L, v in zip(work._log, spectral_abc(*(v.ravel()[nodes] for v in abc), np.log)):
+        L[nodes] = v
+
+
 class Graded(Metric):
     """See :func:`graded`.  Attributes: ``xs``, ``ys`` (the grid lines), ``shape`` (ny, nx)
     of the grid, ``passes`` run, ``converged`` (the last pass changed no node, so the bound

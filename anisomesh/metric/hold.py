@@ -28,14 +28,12 @@ import numpy as np
 
 from .capped import SLACK
 from .fields import MetricFn
-from .gradation import Graded, regrade_from
-from .tensors import intersect_abc, spectral_abc, split
+from .gradation import Graded, regrade_from, update_log
+from .tensors import intersect_abc, split
 
 #: rounds of (check, refine, sweep); from round ``EXACT_FROM`` on, a point's nodes take the
 #: input's tensor itself, not grown
 MAX_ROUNDS, EXACT_FROM = 6, 2
-#: sweep passes after each round (as ``graded``)
-MAX_SWEEPS = 50
 
 
 class InputHeld(Graded):
@@ -119,14 +117,13 @@ def hold_to_input(field: Graded, regions: Optional[Sequence] = None, source: Opt
         touched = _refine_nodes(abc, P, pts[bad], corner[bad], tuple(s[bad] for s in S),
                                 None if round_ >= EXACT_FROM else log_beta)
         held[touched] = True
-        again, swept = regrade_from(field, abc, touched, swept, MAX_SWEEPS)
+        again, swept = regrade_from(field, abc, touched, swept)
         again = tuple(v.ravel() for v in again)
         # the refined nodes and those the sweeps changed after them
         moved = np.union1d(touched, np.flatnonzero((again[0] != abc[0]) | (again[1] != abc[1])
                                                     | (again[2] != abc[2])))
         abc = again
-        for L, v in zip(work._log, spectral_abc(*(v[moved] for v in abc), np.log)):
-            L[moved] = v
+        update_log(work, abc, moved)
     if not held.any():
         return field
     return InputHeld(field, work._log, int(held.sum()), unheld, time.perf_counter() - start, swept)
@@ -141,8 +138,8 @@ def _refine_nodes(abc, P: np.ndarray, x: np.ndarray, corner: np.ndarray, S, log_
     a, b, c = abc
     nodes = corner.ravel()
     src = np.repeat(np.arange(len(x)), corner.shape[1])
-    # the distinct (node, point) pairs (an edge's ends are listed twice)
-    key = np.unique(nodes * len(x) + src)
+    # the (node, point) pairs by node, then point: the order the intersections compose in
+    key = np.sort(nodes * len(x) + src)
     nodes, src = key // len(x), key % len(x)
     changed = []
     while len(nodes):

@@ -34,10 +34,10 @@ from ..geometry.arrangement import contains_points
 from .boundary import contains_layer, with_graded_layers
 from .capped import InputCapped
 from .fields import Metric, MetricFn
-from .gradation import Graded, graded, regrade_from
+from .gradation import Graded, graded, regrade_from, update_log
 from .hold import hold_to_input
 from .pencil import pencil
-from .tensors import eig_abc, intersect_abc, spectral_abc, split
+from .tensors import eig_abc, intersect_abc, split
 from .turning_compiled import compiled_screen
 
 #: distances, in units of the node's size along its long direction, at which the bound is set
@@ -192,7 +192,7 @@ def bound_turning(field: Graded, regions: Optional[Sequence] = None) -> Graded:
             changed_round.append(nodes)
             # the first update is of every node: work starts with the source's logs, of which
             # abc is the exp (their log differs from them by rounding)
-            _update_log(work, abc, nodes if logged else None)
+            update_log(work, abc, nodes if logged else None)
             logged = True
         if not changed_round or not len(np.concatenate(changed_round)):
             break
@@ -202,24 +202,13 @@ def bound_turning(field: Graded, regions: Optional[Sequence] = None) -> Graded:
         moved = np.flatnonzero((graded_again[0] != abc[0]) | (graded_again[1] != abc[1])
                                | (graded_again[2] != abc[2]))
         abc = graded_again
-        _update_log(work, abc, moved)
+        update_log(work, abc, moved)
         # the changed nodes again: their sizes shrank, so nearer points may bind now
         nodes = _candidates(*(v.ravel()[touched] for v in abc))
         nodes = touched[nodes]
     if not turned.any():
         return field
     return TurningBounded(field, work._log, int(turned.sum()), time.perf_counter() - start, swept)
-
-
-def _update_log(work: Graded, abc, nodes: Optional[np.ndarray]) -> None:
-    """Set ``work``'s log tensors (what it interpolates) to the log of ``abc`` at ``nodes``
-    (flat indices: the nodes whose tensors changed, so that ``work._log`` stays the log of
-    ``abc`` everywhere; None: every node, new arrays)."""
-    if nodes is None:
-        work._log = tuple(np.array(L) for L in spectral_abc(*(v.ravel() for v in abc), np.log))
-        return
-    for L, v in zip(work._log, spectral_abc(*(v.ravel()[nodes] for v in abc), np.log)):
-        L[nodes] = v
 
 
 def grade_for_domain(field, beta: float, domain, input_metric: Optional[MetricFn] = None) -> Metric:
