@@ -20,10 +20,20 @@ from .optimise import FIXED, FRAME, SEED, SeedOptimiser, Sites
 from .seeding import region_of
 from .triangulation import DualTriangulation, canonical_rows, orient_rows
 
+#: relative accuracy of the metric length of each curve piece that places the curve sites.
+#: The sites need parts of about ``curve_length`` metric units, not their exact equality: at
+#: ``split_pieces_by_metric_length``'s default of 1e-9 its adaptive panels halved some 20
+#: times about every kink of a graded field (log-linear between grid nodes), 99k of the 132k
+#: metric evaluations of the boundary_layer_hole bench case and a third of its run; at 1e-4,
+#: 7k, with the same triangle counts on the 11 reference cases but shock_fine (59,426 ->
+#: 59,428)
+CURVE_SITE_RTOL = 1e-4
+
 
 def curve_sites(domain, metric, curve_length: float) -> Tuple[np.ndarray, List[int], List[float], List[CurveEdge]]:
     """The PRCG vertices, then the sites splitting each piece into parts of ``curve_length``
-    metric units (``ops.split_pieces_by_metric_length``, exact parameters).
+    metric units (``ops.split_pieces_by_metric_length`` to :data:`CURVE_SITE_RTOL`, exact
+    parameters on the curves).
 
     Returns the positions, each site's curve and parameter (the Domain's ``vertex_curve`` and
     ``vertex_param`` for the vertices), and the curve edges between consecutive sites of
@@ -37,7 +47,7 @@ def curve_sites(domain, metric, curve_length: float) -> Tuple[np.ndarray, List[i
     edges = []
     split = ops.split_pieces_by_metric_length(
         [(d.curves[int(c)], float(t[0]), float(t[1])) for c, t in zip(d.piece_curve, d.piece_t)], metric,
-        curve_length)
+        curve_length, rtol=CURVE_SITE_RTOL)
     for k in range(len(d.piece_curve)):
         c = int(d.piece_curve[k])
         ta, tb = (float(x) for x in d.piece_t[k])
