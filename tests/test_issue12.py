@@ -8,6 +8,7 @@ import os
 import sys
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
@@ -99,6 +100,55 @@ def test_projector_coarse_to_fine_finds_the_exact_foot_near_and_far():
     inside = (ang % (2 * np.pi) >= 0.5) & (ang % (2 * np.pi) <= 2.5)
     brute = np.where(inside, 2.0, np.hypot(*(q[:, None] - ends[None]).transpose(2, 0, 1)).min(axis=1))
     assert np.allclose(d, brute, rtol=1e-10)
+
+
+def _brute_distance(curves, pts, n=20_001):
+    """Distance from ``pts`` to the curves by dense sampling and a local parabola: a reference
+    independent of the projector's samples, Newton steps and closed forms."""
+    best = np.full(len(pts), np.inf)
+    for c in curves:
+        t = np.linspace(c.t0, c.t1, n)
+        tree = cKDTree(np.asarray(c.point(t)))
+        i = tree.query(pts)[1]
+        lo, hi = t[np.maximum(i - 1, 0)], t[np.minimum(i + 1, n - 1)]
+        for _ in range(50):   # golden-section search on the bracket of the nearest sample
+            a, b = lo + 0.382 * (hi - lo), lo + 0.618 * (hi - lo)
+            da = np.hypot(*(np.asarray(c.point(a)) - pts).T)
+            db = np.hypot(*(np.asarray(c.point(b)) - pts).T)
+            hi, lo = np.where(da < db, b, hi), np.where(da < db, lo, a)
+        best = np.minimum(best, np.hypot(*(np.asarray(c.point(0.5 * (lo + hi))) - pts).T))
+    return best
+
+
+def test_closed_form_feet_are_the_nearest_points_of_segments_and_arcs():
+    """Segments and circular arcs give their nearest points in closed form, past their ends
+    too; a projector onto a few of them projects onto each (no samples), onto more of them
+    it takes the sampled guess's curve and its closed form, with a Bezier's Newton steps
+    beside them: the distances agree with dense sampling either way."""
+    from anisomesh.geometry.curves import Bezier
+    from anisomesh.metric.nearest import CLOSED_FORM_CURVES, CurveProjector
+    rng = np.random.default_rng(7)
+    pts = rng.uniform(-2.0, 3.0, (3000, 2))
+    pts[:200] = [1.0, 0.0] + 1e-9 * rng.normal(size=(200, 2))       # at an arc's centre
+    arc = CircularArc((1.0, 0.0), 0.7, 2.0, 0.5)                    # across the angle 0 seam
+    seg = Segment((-1.0, -1.0), (2.0, 0.3))
+    few = [arc, seg]
+    proj = CurveProjector(few, spacing=1e-2)
+    assert proj._direct
+    d, foot, tan, cid, t = proj.locate(pts)
+    assert np.allclose(d, _brute_distance(few, pts), rtol=1e-9, atol=1e-12)
+    for k, c in enumerate(few):
+        sel = cid == k
+        assert np.allclose(np.asarray(c.point(t[sel])), foot[sel], atol=1e-15)
+        assert ((t[sel] >= c.t0) & (t[sel] <= c.t1)).all()
+    assert np.array_equal(proj.distance_floor(pts), d)
+    many = [Segment((0.3 * k, 0.0), (0.3 * k + 0.25, 0.1 * k)) for k in range(CLOSED_FORM_CURVES)]
+    many += [arc, Bezier([(0.0, 1.0), (1.0, 2.5), (2.0, 1.0)])]
+    proj = CurveProjector(many, spacing=1e-2)
+    assert not proj._direct
+    d = proj.project(pts)[0]
+    assert np.allclose(d, _brute_distance(many, pts), rtol=1e-9, atol=1e-12)
+    assert (proj.distance_floor(pts) <= d).all()
 
 
 def test_a_layer_far_over_the_budget_is_refused_before_grading():

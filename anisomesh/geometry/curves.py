@@ -120,6 +120,13 @@ class Segment(_Curve2):
     def _second_derivative(self, t: np.ndarray) -> np.ndarray:
         return np.zeros((len(t), 2))
 
+    def nearest_params(self, points: np.ndarray) -> np.ndarray:
+        """Parameters of the segment's points nearest to ``points`` (N, 2), in closed form:
+        the orthogonal projection onto the line, clamped to [0, 1]."""
+        q = np.asarray(points, dtype=float).reshape(-1, 2) - self.p0
+        d = self._d
+        return np.clip((q[:, 0] * d[0] + q[:, 1] * d[1]) / (d[0] * d[0] + d[1] * d[1]), 0.0, 1.0)
+
     def describe(self) -> str:
         return f"segment {_fmt(self.p0)} -> {_fmt(self.p1)}"
 
@@ -177,6 +184,16 @@ class CircularArc(EllipticalArc):
                                 f"radius must be > 0, got {r:g}")
         super().__init__(center, r, r, 0.0, start, end)
         self.radius = r
+
+    def nearest_params(self, points: np.ndarray) -> np.ndarray:
+        """Parameters of the arc's points nearest to ``points`` (N, 2), in closed form: the
+        polar angle about the centre, taken into ``[t0, t0 + 2 pi)``; past the end, the nearer
+        end along the circle (the distance to a point of the circle grows with the angle
+        between them), which is the nearer end.  The centre itself takes angle 0's place."""
+        q = np.asarray(points, dtype=float).reshape(-1, 2) - self.center
+        t = self.t0 + np.mod(np.arctan2(q[:, 1], q[:, 0]) - self.t0, TWO_PI)
+        past = t > self.t1
+        return np.where(past, np.where(t - self.t1 <= self.t0 + TWO_PI - t, self.t1, self.t0), t)
 
     def describe(self) -> str:
         full = " (full circle)" if self.t1 - self.t0 >= TWO_PI * (1 - 1e-12) else ""
