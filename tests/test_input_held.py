@@ -9,7 +9,7 @@ import anisomesh
 from anisomesh import metric as am
 from anisomesh.geometry import CircularArc, Segment
 from anisomesh.metric.capped import SLACK, InputCapped
-from anisomesh.metric.hold import _check_points, hold_to_input
+from anisomesh.metric.hold import _check_points, _coarser_at_centres, hold_to_input
 from anisomesh.metric.tensors import intersect_abc, split
 from anisomesh.metric.turning import grade_for_domain
 
@@ -61,6 +61,26 @@ def test_the_cap_is_the_graded_field_bit_for_bit_where_it_does_not_bind():
     binding = excess(field.graded, raw, pts) > SLACK
     assert binding.any() and not binding.all()
     assert np.array_equal(field(pts[~binding]), field.graded(pts[~binding]))
+
+
+def test_the_hold_screen_finds_the_same_coarse_centres_as_the_exact_test():
+    """The first check screens the cell centres by their corners' mean log and the pencil,
+    then tests exactly: the same centres as the exact test of every one, on a front whose
+    shortfall spans from far below to far above 1 (some centres within rounding of it)."""
+    raw, dom = ring_front(fine=0.001, slope=1.0), unit_square()
+    grid = am.graded(raw, 1.3, dom.bbox)
+    pts, corner = _check_points(grid, dom.regions)
+    S = tuple(v / SLACK ** 2 for v in split(raw(pts)))
+    exact = np.flatnonzero(intersect_abc(*grid.eval_abc(pts), *S, return_gain=True)[1] > 1.0)
+    assert 0 < len(exact) < len(pts) // 2
+    assert np.array_equal(_coarser_at_centres(grid, pts, corner, S), exact)
+    # just above the threshold: S scaled so that one centre's gain is 1 + 1e-9
+    gain = intersect_abc(*grid.eval_abc(pts), *S, return_gain=True)[1]
+    k = int(np.argmin(np.abs(gain - 1.0) + (gain < 0.5)))
+    S1 = tuple(v * (1.0 + 1e-9) / gain[k] for v in S)
+    exact = np.flatnonzero(intersect_abc(*grid.eval_abc(pts), *S1, return_gain=True)[1] > 1.0)
+    assert k in exact
+    assert np.array_equal(_coarser_at_centres(grid, pts, corner, S1), exact)
 
 
 def test_hold_only_refines_the_nodes_and_brings_its_check_points_toward_the_input():

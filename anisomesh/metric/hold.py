@@ -29,7 +29,8 @@ import numpy as np
 from .capped import SLACK
 from .fields import MetricFn
 from .gradation import Graded, regrade_from, update_log
-from .tensors import intersect_abc, split
+from .pencil import SCREEN_MARGIN, pencil
+from .tensors import intersect_abc, spectral_abc, split
 
 #: rounds of (check, refine, sweep); from round ``EXACT_FROM`` on, a point's nodes take the
 #: input's tensor itself, not grown
@@ -63,8 +64,24 @@ def _check_points(field: Graded, regions: Optional[Sequence]):
     if regions is not None:
         from .turning import nodes_near
         near = nodes_near(field, regions, pts)
-        pts, nodes = pts[near], nodes[near]
+        if not near.all():
+            pts, nodes = pts[near], nodes[near]
     return pts, nodes
+
+
+def _coarser_at_centres(field: Graded, pts: np.ndarray, corner: np.ndarray, S) -> np.ndarray:
+    """Which of the cell centres ``pts`` (corners ``corner``) the graded field is coarser at
+    than the tensors ``S``: where ``intersect_abc``'s gain of ``S`` over ``field.eval_abc``
+    exceeds 1.  A screen first takes the field at each centre from its cell's corner logs
+    (the bilinear weights there are 1/4: no cell search) and the gain from the pencil (no
+    intersection), and keeps what comes within :data:`SCREEN_MARGIN` of 1 (both differ from
+    the exact values in the last bits only); the exact test runs on those.  On shock_fine's
+    million cells the test took 0.49 s of the hold's 0.87 s, all of them held already."""
+    logs = field._log
+    mean = [0.25 * (L[corner[:, 0]] + L[corner[:, 1]] + L[corner[:, 2]] + L[corner[:, 3]]) for L in logs]
+    near = np.flatnonzero(pencil(*spectral_abc(*mean, np.exp), *S)[0] > 1.0 - SCREEN_MARGIN)
+    gain = intersect_abc(*field.eval_abc(pts[near]), *(v[near] for v in S), return_gain=True)[1]
+    return near[gain > 1.0]
 
 
 def _grown_to(S, x: np.ndarray, at: np.ndarray, log_beta: float):
@@ -93,7 +110,7 @@ def hold_to_input(field: Graded, regions: Optional[Sequence] = None, source: Opt
     source = field.raw if source is None else source
     S = tuple(v * weight for v in split(np.asarray(source(pts), dtype=float)))
     # refining nodes only makes the field finer: the points it holds now stay held
-    bad = np.flatnonzero(intersect_abc(*field.eval_abc(pts), *S, return_gain=True)[1] > 1.0)
+    bad = _coarser_at_centres(field, pts, corner, S)
     if not len(bad):
         return field
     pts, corner, S = pts[bad], corner[bad], tuple(v[bad] for v in S)

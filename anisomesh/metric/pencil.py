@@ -39,6 +39,12 @@ def diagonal_divisor(s_across, s_b, s_other, length, along_sq, along_2):
     return d * d
 
 
+#: relative margin by which a screen through :func:`pencil` keeps what comes below its
+#: threshold, before an exact test (``turning._bound_pass``, ``hold._coarser_at_centres``):
+#: far above the rounding by which two ways of computing a gain differ
+SCREEN_MARGIN = 1e-6
+
+
 def pencil(a1, b1, c1, a2, b2, c2):
     """The larger generalised eigenvalue ``mu+`` of ``G = (a2, b2, c2)`` against ``T = (a1,
     b1, c1)`` (the largest factor by which ``G`` exceeds ``T`` in squared length), with

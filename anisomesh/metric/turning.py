@@ -36,7 +36,7 @@ from .capped import InputCapped
 from .fields import Metric, MetricFn
 from .gradation import Graded, graded, regrade_from, update_log
 from .hold import hold_to_input
-from .pencil import pencil
+from .pencil import SCREEN_MARGIN, pencil
 from .tensors import eig_abc, intersect_abc, split
 from .turning_compiled import compiled_screen
 
@@ -87,10 +87,16 @@ def nodes_near(field: Graded, regions: Sequence, points: np.ndarray) -> np.ndarr
     (shapely polygons, a Domain's ``.regions``): the nodes of every cell the domain meets,
     whose tensors the mesh's metric interpolates.  The bound is needed there only: a thin
     curved domain (campaign seed 357, an annular sector 0.003 thick) covers a thousandth of
-    its bounding box's grid, whose 840k oblique nodes took 23 s CPU of bounding."""
+    its bounding box's grid, whose 840k oblique nodes took 23 s CPU of bounding.  When the
+    grid's box lies inside that neighbourhood (a domain that fills its box: the bench's shock
+    cases), all are near, without the point test (0.13 s for a million)."""
+    from shapely.geometry import box
     from shapely.ops import unary_union
     margin = 2.0 * float(np.hypot(np.diff(field.xs).max(initial=0.0), np.diff(field.ys).max(initial=0.0)))
     near = unary_union(list(regions)).buffer(margin, resolution=2)
+    hull = box(field.xs[0], field.ys[0], field.xs[-1], field.ys[-1])
+    if hull.within(near) and not hull.boundary.intersects(near.boundary):
+        return np.ones(len(points), dtype=bool)
     return contains_points(near, points)
 
 
@@ -108,10 +114,6 @@ def _bounds(field: Graded, x: np.ndarray, lam_min: np.ndarray, theta: np.ndarray
             w = (1.0 + log_beta * d) ** -2 / SLACK
             yield ga * w, gb * w, gc * w
 
-
-#: relative margin of the screen of :func:`_bound_pass` below the threshold ``1 + TOL``, far
-#: above the rounding of the two ways of computing a gain
-SCREEN_MARGIN = 1e-6
 
 
 def _screen(field: Graded, x: np.ndarray, ta, tb, tc, lam_min, theta, log_beta: float,
@@ -182,7 +184,8 @@ def bound_turning(field: Graded, regions: Optional[Sequence] = None) -> Graded:
     swept, logged = True, False
     nodes = _candidates(*(v.ravel() for v in abc))
     if len(nodes) and regions is not None:
-        nodes = nodes[nodes_near(field, regions, P[nodes])]
+        near = nodes_near(field, regions, P[nodes])
+        nodes = nodes if near.all() else nodes[near]
     for _ in range(MAX_ROUNDS):
         changed_round = []
         for _ in range(MAX_PASSES):

@@ -15,7 +15,7 @@ intersected by numpy either way, so the bound's tensors are the same bit for bit
 two screens keep the same nodes.  They do: the two may differ in the last bits (``exp`` from
 the C library against numpy's SIMD loops, ``sqrt(h^2 + b^2)`` for ``hypot``, the gradation
 divisor's order; a relative 1e-12 at most, ``tests/test_turning.py``), the screen keeps every
-node within ``turning.SCREEN_MARGIN`` = 1e-6 below the threshold, and a node the bound changes
+node within ``pencil.SCREEN_MARGIN`` = 1e-6 below the threshold, and a node the bound changes
 has a screen gain of at least ``1 + TOL`` (its gain against its own tensor bounds the gain of
 the sequential intersections).  Measured (CPU, bound_turning): ``shock_fine`` 1.32 -> 0.83 s
 (the screen 0.9 -> 0.40 s, about 80 ns per evaluation), ``scale_10k`` 0.32 -> 0.28 s.
