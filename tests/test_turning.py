@@ -162,3 +162,23 @@ def test_a_numba_that_cannot_compile_the_screen_leaves_numpy(monkeypatch):
         got = turning.bound_turning(g).grid_tensors()
     np.testing.assert_array_equal(got, want)
     assert TC.compiled_screen() is None   # once failed, not tried again
+
+
+def test_nodes_near_takes_all_points_only_where_the_point_test_would():
+    """A domain that fills its grid's box takes every point without the point test; the
+    result is the point test's, there and on a domain with a hole (where it is not all)."""
+    from shapely.ops import unary_union
+
+    from anisomesh.geometry import CircularArc, Domain, Segment
+    from anisomesh.geometry.arrangement import contains_points
+    square = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
+    walls = [Segment(square[i], square[(i + 1) % 4]) for i in range(4)]
+    holed = Domain(walls + [CircularArc((0.5, 0.5), 0.3, 0.0, 2 * np.pi)])
+    for domain in (Domain(walls), holed):
+        field = am.graded(am.constant(0.02, 0.02), 1.3, domain.bbox)
+        X, Y = np.meshgrid(field.xs, field.ys)
+        P = np.column_stack([X.ravel(), Y.ravel()])
+        margin = 2.0 * float(np.hypot(np.diff(field.xs).max(), np.diff(field.ys).max()))
+        near = unary_union(list(domain.regions)).buffer(margin, resolution=2)
+        assert np.array_equal(turning.nodes_near(field, domain.regions, P), contains_points(near, P))
+    assert not turning.nodes_near(field, holed.regions, P).all()

@@ -14,8 +14,10 @@ the formulas OpenCASCADE's ``ElCLib`` evaluates, checked against Part's ``value`
 parameter in a Python loop, and the metric's distance-to-curve Newton steps on a gradation
 grid ask for about a million of them on a sketch with a mesh region: the closed form made a
 plate-with-hole mesh 2-3 times faster.  Other types (and a frame that fails the check) go to
-the OpenCASCADE curve (``value``, ``getD1``, ``getD2``); projection always does
-(``parameter``).
+the OpenCASCADE curve (``value``, ``getD1``, ``getD2``); :meth:`PartCurve.project` always does
+(``parameter``).  Lines and circular arcs with a closed form also have the closed form of
+their nearest point, ``nearest_params`` (what the metric's curve projections use in place
+of their Newton steps: ``metric.nearest``).
 """
 from __future__ import annotations
 
@@ -25,6 +27,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 import FreeCAD
+
+from ..geometry.curves import nearest_arc_parameter
 
 #: Part geometry type names a sketch may hold that are meshed as curves.
 CURVE_TYPES = ("LineSegment", "ArcOfCircle", "Circle", "Ellipse", "ArcOfEllipse",
@@ -68,6 +72,36 @@ def _conic_form(g, rx: float, ry: float) -> ClosedForm:
     return form
 
 
+#: a closed-form nearest point: points (N, 2) -> the curve parameters of their nearest points
+NearestForm = Callable[[np.ndarray], np.ndarray]
+
+
+def _nearest_form(g, t0: float, t1: float) -> Optional[NearestForm]:
+    """The closed form of the nearest point of a Part line (the projection onto it, clamped
+    to ``[t0, t1]``) or circular arc (the angle in the circle's frame, taken into ``[t0, t0 +
+    2 pi)``, the nearer end past the arc's end: ``geometry.curves.nearest_arc_parameter``), None for
+    other types.  Only called for curves whose closed-form evaluation passed its check, so
+    the frame (``StartPoint`` and direction; ``Center``, ``XAxis``, ``YAxis``) is Part's."""
+    name = type(g).__name__
+    if name == "LineSegment":
+        a, b = _xy_of(g.StartPoint), _xy_of(g.EndPoint)
+        e = (b - a) / float(np.hypot(*(b - a)))
+
+        def line(points: np.ndarray) -> np.ndarray:
+            q = np.asarray(points, dtype=float).reshape(-1, 2) - a
+            return np.clip(t0 + q[:, 0] * e[0] + q[:, 1] * e[1], t0, t1)
+        return line
+    if name not in ("Circle", "ArcOfCircle"):
+        return None
+    c, x, y = _xy_of(g.Center), _xy_of(g.XAxis), _xy_of(g.YAxis)
+
+    def arc(points: np.ndarray) -> np.ndarray:
+        q = np.asarray(points, dtype=float).reshape(-1, 2) - c
+        angle = np.arctan2(q[:, 0] * y[0] + q[:, 1] * y[1], q[:, 0] * x[0] + q[:, 1] * x[1])
+        return nearest_arc_parameter(angle, t0, t1)
+    return arc
+
+
 def _closed_form(g) -> Optional[ClosedForm]:
     """The closed-form evaluator of a Part line, circle, ellipse or arc of one, or None for
     other types or when it disagrees with Part's ``value``/``getD1``/``getD2`` at a few
@@ -109,6 +143,11 @@ class PartCurve:
         self.t0 = float(geometry.FirstParameter)
         self.t1 = float(geometry.LastParameter)
         self._form = _closed_form(geometry)
+        nearest = _nearest_form(geometry, self.t0, self.t1) if self._form is not None else None
+        if nearest is not None:
+            #: parameters of the curve points nearest to points (N, 2), in closed form (lines
+            #: and circular arcs only: the attribute is absent otherwise, see metric.nearest)
+            self.nearest_params = nearest
 
     def breaks(self) -> np.ndarray:
         """Interior knots of a B-spline, where it is less smooth (quadrature panels end there:

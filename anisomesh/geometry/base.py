@@ -10,6 +10,11 @@ Optional: ``breaks()`` returns the parameters strictly inside ``(t0, t1)`` where
 less smooth than elsewhere (a B-spline's distinct interior knots).  Quadrature in
 :mod:`anisomesh.geometry.ops` puts panel ends there, so that no Gauss rule spans a jump of a
 derivative; a curve without it is taken as smooth on its whole range.
+
+Optional: ``nearest_params(points)`` returns, for ``(N, 2)`` points, the parameters in
+``[t0, t1]`` of the curve's nearest points in closed form (segments and circular arcs, numpy
+or FreeCAD's); the metric's curve projections (:mod:`anisomesh.metric.nearest`) then skip
+their Newton steps.  A curve without it is projected by samples and Newton.
 """
 from __future__ import annotations
 

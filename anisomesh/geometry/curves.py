@@ -186,14 +186,10 @@ class CircularArc(EllipticalArc):
         self.radius = r
 
     def nearest_params(self, points: np.ndarray) -> np.ndarray:
-        """Parameters of the arc's points nearest to ``points`` (N, 2), in closed form: the
-        polar angle about the centre, taken into ``[t0, t0 + 2 pi)``; past the end, the nearer
-        end along the circle (the distance to a point of the circle grows with the angle
-        between them), which is the nearer end.  The centre itself takes angle 0's place."""
+        """Parameters of the arc's points nearest to ``points`` (N, 2), in closed form
+        (:func:`nearest_arc_parameter` of their polar angles about the centre)."""
         q = np.asarray(points, dtype=float).reshape(-1, 2) - self.center
-        t = self.t0 + np.mod(np.arctan2(q[:, 1], q[:, 0]) - self.t0, TWO_PI)
-        past = t > self.t1
-        return np.where(past, np.where(t - self.t1 <= self.t0 + TWO_PI - t, self.t1, self.t0), t)
+        return nearest_arc_parameter(np.arctan2(q[:, 1], q[:, 0]), self.t0, self.t1)
 
     def describe(self) -> str:
         full = " (full circle)" if self.t1 - self.t0 >= TWO_PI * (1 - 1e-12) else ""
@@ -201,6 +197,16 @@ class CircularArc(EllipticalArc):
                 f"t in [{self.t0:.6g}, {self.t1:.6g}]{full}")
 
     __repr__ = describe
+
+
+def nearest_arc_parameter(angle: np.ndarray, t0: float, t1: float) -> np.ndarray:
+    """The parameter in ``[t0, t1]`` (an angle range of at most 2 pi) of the point of a
+    circular arc nearest to the points at the polar ``angle`` about its centre: the angle
+    taken into ``[t0, t0 + 2 pi)``, or past the end the nearer end along the circle (the
+    distance to a point of the circle grows with the angle between them).  The centre itself
+    takes the angle its ``arctan2`` gives."""
+    t = t0 + np.mod(angle - t0, TWO_PI)
+    return np.where(t > t1, np.where(t - t1 <= t0 + TWO_PI - t, t1, t0), t)
 
 
 def _de_casteljau(ctrl: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -145,6 +145,33 @@ def test_part_bspline_area_is_exact_across_its_knots():
     assert abs(anisomesh.Domain([curve]).area - math.pi * 25.0) < 1e-11 * math.pi * 25.0
 
 
+def test_part_lines_and_circular_arcs_give_their_nearest_points_in_closed_form():
+    """A Part line, circle and arcs (one on a reversed axis, one across the angle-0 seam) give
+    the parameters of their nearest points in closed form, as dense sampling finds them,
+    past their ends too; an ellipse and a B-spline have none (the projector's Newton)."""
+    import Part
+    from anisomesh.freecad.curves import PartCurve
+
+    V = FreeCAD.Vector
+    circle = Part.Circle(V(2, 1, 0), V(0, 0, 1), 3)
+    geometries = [Part.LineSegment(V(1, 2, 0), V(4, -1, 0)), circle, Part.ArcOfCircle(circle, 0.3, 2.0),
+                  Part.ArcOfCircle(Part.Circle(V(2, 1, 0), V(0, 0, -1), 3), 0.3, 2.0),
+                  Part.ArcOfCircle(circle, 5.0, 7.5)]
+    pts = np.random.default_rng(2).uniform(-4.0, 8.0, (400, 2))
+    for g in geometries:
+        curve = PartCurve(g, 0)
+        t = curve.nearest_params(pts)
+        assert ((t >= curve.t0) & (t <= curve.t1)).all(), curve
+        dense = curve.point(np.linspace(curve.t0, curve.t1, 200_001))
+        brute = np.sqrt(((pts[:, None, :] - dense[None, ::50, :]) ** 2).sum(-1)).min(axis=1)
+        d = np.hypot(*(curve.point(t) - pts).T)
+        assert (d <= brute + 1e-12).all() and (d >= brute - 2e-3).all(), curve
+        fine = np.array([np.hypot(*(dense - p).T).min() for p in pts[:40]])
+        assert np.allclose(d[:40], fine, atol=1e-6), curve
+    for g in (Part.Ellipse(V(0, 0, 0), 5, 2), Part.BSplineCurve([V(0, 0, 0), V(1, 2, 0), V(3, 1, 0)])):
+        assert not hasattr(PartCurve(g, 0), "nearest_params")
+
+
 def test_part_conics_and_lines_evaluate_in_closed_form_as_part_does():
     """Lines, circles, ellipses and their arcs (one arc on a reversed axis) take the numpy
     closed form, and it agrees with Part's value/getD1/getD2 to round-off off the check
