@@ -115,7 +115,6 @@ def _bounds(field: Graded, x: np.ndarray, lam_min: np.ndarray, theta: np.ndarray
             yield ga * w, gb * w, gc * w
 
 
-
 def _screen(field: Graded, x: np.ndarray, ta, tb, tc, lam_min, theta, log_beta: float,
             nodes: np.ndarray) -> np.ndarray:
     """The largest gain of the bounds at ``x`` (:func:`_bounds`) against the tensors ``(ta, tb,
