@@ -8,6 +8,7 @@ from scipy.interpolate import BSpline as ScipyBSpline
 from scipy.special import binom, ellipe
 
 from anisomesh.errors import GeometryError
+from anisomesh.geometry.base import Joined
 from anisomesh.geometry import (BSpline, Bezier, CircularArc, Curve, CurveProtocol, EllipticalArc,
                                 Segment, ops)
 
@@ -49,6 +50,30 @@ def test_protocol_and_shapes():
         assert c.derivative(np.array([c.t0, c.t1])).shape == (2, 2)
         assert c.second_derivative(np.linspace(c.t0, c.t1, 5)).shape == (5, 2)
         assert isinstance(c.describe(), str) and c.describe()
+
+
+def test_jet_is_point_and_derivatives():
+    """``jet`` gives what ``point``, ``derivative`` and ``second_derivative`` give: bit for bit
+    where it shares their arithmetic (B-splines, ellipses, a joined view of a B-spline), and
+    to rounding for a Bezier curve, whose derivatives come from its de Casteljau triangle."""
+    spline = BSpline([(0, 0), (1, 2), (2, -1), (3, 1), (4, 0)], [0, 0, 0, 0, 0.4, 1, 1, 1, 1], 3,
+                     [1, 2, 0.5, 1, 1])
+    exact = [spline, circle_nurbs(), EllipticalArc((0, 0), 2, 1, 0.3, 0, 2), Segment((0, 0), (1, 2)),
+             Joined(spline, (0.0, 1e-7), (4.0, -1e-7))]
+    close = [Bezier([(0, 0), (1, 1)]), Bezier([(0, 0), (1, 1), (2, 0)]), Bezier([(0, 0), (1, 3), (2, -2), (3, 0)]),
+             Bezier([(0, 0), (1, 2), (2, -1), (3, 3), (4, 0), (5, 1)])]
+    for c in exact + close:
+        t = np.linspace(c.t0, c.t1, 17)
+        p, d1, d2 = c.jet(t)
+        want = (c.point(t), c.derivative(t), c.second_derivative(t))
+        if c in exact:
+            for got, ref in zip((p, d1, d2), want):
+                assert np.array_equal(got, ref), c
+        else:
+            assert np.array_equal(p, want[0]), c
+            for got, ref in zip((d1, d2), want[1:]):
+                np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * max(1.0, np.abs(ref).max()))
+        assert c.jet(c.t0)[0].shape == (1, 2)
 
 
 # -- segment ------------------------------------------------------------------------------------

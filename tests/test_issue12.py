@@ -15,7 +15,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from issue12_cases import wall_layer  # noqa: E402
 
 from anisomesh import metric as am  # noqa: E402
-from anisomesh.geometry import CircularArc, Domain, Segment  # noqa: E402
+from anisomesh.geometry import CircularArc, Domain, EllipticalArc, Segment  # noqa: E402
 from anisomesh.voronoi import seeding  # noqa: E402
 from anisomesh.voronoi.triangulation import DualTriangulation, orient_rows  # noqa: E402
 
@@ -81,19 +81,21 @@ def test_add_vertex_splits_a_triangle_or_the_edge_it_lies_on():
 def test_projector_coarse_to_fine_finds_the_exact_foot_near_and_far():
     """The projector's coarse levels take far queries (a k-d tree of 20,001 samples took 54 us
     per far query, 45 s for a boundary layer's gradation grid): distances stay exact, on a
-    closed circle across its seam (angle 0) and on an open arc past its ends."""
+    closed circle across its seam (angle 0) and on an open arc past its ends.  The circles are
+    elliptical arcs of equal semi-axes, which have no closed-form nearest point: the samples
+    and Newton's steps find their feet."""
     from anisomesh.metric.nearest import CurveProjector
     rng = np.random.default_rng(3)
     ang = np.concatenate([rng.uniform(-0.3, 0.3, 300), rng.uniform(0, 2 * np.pi, 300)])
     dist = 10.0 ** rng.uniform(-8, 0.5, 600)
     pts = 1.0 + (0.5 + dist)[:, None] * np.column_stack([np.cos(ang), np.sin(ang)])
-    proj = CurveProjector([CircularArc((1.0, 1.0), 0.5, 0.0, 2 * np.pi)], spacing=1e-5)
-    assert len(proj._levels) > 2
+    proj = CurveProjector([EllipticalArc((1.0, 1.0), 0.5, 0.5, 0.0, 0.0, 2 * np.pi)], spacing=1e-5)
+    assert len(proj._levels) > 2 and not proj._direct
     d, foot, _, _, _ = proj.locate(pts)
     assert np.allclose(d, dist, rtol=1e-10, atol=1e-15)
     assert np.abs(foot - (1.0 + 0.5 * np.column_stack([np.cos(ang), np.sin(ang)]))).max() < 1e-7   # as the single tree
     # an open arc (angles 0.5..2.5): beyond its ends, the foot is the nearer end
-    arc = CircularArc((0.0, 0.0), 1.0, 0.5, 2.5)
+    arc = EllipticalArc((0.0, 0.0), 1.0, 1.0, 0.0, 0.5, 2.5)
     q = 3.0 * np.column_stack([np.cos(ang), np.sin(ang)])
     d = CurveProjector([arc], spacing=1e-5).project(q)[0]
     ends = arc.point(np.array([0.5, 2.5]))

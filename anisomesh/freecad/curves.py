@@ -196,6 +196,17 @@ class PartCurve:
         used by projections onto the curve (e.g. the boundary-layer metric) when present."""
         return self._eval(t, 2, lambda us: [d[2] for d in map(self.geometry.getD2, us)])
 
+    def jet(self, t: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Point, first and second derivative at the parameters ``t`` (flattened), each
+        ``(n, 2)``: the closed form when the curve has one, else one Part ``getD2`` per
+        parameter (instead of ``value``, ``getD1`` and ``getD2``: the Newton steps of the
+        curve projections, :mod:`anisomesh.metric.nearest`)."""
+        us = np.atleast_1d(np.asarray(t, dtype=float)).ravel()
+        if self._form is not None:
+            return self._form(us, 0), self._form(us, 1), self._form(us, 2)
+        jets = list(map(self.geometry.getD2, us.tolist()))
+        return tuple(np.array([[v[k].x, v[k].y] for v in jets], dtype=float).reshape(-1, 2) for k in range(3))
+
     def project(self, xy: ArrayLike) -> np.ndarray:
         """Parameter(s) of the curve point(s) closest to ``xy`` (Part ``parameter``), clamped to [t0, t1]."""
         pts = np.atleast_2d(np.asarray(xy, dtype=float))

@@ -15,6 +15,11 @@ Optional: ``nearest_params(points)`` returns, for ``(N, 2)`` points, the paramet
 ``[t0, t1]`` of the curve's nearest points in closed form (segments and circular arcs, numpy
 or FreeCAD's); the metric's curve projections (:mod:`anisomesh.metric.nearest`) then skip
 their Newton steps.  A curve without it is projected by samples and Newton.
+
+Optional: ``jet(t)`` returns the point, first and second derivative at the parameters ``t``
+(1-D) as three ``(n, 2)`` arrays, from one pass where the curve can share the work (a
+B-spline's basis functions, an ellipse's cosines, FreeCAD's ``getD2``); Newton's steps onto
+the curve use it instead of three separate evaluations.
 """
 from __future__ import annotations
 
@@ -100,6 +105,8 @@ class Joined(Curve):
         second = getattr(curve, "second_derivative", None)
         if second is not None:          # the offset is linear in t: second derivative unchanged
             self.second_derivative = second
+        if callable(getattr(curve, "jet", None)):
+            self.jet = self._jet
         breaks = getattr(curve, "breaks", None)
         if breaks is not None:
             self.breaks = breaks
@@ -111,6 +118,14 @@ class Joined(Curve):
 
     def _derivative(self, t: np.ndarray) -> np.ndarray:
         return np.asarray(self.curve.derivative(t), dtype=float).reshape(-1, 2) + self._rate
+
+    def _jet(self, t: ArrayLike):
+        """The curve's jet (see the module docstring) with the offset added: ``jet`` when
+        the curve has one."""
+        t = np.atleast_1d(np.asarray(t, dtype=float)).ravel()
+        base, first, second = self.curve.jet(t)
+        s = ((t - self.t0) / (self.t1 - self.t0))[:, None]
+        return base + (1.0 - s) * self.shift[0] + s * self.shift[1], first + self._rate, second
 
     def describe(self) -> str:
         own = getattr(self.curve, "describe", None)

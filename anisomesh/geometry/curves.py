@@ -23,7 +23,7 @@ Parametrisations
 """
 from __future__ import annotations
 
-from typing import Optional, Sequence
+from typing import Optional, Sequence, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -96,6 +96,16 @@ class _Curve2(Curve):
         """Second derivative d^2(point)/dt^2 at parameter(s) ``t``."""
         return self._shape(t, self._second_derivative)
 
+    def jet(self, t: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Point, first and second derivative at the parameters ``t`` (flattened to 1-D),
+        each ``(n, 2)``: what a Newton step on the curve needs, from one pass over the
+        parameters where the curve can share its work (a B-spline's basis, an ellipse's
+        cosines)."""
+        return self._jet(np.atleast_1d(np.asarray(t, dtype=float)).ravel())
+
+    def _jet(self, t: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self._point(t), self._derivative(t), self._second_derivative(t)
+
 
 class Segment(_Curve2):
     """Straight segment from ``p0`` (t = 0) to ``p1`` (t = 1)."""
@@ -164,6 +174,11 @@ class EllipticalArc(_Curve2):
 
     def _second_derivative(self, t: np.ndarray) -> np.ndarray:
         return -np.cos(t)[:, None] * self._ax - np.sin(t)[:, None] * self._bx
+
+    def _jet(self, t: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        cos, sin = np.cos(t)[:, None], np.sin(t)[:, None]
+        return (self.center + cos * self._ax + sin * self._bx, -sin * self._ax + cos * self._bx,
+                -cos * self._ax - sin * self._bx)
 
     def describe(self) -> str:
         return (f"{self._kind}, centre {_fmt(self.center)}, a={self.a:.6g}, b={self.b:.6g}, "
@@ -244,6 +259,22 @@ class Bezier(_Curve2):
 
     def _second_derivative(self, t: np.ndarray) -> np.ndarray:
         return _de_casteljau(self._d2, t)
+
+    def _jet(self, t: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One de Casteljau pass: its last three points give the derivatives (the point is
+        the same as :meth:`_point`'s, bit for bit)."""
+        n = self.degree
+        s, u = (1.0 - t)[:, None, None], t[:, None, None]
+        work = np.broadcast_to(self.control_points, (len(t),) + self.control_points.shape).copy()
+        for _ in range(n - 2):
+            work = s * work[:, :-1] + u * work[:, 1:]
+        if n == 1:
+            d2 = np.zeros((len(t), 2))
+        else:
+            d2 = n * (n - 1) * (work[:, 2] - 2.0 * work[:, 1] + work[:, 0])
+            work = s * work[:, :-1] + u * work[:, 1:]
+        d1 = n * (work[:, 1] - work[:, 0])
+        return (s * work[:, :-1] + u * work[:, 1:])[:, 0], d1, d2
 
     def describe(self) -> str:
         return (f"Bezier curve of degree {self.degree}, {_fmt(self.control_points[0])} -> "
@@ -390,15 +421,17 @@ class BSpline(_Curve2):
         return (h1[:, :2] - h1[:, 2:3] * (h[:, :2] / w)) / w
 
     def _second_derivative(self, t: np.ndarray) -> np.ndarray:
-        if self._h2 is None:
-            h2 = np.zeros((len(t), 3))
-        else:
-            h2 = self._h2(t)
+        return self._jet(t)[2]
+
+    def _jet(self, t: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The homogeneous spline and its two derivatives evaluated once each (the same
+        arithmetic as :meth:`_point` and :meth:`_derivative`, so the same bits)."""
         h, h1 = self._h(t), self._h1(t)
+        h2 = np.zeros((len(t), 3)) if self._h2 is None else self._h2(t)
         w, w1, w2 = h[:, 2:3], h1[:, 2:3], h2[:, 2:3]
         c = h[:, :2] / w
         c1 = (h1[:, :2] - w1 * c) / w
-        return (h2[:, :2] - 2.0 * w1 * c1 - w2 * c) / w
+        return c, c1, (h2[:, :2] - 2.0 * w1 * c1 - w2 * c) / w
 
     def describe(self) -> str:
         kind = "rational B-spline" if self.rational else "B-spline"

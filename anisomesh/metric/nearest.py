@@ -12,7 +12,8 @@ projecting the query onto the two polyline segments at that sample gives a first
 (error of the order of the chord sagitta), and a few vectorised Newton steps on
 ``|c(t) - p|^2`` on the exact curve finish it (second derivative exact, or by central
 differences of ``derivative``; Gauss-Newton where that Hessian is not positive; each step
-kept inside the parameter bracket of the neighbouring samples).
+kept inside the parameter bracket of the neighbouring samples; one evaluation of the curve's
+``jet`` per step where the curve has one, see :mod:`anisomesh.geometry.base`).
 
 Curves with a closed-form nearest point (``nearest_params(points)``: segments and circular
 arcs) skip the Newton steps; a projector onto at most :data:`CLOSED_FORM_CURVES` such curves
@@ -56,6 +57,18 @@ def second_derivative(curve, t: np.ndarray) -> np.ndarray:
     ta, tb = np.maximum(t - eps, curve.t0), np.minimum(t + eps, curve.t1)
     return (np.asarray(curve.derivative(tb), float).reshape(-1, 2)
             - np.asarray(curve.derivative(ta), float).reshape(-1, 2)) / (tb - ta)[:, None]
+
+
+def jet(curve, t: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``curve``'s point, first and second derivative at parameters ``t``, each ``(N, 2)``:
+    its own ``jet`` when it has one (one pass that shares the work), else ``point``,
+    ``derivative`` and :func:`second_derivative`."""
+    t = np.asarray(t, float).reshape(-1)
+    own = getattr(curve, "jet", None)
+    if own is not None:
+        return tuple(np.asarray(v, float).reshape(-1, 2) for v in own(t))
+    return (np.asarray(curve.point(t), float).reshape(-1, 2), np.asarray(curve.derivative(t), float).reshape(-1, 2),
+            second_derivative(curve, t))
 
 
 def _strides(n: int) -> list:
@@ -126,6 +139,8 @@ class CurveProjector:
         self._closed_form = np.array([callable(getattr(c, "nearest_params", None)) for c in self.curves])
         #: project onto every curve in closed form, without the samples
         self._direct = bool(self._closed_form.all()) and len(self.curves) <= CLOSED_FORM_CURVES
+        if self._direct:   # no samples: _direct_locate projects onto each curve
+            return
         ts, pts, ids, counts = [], [], [], []
         for k, c in enumerate(self.curves):
             t0, t1 = float(c.t0), float(c.t1)
@@ -239,11 +254,18 @@ class CurveProjector:
             level = self._levels[k]
             far = FAR_SPACINGS * level.spacing
             ask = todo if k == last else todo[bound[todo] >= far]
+            if not len(ask):
+                # every query left is near a coarser level's sample: this level's tree and
+                # bookkeeping are skipped (a call of the refiner's, a point or two near a
+                # wall, paid about 0.1 ms per empty step: a second of seed 361's 64 s)
+                continue
             dist, i = level.tree.query(pts[ask])
             bound[ask] = dist
             # far from the curves compared with the spacing: the nearest sample of this
             # level lies next to the foot (or on a branch as near within the sampling error)
             take = np.full(len(ask), k == last) | (dist >= far)
+            if not take.any():
+                continue
             sel, i = ask[take], i[take]
             t[sel], lo[sel], hi[sel] = level.polyline_guess(pts[sel], i)
             cid[sel], depth[sel] = level.curve[i], k
@@ -278,24 +300,24 @@ class CurveProjector:
         """At most ``steps`` of Newton on |c(t) - p|^2 from ``t``, clamped to ``[lo, hi]``;
         returns foot, tangent, parameter.  A point whose step did not bring it nearer would
         take the same step again: it leaves the iteration (most points converge in two or
-        three of the steps, and the curve evaluations are most of the projection's cost)."""
+        three of the steps, and the curve evaluations are most of the projection's cost).
+        Each step evaluates the curve's :func:`jet` once, at the new parameters: the point
+        decides whether the step is kept, the derivatives serve the next step (and the last
+        one's tangent), which halves the evaluations of a B-spline's basis."""
         t = t.copy()
-        xy = np.asarray(c.point(t), float).reshape(-1, 2)
+        xy, dv, d2 = jet(c, t)
         todo = np.arange(len(t))
         for _ in range(steps):
-            tt, pp, r = t[todo], p[todo], xy[todo] - p[todo]
-            dv = np.asarray(c.derivative(tt), float).reshape(-1, 2)
-            d2 = second_derivative(c, tt)
-            gn = _dot(dv, dv)
-            hh = gn + _dot(d2, r)
+            tt, pp, r, d1, dd = t[todo], p[todo], xy[todo] - p[todo], dv[todo], d2[todo]
+            gn = _dot(d1, d1)
+            hh = gn + _dot(dd, r)
             hh = np.where(hh > 0.0, hh, gn)  # Gauss-Newton where Newton's is not convex
-            step = np.where(hh > 0.0, _dot(dv, r) / np.where(hh > 0.0, hh, 1.0), 0.0)
+            step = np.where(hh > 0.0, _dot(d1, r) / np.where(hh > 0.0, hh, 1.0), 0.0)
             t_new = np.clip(tt - step, lo[todo], hi[todo])
-            xy_new = np.asarray(c.point(t_new), float).reshape(-1, 2)
+            xy_new, dv_new, d2_new = jet(c, t_new)
             better = _dot(xy_new - pp, xy_new - pp) < _dot(r, r)
             todo = todo[better]
-            t[todo], xy[todo] = t_new[better], xy_new[better]
+            t[todo], xy[todo], dv[todo], d2[todo] = t_new[better], xy_new[better], dv_new[better], d2_new[better]
             if not len(todo):
                 break
-        tan = np.asarray(c.derivative(t), float).reshape(-1, 2)
-        return xy, tan, t
+        return xy, dv, t

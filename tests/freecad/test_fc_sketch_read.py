@@ -194,3 +194,17 @@ def test_part_conics_and_lines_evaluate_in_closed_form_as_part_does():
         assert ours(t[0]).shape == (2,)
     spline = Part.BSplineCurve([V(0, 0, 0), V(1, 2, 0), V(3, 1, 0), V(4, 3, 0)])
     assert PartCurve(spline, 0)._form is None
+
+
+def test_part_curve_jet_is_point_and_derivatives(doc):
+    """``jet`` (what the curve projections' Newton steps evaluate) gives point, first and
+    second derivative as the three separate calls do, for every geometry type: Part's
+    ``getD2`` for B-splines and parabolas, the closed form for lines and conics."""
+    sk, _ = all_types_sketch(doc)
+    for c in read_sketch(sk).curves:
+        t = np.linspace(c.t0, c.t1, 9)
+        jet = c.jet(t)
+        for got, ref in zip(jet, (c.point(t), c.derivative(t), c.second_derivative(t))):
+            assert got.shape == (9, 2), c
+            assert np.abs(got - ref).max() <= 1e-12 * max(1.0, np.abs(ref).max()), c
+        assert c.jet(c.t0)[0].shape == (1, 2)
