@@ -23,7 +23,7 @@ the curve use it instead of three separate evaluations.
 """
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from typing import Protocol, Tuple, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -119,7 +119,7 @@ class Joined(Curve):
     def _derivative(self, t: np.ndarray) -> np.ndarray:
         return np.asarray(self.curve.derivative(t), dtype=float).reshape(-1, 2) + self._rate
 
-    def _jet(self, t: ArrayLike):
+    def _jet(self, t: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The curve's jet (see the module docstring) with the offset added: ``jet`` when
         the curve has one."""
         t = np.atleast_1d(np.asarray(t, dtype=float)).ravel()
