@@ -123,3 +123,56 @@ def test_a_site_added_after_a_pass_is_found_against_what_it_cleared():
     assert t in global_checks.intruded_vertices(tri, index, cleared)
     assert k in global_checks.encroached_edges(tri, ref.edges, index, cleared)
     assert not cleared.triangles[t] and k not in cleared.edges
+
+
+def test_the_directional_cover_of_a_layer_wall_finds_what_every_pair_finds():
+    """The cover of a curved wall under a thin layer pads each cut point by the metric's rate
+    along the tangent and by the tangent's turn (``encroached_edges``): stray sites with thin
+    tensors, placed at 0.995-1.05 of the nearer end's distance from random points of random
+    edges, encroach exactly the edges that the exact predicate over every (edge, stray) pair
+    finds (110).  With a fifth of the padding along the tangent, the search missed 9 of them."""
+    from anisomesh import metric as am
+    from anisomesh.geometry import Bezier, Domain, Segment
+    from anisomesh.metric import conform_to_curves
+    from anisomesh.metric.tensors import sizes_to_tensor
+    from anisomesh.metric.turning import grade_for_domain
+
+    wall = Bezier([(0.0, 0.0), (0.7, 0.6), (1.3, -0.5), (2.0, 0.0)])
+    domain = Domain([wall, Segment((2.0, 0.0), (2.0, 1.0)), Segment((2.0, 1.0), (0.0, 1.0)),
+                     Segment((0.0, 1.0), (0.0, 0.0))])
+    layer = am.intersect(am.constant(0.1, 0.1), am.boundary_layer([wall], h_normal=0.001, h_tangent=0.1, growth=1.3))
+    field = grade_for_domain(conform_to_curves(layer, domain.curves, 1.3), 1.3, domain, input_metric=layer)
+    ref = Refiner(domain, field, RefineOptions())
+    ref.seed()
+    ref.recover_curves()
+    ref.refine()
+    tri = ref.tri
+    assert global_checks.encroached_edges(tri, ref.edges, _index(tri)) == []
+    keys = list(ref.edges.keys())
+    es = [ref.edges[k] for k in keys]
+    rng = np.random.default_rng(5)
+    strays, tensors = [], []
+    for _ in range(60):
+        e = es[rng.integers(len(es))]
+        curve, t = domain.curves[e.curve], e.ta + rng.uniform(0.02, 0.98) * (e.tb - e.ta)
+        z, d = np.asarray(curve.point(t), dtype=float), np.asarray(curve.derivative(t), dtype=float)
+        d /= np.hypot(*d)
+        own = min(float(np.sqrt((z - tri.P[x]) @ tri.M[x] @ (z - tri.P[x]))) for x in (e.a, e.b))
+        h = 10 ** rng.uniform(-3.5, -1)
+        Mw = sizes_to_tensor(np.array([h * 10 ** rng.uniform(0, 2.7)]), np.array([h]),
+                             np.array([rng.uniform(0, np.pi)]))[0]
+        off = np.array([-d[1], d[0]]) * rng.choice([-1, 1]) * rng.uniform(0.2, 1.0) + d * rng.uniform(-0.3, 0.3)
+        strays.append(z + off / np.sqrt(off @ Mw @ off) * own * rng.uniform(0.995, 1.05))
+        tensors.append(Mw)
+    strays, tensors = np.array(strays), np.array(tensors)
+    # the strays take the slots after the sites, where encroached_edges reads the index's sites
+    assert len(tri.P) >= tri.n + len(strays)
+    tri.P[tri.n: tri.n + len(strays)], tri.M[tri.n: tri.n + len(strays)] = strays, tensors
+    index = SiteIndex(tri.P[: tri.n + len(strays)], tri.M[: tri.n + len(strays)])
+    found = set(global_checks.encroached_edges(tri, ref.edges, index))
+    e_of, w_of = np.repeat(np.arange(len(es)), len(strays)), np.tile(np.arange(len(strays)), len(es))
+    curve_of, ends = np.array([e.curve for e in es]), np.array([(e.a, e.b) for e in es])
+    hit = ref.edges.encroached_by_arrays(curve_of[e_of], ends[e_of], np.array([(e.ta, e.tb) for e in es])[e_of],
+                                         strays[w_of], tensors[w_of], tri.P, tri.M)
+    every_pair = {keys[i] for i in np.unique(e_of[hit])}
+    assert len(every_pair) > 50 and found == every_pair

@@ -44,6 +44,7 @@ from typing import Tuple
 import numpy as np
 
 from ..geometry.curves import EllipticalArc, Segment
+from ..metric.curvature import curvature_of
 from .criteria import TIE
 from .predicates import dist2
 
@@ -53,8 +54,11 @@ KAPPA = 1.0 - TIE
 GENERIC_INTERVALS = 16
 #: bisection levels of that test (the bound of the module docstring)
 GENERIC_DEPTH = 12
-#: the speed bound of that test, relative to the largest sampled speed on the edge
+#: the speed bound of that test, relative to the largest sampled speed on the edge (and the
+#: curvature bound of :func:`curvature_bound`, relative to the largest sampled curvature)
 SPEED_MARGIN = 1.5
+#: sampled curvatures per edge of :func:`curvature_bound`
+CURVATURE_SAMPLES = 4 * GENERIC_INTERVALS + 1
 
 
 def exact(curve) -> bool:
@@ -116,6 +120,19 @@ def speed_bound(curve, ta: np.ndarray, tb: np.ndarray) -> np.ndarray:
     t = ta[:, None] + (tb - ta)[:, None] * np.linspace(0.0, 1.0, GENERIC_INTERVALS + 1)
     g = np.asarray(curve.derivative(t.ravel()), dtype=float).reshape(t.shape + (2,))
     return SPEED_MARGIN * np.hypot(g[..., 0], g[..., 1]).max(axis=1)
+
+
+def curvature_bound(curve, ta: np.ndarray, tb: np.ndarray) -> np.ndarray:
+    """An upper bound of the curvature (1/length) on each edge: 0 on segments, the ellipse's
+    largest ``max(a, b) / min(a, b)^2`` on elliptical arcs, else ``SPEED_MARGIN`` times the
+    largest of ``CURVATURE_SAMPLES`` sampled curvatures (the same standard as
+    :func:`speed_bound`)."""
+    if isinstance(curve, Segment):
+        return np.zeros(len(ta))
+    if isinstance(curve, EllipticalArc):
+        return np.full(len(ta), max(curve.a, curve.b) / min(curve.a, curve.b) ** 2)
+    t = ta[:, None] + (tb - ta)[:, None] * np.linspace(0.0, 1.0, CURVATURE_SAMPLES)
+    return SPEED_MARGIN * curvature_of(curve, t.ravel()).reshape(t.shape).max(axis=1)
 
 
 def _may_encroach(curve, ta: np.ndarray, tb: np.ndarray, S: np.ndarray, MS: np.ndarray) -> np.ndarray:

@@ -19,7 +19,7 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from .curve_edges import CurveEdge, CurveEdgeRegistry, Key, key
-from .encroachment import root_eigenvalues, speed_bound
+from .encroachment import curvature_bound, root_eigenvalues, speed_bound
 from .predicates import dist2, wedge_bisector_points
 from .search import SiteIndex
 from .triangulation import DualTriangulation
@@ -118,13 +118,19 @@ def encroached_edges(tri: DualTriangulation, edges: CurveEdgeRegistry, index: Si
 
     Candidates by a sound search: each edge is cut into pieces of parameter, so that every
     point z of it lies within ``delta`` (half a piece's arc length bound) of one of the cut
-    points z_j.  ``min(d_a, d_b)`` grows by at most ``max(sqrt(lmax(M_a)), sqrt(lmax(M_b)))
-    delta`` from z_j to z, and a site w closer than it at z is within ``sqrt(lmax(M_w)) delta``
-    more of z_j: :meth:`.SiteIndex.pairs_within` with that padding misses none.  An edge gets
-    ``COVER_INTERVALS`` pieces, or as many as keep its ends' padding within ``COVER_PAD``
-    metric units (the padding is isotropic: a boundary layer's wall edge one tangential size
-    long, cut in 16, padded every site's radius by tens of its normal sizes, and the search
-    returned a hundred times the pairs it kept).
+    points z_j, and then at ``z_j + s delta tau_j + e`` with ``|s| <= 1``, ``tau_j`` the unit
+    tangent at z_j and ``|e| <= kappa delta^2`` (``kappa`` a curvature bound of the edge,
+    :func:`.encroachment.curvature_bound`: the tangent turns by at most ``kappa delta`` on
+    the way).  So ``min(d_a, d_b)`` grows by at most ``max_x |F_x delta tau_j| +
+    sqrt(lmax) kappa delta^2`` from z_j to z (x the ends), and a site w closer than it at z
+    is within ``|F_w delta tau_j| + sqrt(lmax(M_w)) kappa delta^2`` more of z_j:
+    :meth:`.SiteIndex.pairs_within` with that padding (``along``, ``pad``) misses none.  An
+    edge gets ``COVER_INTERVALS`` pieces, or as many as keep its ends' growth over half a
+    piece within ``COVER_PAD`` metric units, up to ``MAX_COVER``.  The growth along the
+    tangent is the metric's rate along the wall, not its largest: with the isotropic bound
+    ``sqrt(lmax) delta`` a boundary layer's wall edge needed thousands of pieces at 4,000:1
+    (campaign seed 361: 7.3 s of its 64 s), and with fewer pieces padded every site's radius
+    by tens of its normal sizes (a hundred times the pairs the exact test kept).
     """
     keys = list(edges.keys())
     if not keys:
@@ -137,34 +143,50 @@ def encroached_edges(tri: DualTriangulation, edges: CurveEdgeRegistry, index: Si
     P, M = tri.P, tri.M
     a, b = ends[:, 0], ends[:, 1]
     root = np.maximum(root_eigenvalues(M[a])[0], root_eigenvalues(M[b])[0])
-    arc = np.zeros(len(es))
+    arc, kappa = np.zeros(len(es)), np.zeros(len(es))
     for c in np.unique(curve_of):
         k = np.flatnonzero(curve_of == c)
         arc[k] = speed_bound(edges.curves[int(c)], ta[k], tb[k]) * (tb - ta)[k]
-    n = np.clip(np.ceil(0.5 * arc * root / COVER_PAD), COVER_INTERVALS, MAX_COVER).astype(np.int64)
+        kappa[k] = curvature_bound(edges.curves[int(c)], ta[k], tb[k])
+    # pieces: as many as keep the ends' growth over half a piece, delta (rate along the chord)
+    # + kappa delta^2 sqrt(lmax) (the tangent's turn), within COVER_PAD metric units
+    chord = P[b] - P[a]
+    chord = chord / np.maximum(np.hypot(chord[:, 0], chord[:, 1]), 1e-300)[:, None]
+    rate = np.sqrt(np.maximum(np.einsum("ki,kij,kj->k", chord, M[a], chord),
+                              np.einsum("ki,kij,kj->k", chord, M[b], chord)))
+    turn = kappa * root
+    half = 2.0 * COVER_PAD / np.maximum(rate + np.sqrt(rate * rate + 4.0 * turn * COVER_PAD), 1e-300)
+    n = np.clip(np.ceil(0.5 * arc / half), COVER_INTERVALS, MAX_COVER).astype(np.int64)
     # the cut points of every edge, edge by edge: query j belongs to edge edge_of[j]
     edge_of = np.repeat(np.arange(len(es)), n + 1)
     first = np.cumsum(n + 1) - (n + 1)
     u = (np.arange(len(edge_of)) - first[edge_of]) / n[edge_of]
     t = ta[edge_of] + (tb - ta)[edge_of] * u
-    z = np.zeros((len(t), 2))
+    z, tangent = np.zeros((len(t), 2)), np.zeros((len(t), 2))
     for c in np.unique(curve_of):
         k = np.flatnonzero(curve_of[edge_of] == c)
         z[k] = np.asarray(edges.curves[int(c)].point(t[k]), dtype=float).reshape(-1, 2)
+        tangent[k] = np.asarray(edges.curves[int(c)].derivative(t[k]), dtype=float).reshape(-1, 2)
+    tangent /= np.maximum(np.hypot(tangent[:, 0], tangent[:, 1]), 1e-300)[:, None]
+    # every point of an edge lies within delta (arc length) of a cut point z: at z + s delta
+    # tangent + e, |s| <= 1, |e| <= delta * kappa delta (the tangent turns by at most that)
     delta = 0.5 * arc / n * (1 + 1e-9)
     qa, qb = a[edge_of], b[edge_of]
     own = np.sqrt(np.minimum(dist2(z, P[qa], M[qa]), dist2(z, P[qb], M[qb])))
-    r2, pad = (own + (root * delta)[edge_of]) ** 2, delta[edge_of]
+    along = delta[edge_of][:, None] * tangent
+    pad = (delta * kappa * delta)[edge_of] * (1 + 1e-9)
+    grow = np.maximum(np.sqrt(dist2(z + along, z, M[qa])), np.sqrt(dist2(z + along, z, M[qb])))
+    r2 = (own + grow + root[edge_of] * pad) ** 2
     old = np.zeros(len(es), dtype=bool)
     if cleared is not None:
         old = np.asarray([cleared.edges.get(k) is e for k, e in zip(keys, es)], dtype=bool)
     fresh = np.flatnonzero(~old[edge_of])
-    qi, w = index.pairs_within(z[fresh], r2[fresh], pad=pad[fresh])
+    qi, w = index.pairs_within(z[fresh], r2[fresh], pad=pad[fresh], along=along[fresh])
     qi = fresh[qi]
     added = cleared.added(tri) if cleared is not None else None
     if old.any() and added is not None:
         kept = np.flatnonzero(old[edge_of])
-        qi_old, w_old = added.pairs_within(z[kept], r2[kept], pad=pad[kept])
+        qi_old, w_old = added.pairs_within(z[kept], r2[kept], pad=pad[kept], along=along[kept])
         qi, w = np.concatenate([qi, kept[qi_old]]), np.concatenate([w, w_old + cleared.n_sites])
     # distinct (edge, site) pairs in lexicographic order, by one integer key per pair (a
     # row-wise unique sorts structured rows, several times slower)

@@ -176,7 +176,7 @@ def _buckets(P: np.ndarray, M: np.ndarray, log_m: np.ndarray, sel: np.ndarray, s
     a, b, c = M[:, 0, 0], 0.5 * (M[:, 0, 1] + M[:, 1, 0]), M[:, 1, 1]
     r0, r1 = f0 * a + f1 * b, f0 * b + f1 * c
     r2, r3 = f1 * a + f2 * b, f1 * b + f2 * c
-    lam = eig_abc(r0 * f0 + r1 * f1, r0 * f1 + r1 * f2, r2 * f1 + r3 * f2)[1]
+    lam_hi, lam = eig_abc(r0 * f0 + r1 * f1, r0 * f1 + r1 * f2, r2 * f1 + r3 * f2)[:2]
     lam_max = eig_abc(a, b, c)[0]
     order = np.argsort(label, kind="stable")
     first = np.flatnonzero(np.r_[True, np.diff(label[order]) != 0])
@@ -188,6 +188,9 @@ def _buckets(P: np.ndarray, M: np.ndarray, log_m: np.ndarray, sel: np.ndarray, s
     cond = np.exp(log_lmax - log_lmin)[k]
     cb = np.minimum.reduceat(lam[order], first) * np.maximum(0.5, 1.0 - 64.0 * EPS * cond)
     root_lmax = np.sqrt(np.maximum.reduceat(lam_max[order], first)) * (1 + 1e-12)
+    # and the largest eigenvalue of F_B^-1 M_w F_B^-1, for |F_w v| <= root_hi |F_B v| (the
+    # directional padding of pairs_within), grown by the same rounding allowance
+    root_hi = np.sqrt(np.maximum.reduceat(lam_hi[order], first) * (1.0 + 64.0 * EPS * cond)) * (1 + 1e-12)
     # sites mapped by F_B relative to their bucket's corner (small coordinates: rounding
     # of the k-d distances stays relative to the bucket's size, not to |P|)
     g0, g1, g2 = fa[cls], fb[cls], fc[cls]
@@ -196,7 +199,8 @@ def _buckets(P: np.ndarray, M: np.ndarray, log_m: np.ndarray, sel: np.ndarray, s
     # Euclidean reach per unit metric radius: |x| <= |F_B^-1| |F_B x| <= |F_B x| / sqrt(lmin)
     stretch = np.exp(-0.5 * log_lmin[k]) / np.sqrt(cb) * (1 + 1e-12)
     FB = np.stack([np.stack([fa, fb], -1), np.stack([fb, fc], -1)], -2)
-    return [(sel[ids], FB[k[j]], float(cb[j]), cKDTree(Q[ids]), lo[j], hi[j], float(stretch[j]), float(root_lmax[j]))
+    return [(sel[ids], FB[k[j]], float(cb[j]), cKDTree(Q[ids]), lo[j], hi[j], float(stretch[j]), float(root_lmax[j]),
+             float(root_hi[j]))
             for j, ids in enumerate(np.split(order, first[1:]))]
 
 
@@ -219,9 +223,10 @@ class SiteIndex:
         self.P, self.M = P, M
         self._tree: Optional[cKDTree] = None    # Euclidean k-d tree of all sites, on demand
         #: (site ids, F_B, c_B, k-d tree of F_B-mapped sites, box lo, box hi, reach per unit,
-        #: sqrt of the largest eigenvalue of the bucket's tensors)
+        #: sqrt of the largest eigenvalue of the bucket's tensors, sqrt of the largest of
+        #: ``F_B^-1 M_w F_B^-1``)
         self.buckets: List[Tuple[np.ndarray, np.ndarray, float, cKDTree, np.ndarray, np.ndarray, float,
-                                 float]] = []
+                                 float, float]] = []
         #: the sites of the small buckets in groups of similar smallest eigenvalue: (site ids,
         #: Euclidean k-d tree of them, Euclidean reach per unit metric radius, the sites'
         #: bucket bounds sqrt(lmax) for ``pad``, their largest)
@@ -276,14 +281,19 @@ class SiteIndex:
                 reach = float(1.0 / np.sqrt(lam_min[sel].min())) * (1 + 1e-9)
                 self.groups.append((ids[sel], cKDTree(P[ids[sel]]), reach, root[sel], float(root[sel].max())))
 
-    def pairs_within(self, q: np.ndarray, r2: np.ndarray, pad: Optional[np.ndarray] = None
-                     ) -> Tuple[np.ndarray, np.ndarray]:
+    def pairs_within(self, q: np.ndarray, r2: np.ndarray, pad: Optional[np.ndarray] = None,
+                     along: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
         """All (query index, site id) with ``d_site(q)^2 < r2[query]`` (site's own metric).
 
         With ``pad`` (Euclidean, per query) the radius of a site w is ``sqrt(r2) +
         sqrt(lmax(M_w)) pad`` instead, bounded per bucket by its largest eigenvalue: then no
         site that is closer than ``sqrt(r2)`` to some point within ``pad`` of the query is
-        missed (a few more pairs come back).  Each bucket gathers the queries of its
+        missed (a few more pairs come back).  With ``along`` as well ((N, 2) per query) the
+        points are ``q + s along + e``, ``|s| <= 1``, ``|e| <= pad``, and the radius grows by
+        ``|F_w along| + sqrt(lmax(M_w)) pad``, bounded per bucket by ``root_hi |F_B along|``
+        (the small buckets' sites take ``sqrt(lmax) (|along| + pad)``): a thin tensor grows
+        along its long direction by its long size's rate, not its short one's (the cover of a
+        boundary layer's wall edges, :func:`.global_checks.encroached_edges`).  Each bucket gathers the queries of its
         neighbourhood from a grid of the queries, so its cost follows its neighbourhood, not
         the whole query set.  The pairs come in no particular order.
         """
@@ -293,9 +303,12 @@ class SiteIndex:
             raise ValueError("pairs_within: the squared radii must be finite")
         if not len(q) or not (self.buckets or self.groups):
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        if along is not None and pad is None:
+            raise ValueError("pairs_within: along needs pad")
         buckets = self.buckets
         if len(q) <= QUERIES_PER_SMALL_BUCKET * len(self.small_buckets):
-            self._small_pairs(q, r2, pad, out_q, out_w)
+            iso = pad if along is None else pad + np.hypot(along[:, 0], along[:, 1])
+            self._small_pairs(q, r2, iso, out_q, out_w)
         else:
             buckets = self.buckets + self.small_buckets
         grid: Optional[_QueryGrid] = None
@@ -305,9 +318,13 @@ class SiteIndex:
         # ``q`` again)
         qx, qy = np.ascontiguousarray(q[:, 0]), np.ascontiguousarray(q[:, 1])
         q_lo, q_hi = np.array([qx.min(), qy.min()]), np.array([qx.max(), qy.max()])
-        for (ids, FB, c, tree, lo, hi, stretch, root_lmax), tree_extent in zip(buckets, self._tree_extent):
+        for (ids, FB, c, tree, lo, hi, stretch, root_lmax, root_hi), tree_extent in zip(buckets, self._tree_extent):
             if pad is not None:
-                r2 = (np.sqrt(all_r2) + root_lmax * pad) ** 2
+                grow = root_lmax * pad
+                if along is not None:   # F_B is symmetric
+                    grow = grow + root_hi * np.hypot(FB[0, 0] * along[:, 0] + FB[0, 1] * along[:, 1],
+                                                     FB[1, 0] * along[:, 0] + FB[1, 1] * along[:, 1])
+                r2 = (np.sqrt(all_r2) + grow) ** 2
                 r_max = float(np.sqrt(r2.max()))
             box_lo, box_hi = lo - r_max * stretch, hi + r_max * stretch
             if (box_lo <= q_lo).all() and (box_hi >= q_hi).all():
