@@ -17,11 +17,17 @@ def _refined():
 
 
 def _index(tri, extra=None):
-    """An index over the sites, plus a stray site at ``extra`` (not in the triangulation)."""
-    P, M = tri.P[: tri.n], tri.M[: tri.n]
-    if extra is not None:
-        P, M = np.vstack([P, extra]), np.vstack([M, M[:1]])
-    return SiteIndex(P, M)
+    """An index over the sites, plus a stray site at ``extra`` (not in the triangulation,
+    with site 0's tensor).  The stray also takes the first free slot of the triangulation's
+    arrays, where ``encroached_edges`` reads the positions and tensors of the index's sites
+    (that slot held a zero tensor at the origin, which the exact test found closer than any
+    end to every point)."""
+    n = tri.n
+    if extra is None:
+        return SiteIndex(tri.P[:n], tri.M[:n])
+    assert len(tri.P) > n
+    tri.P[n], tri.M[n] = np.asarray(extra, dtype=float).reshape(2), tri.M[0]
+    return SiteIndex(tri.P[: n + 1], tri.M[: n + 1])
 
 
 def test_a_refined_mesh_passes_and_a_stray_site_is_found():
@@ -165,7 +171,7 @@ def test_the_directional_cover_of_a_layer_wall_finds_what_every_pair_finds():
         strays.append(z + off / np.sqrt(off @ Mw @ off) * own * rng.uniform(0.995, 1.05))
         tensors.append(Mw)
     strays, tensors = np.array(strays), np.array(tensors)
-    # the strays take the slots after the sites, where encroached_edges reads the index's sites
+    # the strays take the slots after the sites, where encroached_edges reads the index's sites (see _index)
     assert len(tri.P) >= tri.n + len(strays)
     tri.P[tri.n: tri.n + len(strays)], tri.M[tri.n: tri.n + len(strays)] = strays, tensors
     index = SiteIndex(tri.P[: tri.n + len(strays)], tri.M[: tri.n + len(strays)])
