@@ -318,26 +318,35 @@ class SiteIndex:
         # ``q`` again)
         qx, qy = np.ascontiguousarray(q[:, 0]), np.ascontiguousarray(q[:, 1])
         q_lo, q_hi = np.array([qx.min(), qy.min()]), np.array([qx.max(), qy.max()])
+        if pad is not None:
+            # the padded radii are computed per bucket for the queries in its box only; the
+            # box takes an upper bound of their largest (|F_B v| <= |F_B|_Frobenius |v|)
+            root_r2, pad_max = np.sqrt(all_r2), float(pad.max())
+            root_max = float(root_r2.max())
+            along_max = float(np.hypot(along[:, 0], along[:, 1]).max()) if along is not None else 0.0
         for (ids, FB, c, tree, lo, hi, stretch, root_lmax, root_hi), tree_extent in zip(buckets, self._tree_extent):
             if pad is not None:
-                grow = root_lmax * pad
-                if along is not None:   # F_B is symmetric
-                    grow = grow + root_hi * np.hypot(FB[0, 0] * along[:, 0] + FB[0, 1] * along[:, 1],
-                                                     FB[1, 0] * along[:, 0] + FB[1, 1] * along[:, 1])
-                r2 = (np.sqrt(all_r2) + grow) ** 2
-                r_max = float(np.sqrt(r2.max()))
+                r_max = root_max + root_lmax * pad_max + root_hi * float(np.sqrt((FB * FB).sum())) * along_max
             box_lo, box_hi = lo - r_max * stretch, hi + r_max * stretch
             if (box_lo <= q_lo).all() and (box_hi >= q_hi).all():
                 # the bucket's reach holds every query (one bucket of a constant metric):
                 # no grid to build (it was a fifth of the time of such a call)
-                near = np.arange(len(q))
-                xn, yn, rn = qx, qy, r2
+                near, take = np.arange(len(q)), slice(None)
             else:
                 grid = grid if grid is not None else _QueryGrid(q)
-                near = grid.in_rect(box_lo, box_hi)
-                xn, yn, rn = qx[near], qy[near], r2[near]
-            if not len(near):
-                continue
+                near = take = grid.in_rect(box_lo, box_hi)
+                if not len(near):
+                    continue
+            xn, yn = qx[take], qy[take]
+            if pad is None:
+                rn = r2[take]
+            else:
+                grow = root_lmax * pad[take]
+                if along is not None:   # F_B is symmetric
+                    an = along[take]
+                    grow = grow + root_hi * np.hypot(FB[0, 0] * an[:, 0] + FB[0, 1] * an[:, 1],
+                                                     FB[1, 0] * an[:, 0] + FB[1, 1] * an[:, 1])
+                rn = (root_r2[take] + grow) ** 2
             reach = np.sqrt(rn) * stretch
             keep = (xn >= lo[0] - reach) & (xn <= hi[0] + reach) & (yn >= lo[1] - reach) & (yn <= hi[1] + reach)
             near, xn, yn, rn = near[keep], xn[keep], yn[keep], rn[keep]
