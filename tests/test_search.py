@@ -2,8 +2,21 @@
 import numpy as np
 import pytest
 
+from anisomesh.voronoi import search
 from anisomesh.voronoi.predicates import dist2
 from anisomesh.voronoi.search import CLASS_TREE_SITES, SiteIndex, Targets
+
+
+@pytest.fixture(params=["numpy", "compiled"])
+def search_path(request, monkeypatch):
+    """Each unpadded search both ways: the numpy buckets, and the compiled search
+    (``voronoi.search_compiled``, taken when numba is loaded; skipped without numba)."""
+    if request.param == "compiled":
+        pytest.importorskip("numba")
+        from anisomesh.voronoi.search_compiled import compiled_pairs
+        assert compiled_pairs() is not None
+    monkeypatch.setattr(search.accel, "loaded", lambda: request.param == "compiled")
+    return request.param
 
 
 def _rotating_metrics(P: np.ndarray, ratio: float) -> np.ndarray:
@@ -24,7 +37,7 @@ def _brute(q, r2, P, M):
 
 
 @pytest.mark.parametrize("ratio", [1.0, 8.0, 50.0])
-def test_pairs_within_finds_exactly_the_close_pairs(ratio):
+def test_pairs_within_finds_exactly_the_close_pairs(ratio, search_path):
     rng = np.random.default_rng(int(ratio))
     P = rng.random((1500, 2))
     M = _rotating_metrics(P, ratio)
@@ -37,7 +50,7 @@ def test_pairs_within_finds_exactly_the_close_pairs(ratio):
 
 
 @pytest.mark.parametrize("spread", [1.0, 30.0])
-def test_one_bucket_whose_reach_holds_every_query_or_not(spread):
+def test_one_bucket_whose_reach_holds_every_query_or_not(spread, search_path):
     """A constant 10:1 metric makes one bucket: queries all within its reach skip the query
     grid, queries spread far beyond it take it; both give brute force's pairs."""
     rng = np.random.default_rng(7)
@@ -52,7 +65,7 @@ def test_one_bucket_whose_reach_holds_every_query_or_not(spread):
     assert len(got) == len(qi) and got == _brute(q, r2, P, M) and got
 
 
-def test_pairs_within_radii_spread_over_decades():
+def test_pairs_within_radii_spread_over_decades(search_path):
     """Queries whose radii span a factor 1000 (searched in radius classes) give the same
     pairs as brute force, zero radii included."""
     rng = np.random.default_rng(3)
@@ -66,7 +79,7 @@ def test_pairs_within_radii_spread_over_decades():
     assert len(got) == len(qi) and got == _brute(q, r2, P, M)
 
 
-def test_small_buckets_are_searched_together_soundly_with_and_without_pad():
+def test_small_buckets_are_searched_together_soundly_with_and_without_pad(search_path):
     """A field with many small buckets (grouped) and some large ones: the pairs are exactly
     brute force's, and with ``pad`` no site closer than sqrt(r2) to a point within ``pad`` of
     the query is missed."""
@@ -88,7 +101,7 @@ def test_small_buckets_are_searched_together_soundly_with_and_without_pad():
         assert _brute(z, r2, P, M) <= got
 
 
-def test_a_turning_thin_layer_is_bucketed_coarser_not_searched_euclidean():
+def test_a_turning_thin_layer_is_bucketed_coarser_not_searched_euclidean(search_path):
     """Sites of a 1000:1 layer whose direction turns along a circle fall in many classes of
     a few sites each; they are bucketed again in wider cells instead of the Euclidean
     groups (whose balls are one tangential size wide), and the pairs, padded or not, are
@@ -116,7 +129,7 @@ def test_a_turning_thin_layer_is_bucketed_coarser_not_searched_euclidean():
     assert _brute(q, r2, P, M) <= got
 
 
-def test_pairs_within_degenerate_query_sets():
+def test_pairs_within_degenerate_query_sets(search_path):
     rng = np.random.default_rng(3)
     P = rng.random((400, 2))
     M = _rotating_metrics(P, 5.0)
@@ -134,7 +147,7 @@ def test_pairs_within_degenerate_query_sets():
     assert len(index.pairs_within(far, np.array([1.0]))[0]) == 0
 
 
-def test_any_closer_ignores_the_owners():
+def test_any_closer_ignores_the_owners(search_path):
     rng = np.random.default_rng(5)
     P = rng.random((300, 2))
     M = _rotating_metrics(P, 3.0)
@@ -157,7 +170,7 @@ def _near_ties(P, M, rng, spread):
     return j, q, dist2(q, P[j], M[j]) * (1 + 1e-11)
 
 
-def test_near_ties_far_from_the_origin_are_found():
+def test_near_ties_far_from_the_origin_are_found(search_path):
     rng = np.random.default_rng(0)
     P = 1e6 + rng.random((2000, 2)) * 0.1
     M = np.tile(np.eye(2) / 0.002 ** 2, (2000, 1, 1))
@@ -168,7 +181,7 @@ def test_near_ties_far_from_the_origin_are_found():
 
 
 @pytest.mark.parametrize("ratio", [1e3, 1e5, 1e6])
-def test_near_ties_in_extremely_anisotropic_metrics_are_found(ratio):
+def test_near_ties_in_extremely_anisotropic_metrics_are_found(ratio, search_path):
     rng = np.random.default_rng(1)
     th, h1 = 0.3, 1e-4
     R = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
@@ -265,3 +278,37 @@ def test_median_is_numpys_to_the_bit():
         for _ in range(20):
             v = rng.random(n) * 10.0 ** rng.uniform(-6, 6, n)
             assert _median(v) == float(np.median(v))
+
+
+def test_the_compiled_search_returns_the_numpy_searchs_pairs(monkeypatch):
+    """On a packing like the seeding's (a thin turning field, many buckets, big and small),
+    with one radius and with radii spread over decades, the compiled search returns the numpy
+    search's pairs: the same set, each once."""
+    pytest.importorskip("numba")
+    rng = np.random.default_rng(4)
+    P = rng.random((6000, 2))
+    M = _rotating_metrics(P, 30.0)
+    index = SiteIndex(P, M)
+    assert len(index.buckets) > 20 and index.small_buckets
+    for r2 in (np.full(len(P), 0.64), 10.0 ** rng.uniform(-4.0, 0.7, len(P))):
+        got = {}
+        for mode in ("numpy", "compiled"):
+            monkeypatch.setattr(search.accel, "loaded", lambda: mode == "compiled")
+            qi, w = index.pairs_within(P, r2)
+            got[mode] = (set(zip(qi.tolist(), w.tolist())), len(qi))
+        assert got["compiled"] == got["numpy"] and got["numpy"][1] > len(P)
+
+
+def test_zero_radii_and_coincident_points_both_ways(search_path):
+    """Zero radii (no pair can pass ``d < 0``), and queries at the sites themselves with
+    radii just above zero, give brute force's pairs on either search."""
+    rng = np.random.default_rng(9)
+    P = rng.random((300, 2))
+    M = _rotating_metrics(P, 40.0)
+    index = SiteIndex(P, M)
+    for r2 in (np.zeros(len(P)), np.full(len(P), 1e-300)):
+        qi, w = index.pairs_within(P.copy(), r2)
+        assert set(zip(qi.tolist(), w.tolist())) == _brute(P, r2, P, M)
+    same = SiteIndex(np.zeros((5, 2)), np.tile(np.eye(2), (5, 1, 1)))
+    qi, w = same.pairs_within(np.zeros((3, 2)), np.zeros(3))
+    assert len(qi) == 0

@@ -19,8 +19,10 @@ from typing import List, Optional, Tuple
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .. import accel
 from ..metric.tensors import eig_abc, spectral_abc
 from .predicates import dist2
+from .search_compiled import compiled_pairs
 
 #: buckets of fewer than ``SMALL_BUCKET`` sites are bucketed again in cells this many times
 #: wider, up to ``COARSE_LEVELS`` times, before their sites go to the Euclidean groups (a
@@ -151,6 +153,26 @@ def _radius_classes(r2: np.ndarray) -> List[np.ndarray]:
     return [np.flatnonzero(level == v) for v in np.unique(level)]
 
 
+class _Mapped:
+    """A bucket's sites mapped by ``F_B`` and their k-d tree, built at its first use: the
+    compiled search (:mod:`.search_compiled`) needs no tree, and the trees were a quarter of
+    an index's construction (0.02 s of 0.045 on the tanh front's seeding)."""
+
+    __slots__ = ("points", "extent", "_tree")
+
+    def __init__(self, points: np.ndarray):
+        self.points = points
+        #: the largest coordinate of the tree's box, for the rounding pad of the search
+        self.extent = float(np.abs(points).max()) if len(points) else 0.0
+        self._tree: Optional[cKDTree] = None
+
+    @property
+    def tree(self) -> cKDTree:
+        if self._tree is None:
+            self._tree = cKDTree(self.points)
+        return self._tree
+
+
 def _buckets(P: np.ndarray, M: np.ndarray, log_m: np.ndarray, sel: np.ndarray, step: float, tile_factor: float
              ) -> list:
     """The buckets of the sites ``sel`` (:class:`SiteIndex`'s tuples): their log-tensors
@@ -199,7 +221,7 @@ def _buckets(P: np.ndarray, M: np.ndarray, log_m: np.ndarray, sel: np.ndarray, s
     # Euclidean reach per unit metric radius: |x| <= |F_B^-1| |F_B x| <= |F_B x| / sqrt(lmin)
     stretch = np.exp(-0.5 * log_lmin[k]) / np.sqrt(cb) * (1 + 1e-12)
     FB = np.stack([np.stack([fa, fb], -1), np.stack([fb, fc], -1)], -2)
-    return [(sel[ids], FB[k[j]], float(cb[j]), cKDTree(Q[ids]), lo[j], hi[j], float(stretch[j]), float(root_lmax[j]),
+    return [(sel[ids], FB[k[j]], float(cb[j]), _Mapped(Q[ids]), lo[j], hi[j], float(stretch[j]), float(root_lmax[j]),
              float(root_hi[j]))
             for j, ids in enumerate(np.split(order, first[1:]))]
 
@@ -222,10 +244,10 @@ class SiteIndex:
     def __init__(self, P: np.ndarray, M: np.ndarray):
         self.P, self.M = P, M
         self._tree: Optional[cKDTree] = None    # Euclidean k-d tree of all sites, on demand
-        #: (site ids, F_B, c_B, k-d tree of F_B-mapped sites, box lo, box hi, reach per unit,
+        #: (site ids, F_B, c_B, F_B-mapped sites and their k-d tree, box lo, box hi, reach per unit,
         #: sqrt of the largest eigenvalue of the bucket's tensors, sqrt of the largest of
         #: ``F_B^-1 M_w F_B^-1``)
-        self.buckets: List[Tuple[np.ndarray, np.ndarray, float, cKDTree, np.ndarray, np.ndarray, float,
+        self.buckets: List[Tuple[np.ndarray, np.ndarray, float, _Mapped, np.ndarray, np.ndarray, float,
                                  float, float]] = []
         #: the sites of the small buckets in groups of similar smallest eigenvalue: (site ids,
         #: Euclidean k-d tree of them, Euclidean reach per unit metric radius, the sites'
@@ -233,7 +255,8 @@ class SiteIndex:
         self.groups: List[Tuple[np.ndarray, cKDTree, float, np.ndarray, float]] = []
         #: the small buckets themselves, searched one by one for large query batches
         self.small_buckets: list = []
-        self._tree_extent: List[float] = []
+        #: the buckets as the compiled search takes them (:meth:`_compiled_pairs`), on demand
+        self._flat: Optional[tuple] = None
         self._extent = float(np.abs(P).max()) if len(P) else 0.0
         #: the sites' coordinates and tensor components (``M01 + M10`` as :func:`dist2` sums
         #: it), contiguous, for the exact test of :meth:`_dist2`
@@ -266,10 +289,6 @@ class SiteIndex:
             todo = todo[~big[todo]]
             if not len(todo):
                 break
-        #: per bucket (the big ones, then the small ones, as :meth:`pairs_within` visits them)
-        #: the largest coordinate of its k-d tree's box, for the rounding pad of the search
-        self._tree_extent = [max(float(np.abs(b[3].maxes).max()), float(np.abs(b[3].mins).max()))
-                             for b in self.buckets + self.small_buckets]
         a, b, c = M[:, 0, 0], 0.5 * (M[:, 0, 1] + M[:, 1, 0]), M[:, 1, 1]
         if small:
             ids, root = np.concatenate(small), np.concatenate(small_root)
@@ -305,6 +324,10 @@ class SiteIndex:
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
         if along is not None and pad is None:
             raise ValueError("pairs_within: along needs pad")
+        if pad is None and accel.loaded():
+            kernel = compiled_pairs()
+            if kernel is not None:
+                return self._compiled_pairs(kernel, q, r2)
         buckets = self.buckets
         if len(q) <= QUERIES_PER_SMALL_BUCKET * len(self.small_buckets):
             iso = pad if along is None else pad + np.hypot(along[:, 0], along[:, 1])
@@ -324,7 +347,7 @@ class SiteIndex:
             root_r2, pad_max = np.sqrt(all_r2), float(pad.max())
             root_max = float(root_r2.max())
             along_max = float(np.hypot(along[:, 0], along[:, 1]).max()) if along is not None else 0.0
-        for (ids, FB, c, tree, lo, hi, stretch, root_lmax, root_hi), tree_extent in zip(buckets, self._tree_extent):
+        for ids, FB, c, mapped, lo, hi, stretch, root_lmax, root_hi in buckets:
             if pad is not None:
                 r_max = root_max + root_lmax * pad_max + root_hi * float(np.sqrt((FB * FB).sum())) * along_max
             box_lo, box_hi = lo - r_max * stretch, hi + r_max * stretch
@@ -362,9 +385,9 @@ class SiteIndex:
                 xs, ys, rs = xn[group], yn[group], rn[group]
                 qm = np.column_stack([xs - lo[0], ys - lo[1]]) @ FB.T
                 radius = float(np.sqrt(rs.max() / c))
-                extent = max(float(np.abs(qm).max()), tree_extent, radius)
+                extent = max(float(np.abs(qm).max()), mapped.extent, radius)
                 radius = radius * (1 + 1e-12) + 64.0 * EPS * extent
-                pairs = cKDTree(qm, **QUERY_TREE).sparse_distance_matrix(tree, radius, output_type="ndarray")
+                pairs = cKDTree(qm, **QUERY_TREE).sparse_distance_matrix(mapped.tree, radius, output_type="ndarray")
                 if not len(pairs):
                     continue
                 i = pairs["i"]
@@ -375,6 +398,27 @@ class SiteIndex:
         if not out_q:
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
         return np.concatenate(out_q), np.concatenate(out_w)
+
+    def _compiled_pairs(self, kernel, q: np.ndarray, r2: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """:meth:`pairs_within` without padding by the compiled search (the same pairs, in
+        another order; :mod:`.search_compiled`), over every bucket, big and small."""
+        if self._flat is None:
+            buckets = self.buckets + self.small_buckets
+            F = np.array([b[1] for b in buckets]).reshape(-1, 2, 2)
+            lo = np.array([b[4] for b in buckets]).reshape(-1, 2)
+            hi = np.array([b[5] for b in buckets]).reshape(-1, 2)
+            sizes = [len(b[0]) for b in buckets]
+            self._flat = (np.concatenate([b[0] for b in buckets]).astype(np.int64),
+                          np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64),
+                          *(np.ascontiguousarray(v) for v in (F[:, 0, 0], F[:, 0, 1], F[:, 1, 1])),
+                          np.array([b[2] for b in buckets], dtype=float),
+                          *(np.ascontiguousarray(v) for v in (lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1])),
+                          np.array([b[6] for b in buckets], dtype=float))
+        grid = _QueryGrid(q)
+        return kernel(np.ascontiguousarray(q[:, 0], dtype=float), np.ascontiguousarray(q[:, 1], dtype=float),
+                      np.ascontiguousarray(r2), float(grid.origin[0]), float(grid.origin[1]), grid.side,
+                      grid.nx, grid.ny, grid.order.astype(np.int64), grid.start.astype(np.int64),
+                      self._x, self._y, self._a, self._s, self._c, *self._flat)
 
     def _dist2(self, x: np.ndarray, y: np.ndarray, w: np.ndarray) -> np.ndarray:
         """:func:`dist2` from the points ``(x, y)`` to the sites ``w`` in their metrics, from
