@@ -99,6 +99,22 @@ def test_positive_metric_with_a_resolved_minimum_passes():
     am.check_vanishing(m, np.random.default_rng(0).uniform(0, 1, (100, 2)), d.bbox, 1e-9 * d.size)
 
 
+def test_a_slow_valley_of_a_positive_minimum_ends_the_search_early():
+    """A positive minimum along a circle, the size sloping slowly along it: the compass
+    search stops once its steps gain less than ``SEARCH_GAIN`` (before, every start crawled
+    along the valley for all ``SEARCH_STEPS`` steps: 201 evaluations here), with no error."""
+    from anisomesh.metric.check import SEARCH_STEPS
+    m = am.from_expressions("0.002*(1 + 0.05*atan2(y, x)) + 0.5*(x*x + y*y - 0.36)**2", "0.05")
+    calls = []
+
+    def counted(p):
+        calls.append(len(p))
+        return m(p)
+
+    am.check_vanishing(counted, np.random.default_rng(0).uniform(0, 1, (400, 2)), (0, 0, 1, 1), 1e-9)
+    assert len(calls) < SEARCH_STEPS / 4
+
+
 @pytest.mark.parametrize("scale", [1e-20, 1e-6, 1e6, 1e20])
 def test_any_supported_scale_meshes_alike(scale):
     """Tolerances are relative: the same shape and metric scaled by 1e-20 .. 1e20 mesh and

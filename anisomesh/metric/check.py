@@ -64,6 +64,12 @@ SEARCH_STARTS = 8
 SEARCH_RESOLVED = 1e-3
 #: and at the latest after this many steps (40 halvings of the start step and more)
 SEARCH_STEPS = 200
+#: a step moves only when it shrinks the size by more than this fraction: a size that
+#: vanishes shrinks by about the step over the distance to its zero, at least
+#: ``SEARCH_RESOLVED`` until the search ends, while along a flat valley of a positive minimum
+#: (the tanh front's finest size, constant along the front) every step found a size smaller
+#: by rounding, and each start ran all ``SEARCH_STEPS`` (0.09 s of its 1.6 s meshing)
+SEARCH_GAIN = 1e-4
 
 
 def _finest_size(M: np.ndarray) -> np.ndarray:
@@ -102,7 +108,7 @@ def check_vanishing(metric: Callable[[np.ndarray], np.ndarray], samples: ArrayLi
         cand = np.clip(x[k, None, :] + step[k, None, None] * _COMPASS[None], lo, hi).reshape(-1, 2)
         hc = _finest_size(check_metric(metric(cand), cand)).reshape(len(k), len(_COMPASS))
         best = np.argmin(hc, axis=1)
-        better = hc[np.arange(len(k)), best] < hx[k]
+        better = hc[np.arange(len(k)), best] < hx[k] * (1.0 - SEARCH_GAIN)
         moved = k[better]
         x[moved] = cand.reshape(len(k), len(_COMPASS), 2)[better, best[better]]
         hx[moved] = hc[better, best[better]]
