@@ -57,10 +57,15 @@ def _grown(buf, n):
     return out
 
 
+#: 2^64 / golden ratio (0x9E3779B97F4A7C15) as a signed 64-bit integer: a literal beyond
+#: int64 would be typed uint64 by some numba versions, and int64 * uint64 is a float
+FIBONACCI = -7046029254386353131
+
+
 def _slot(key, mask):
     """The first slot of ``key`` (>= 0) in an open-addressing table of ``mask + 1`` slots
     (Fibonacci hashing; the product wraps around in 64 bits)."""
-    return (key * 0x9E3779B97F4A7C15 >> 17) & mask
+    return ((key * FIBONACCI) >> 17) & mask
 
 
 def _bucket_pairs(qx, qy, r2, g_ox, g_oy, g_side, g_nx, g_ny, g_order, g_start,
