@@ -66,9 +66,9 @@ SEARCH_RESOLVED = 1e-3
 SEARCH_STEPS = 200
 #: a step moves only when it shrinks the size by more than this fraction: a size that
 #: vanishes shrinks by about the step over the distance to its zero, at least
-#: ``SEARCH_RESOLVED`` until the search ends, while along a flat valley of a positive minimum
-#: (the tanh front's finest size, constant along the front) every step found a size smaller
-#: by rounding, and each start ran all ``SEARCH_STEPS`` (0.09 s of its 1.6 s meshing)
+#: ``SEARCH_RESOLVED`` until the search ends, while along a nearly flat valley of a positive
+#: minimum (the tanh front's finest size, almost constant along the front) every step found a
+#: slightly smaller size, and each start ran all ``SEARCH_STEPS`` (0.09 s of its 1.6 s meshing)
 SEARCH_GAIN = 1e-4
 
 
@@ -85,12 +85,13 @@ def check_vanishing(metric: Callable[[np.ndarray], np.ndarray], samples: ArrayLi
     Sampling alone misses a size that vanishes on a line between the samples (``abs(x - a)``
     is positive at every grid point), and then meshing asks for unbounded refinement there.
     So from the ``SEARCH_STARTS`` samples with the smallest sizes a compass search (8
-    directions, step halved when no neighbour is smaller, inside ``bbox``) descends the
-    smallest size until its step is ``SEARCH_RESOLVED`` times the size found (a positive
-    minimum is then resolved: a vanishing one keeps shrinking with the step) or the size
-    drops below ``min_size``.  Every point evaluated is checked by :func:`check_metric`, so
-    a NaN or non-SPD value met on the way is reported too.  ``describe``: the metric to
-    name in the message (its ``describe()``, and its ``sizes`` at the point when it has them).
+    directions, step halved when no neighbour is smaller by a fraction ``SEARCH_GAIN``,
+    inside ``bbox``) descends the smallest size until its step is ``SEARCH_RESOLVED`` times
+    the size found (a positive minimum is then resolved: a vanishing one keeps shrinking
+    with the step) or the size drops below ``min_size``.  Every point evaluated is checked
+    by :func:`check_metric`, so a NaN or non-SPD value met on the way is reported too.
+    ``describe``: the metric to name in the message (its ``describe()``, and its ``sizes``
+    at the point when it has them).
     """
     pts = np.asarray(samples, dtype=float).reshape(-1, 2)
     x0, y0, x1, y1 = (float(v) for v in bbox)

@@ -314,7 +314,9 @@ class SiteIndex:
         along its long direction by its long size's rate, not its short one's (the cover of a
         boundary layer's wall edges, :func:`.global_checks.encroached_edges`).  Each bucket gathers the queries of its
         neighbourhood from a grid of the queries, so its cost follows its neighbourhood, not
-        the whole query set.  The pairs come in no particular order.
+        the whole query set.  The pairs come in no particular order: without ``pad``, once
+        numba is loaded (``accel.loaded``), the compiled search of :mod:`.search_compiled`
+        returns the same pairs in another order.
         """
         out_q, out_w = [], []
         r2 = np.maximum(np.asarray(r2, dtype=float), 0.0)
