@@ -155,7 +155,7 @@ def _radius_classes(r2: np.ndarray) -> List[np.ndarray]:
 
 class _Mapped:
     """A bucket's sites mapped by ``F_B`` and their k-d tree, built at its first use: the
-    compiled search (:mod:`.search_compiled`) needs no tree, and the trees were a quarter of
+    compiled search (:mod:`.search_compiled`) needs no tree, and the trees were almost half of
     an index's construction (0.02 s of 0.045 on the tanh front's seeding)."""
 
     __slots__ = ("points", "extent", "_tree")
