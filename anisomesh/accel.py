@@ -24,7 +24,7 @@ from __future__ import annotations
 import os
 import sys
 import warnings
-from typing import Callable, Optional
+from typing import Callable, Dict, Optional
 
 _numba = None
 _tried = False
@@ -83,3 +83,31 @@ def compiled_checked(fn: Callable, first_call: Callable[[Callable], object], wha
         warnings.warn(f"anisomesh: numba cannot compile {what}, using numpy: {exc}", RuntimeWarning, stacklevel=3)
         return None
     return kernel
+
+
+class Kernel:
+    """A compiled kernel made at its first request and kept for the process: calling it
+    returns the compiled function, or None without numba or when this numba cannot compile
+    it (then a RuntimeWarning says so, once, and the caller takes its numpy path).
+
+    ``namespace`` is the kernel's module's ``globals()``: numba resolves a kernel's globals
+    when it compiles it, so the ``helpers`` (global name -> plain function) are compiled
+    inline into it first; then ``source`` is compiled and run once by ``first_call`` (which
+    compiles it or loads it from the cache, :func:`compiled_checked`), ``what`` naming it in
+    the warning.  ``source`` and ``failed`` are attributes, so a test can put an uncompilable
+    kernel in its place."""
+
+    def __init__(self, namespace: dict, helpers: Dict[str, Callable], source: Callable,
+                 first_call: Callable[[Callable], object], what: str):
+        self.namespace, self.helpers, self.source = namespace, helpers, source
+        self.first_call, self.what = first_call, what
+        self.kernel: Optional[Callable] = None
+        self.failed = False
+
+    def __call__(self) -> Optional[Callable]:
+        if self.kernel is None and not self.failed and available():
+            for name, fn in self.helpers.items():
+                self.namespace[name] = compiled(fn, inline=True)
+            self.kernel = compiled_checked(self.source, self.first_call, self.what)
+            self.failed = self.kernel is None
+        return self.kernel

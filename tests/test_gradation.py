@@ -502,9 +502,9 @@ def test_a_numba_that_cannot_compile_the_sweeps_leaves_numpy(monkeypatch):
     def untypable(*args):
         return "a" + 1   # a TypingError at compilation
 
-    monkeypatch.setattr(SC, "_pass", None)
-    monkeypatch.setattr(SC, "_failed", False)
-    monkeypatch.setattr(SC, "_sweep_pass", untypable)
+    monkeypatch.setattr(SC.compiled_pass, "kernel", None)
+    monkeypatch.setattr(SC.compiled_pass, "failed", False)
+    monkeypatch.setattr(SC.compiled_pass, "source", untypable)
     (A, B, C), xs, ys = grid(30, 20)
     with pytest.warns(RuntimeWarning, match="cannot compile the gradation sweeps"):
         sweeps = G._Sweeps(A.copy(), B.copy(), C.copy(), xs, ys, np.log(1.3), False, compiled=True)

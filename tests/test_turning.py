@@ -155,9 +155,9 @@ def test_a_numba_that_cannot_compile_the_screen_leaves_numpy(monkeypatch):
     g = am.graded(turning_field, 1.3, BOX)
     g.compiled = True
     want = turning.bound_turning(g).grid_tensors()
-    monkeypatch.setattr(TC, "_screen", None)
-    monkeypatch.setattr(TC, "_failed", False)
-    monkeypatch.setattr(TC, "_screen_gains", untypable)
+    monkeypatch.setattr(TC.compiled_screen, "kernel", None)
+    monkeypatch.setattr(TC.compiled_screen, "failed", False)
+    monkeypatch.setattr(TC.compiled_screen, "source", untypable)
     with pytest.warns(RuntimeWarning, match="cannot compile the turning bound's screen"):
         got = turning.bound_turning(g).grid_tensors()
     np.testing.assert_array_equal(got, want)

@@ -18,18 +18,16 @@ second offset's index or -1.
 """
 from __future__ import annotations
 
-from typing import Callable, Optional
+from typing import Callable
 
 import numpy as np
 
 from .. import accel
 from .pencil import diagonal_divisor, exceeds, intersection_weights, pencil, straight_divisor
 
-# the compiled functions, set by compiled_pass() (numba resolves these globals when it
-# compiles the callers, at their first call)
+# the compiled helpers, set by compiled_pass() (numba resolves these globals when it compiles
+# the callers, at their first call)
 _straight = _diagonal = _pencil = _weights = _exceeds = _relax = None
-_pass: Optional[Callable] = None
-_failed = False
 
 
 def _relax_line(mine, other, mine_mod, other_mod, k, j, shift, length, asq, a2, across, clock,
@@ -114,20 +112,6 @@ def _sweep_pass(rows, cols, schedule, clock, rtol, long_line):
     return changed, clock
 
 
-def compiled_pass() -> Optional[Callable]:
-    """The compiled :func:`_sweep_pass`, or None without numba (``anisomesh.accel``) or when
-    this numba cannot compile it (then a warning says so, once, and numpy runs)."""
-    global _straight, _diagonal, _pencil, _weights, _exceeds, _relax, _pass, _failed
-    if _pass is None and not _failed and accel.available():
-        helper = lambda fn: accel.compiled(fn, inline=True)   # noqa: E731
-        _straight, _diagonal = helper(straight_divisor), helper(diagonal_divisor)
-        _pencil, _weights = helper(pencil), helper(intersection_weights)
-        _exceeds, _relax = helper(exceeds), helper(_relax_line)
-        _pass = accel.compiled_checked(_sweep_pass, _compile_on_a_tiny_grid, "the gradation sweeps")
-        _failed = _pass is None
-    return _pass
-
-
 def _compile_on_a_tiny_grid(sweep_pass: Callable) -> None:
     """Call ``sweep_pass`` on a 2 x 2 grid of unit tensors (compiles it, or loads it from
     numba's cache), with the argument types ``_Sweeps`` passes."""
@@ -138,3 +122,12 @@ def _compile_on_a_tiny_grid(sweep_pass: Callable) -> None:
         return (lines, np.zeros(2, np.int64), np.full((offsets, 2), -1, np.int64),
                 np.ones(offsets, np.int64), np.zeros(offsets, np.int64), flat + 0.1, flat.copy(), flat.copy())
     sweep_pass(layout(1), layout(1), np.array([[0, 0, -1], [1, 0, -1]], np.int64), 0, 3e-4, 512)
+
+
+#: the compiled :func:`_sweep_pass` (``compiled_pass()``), or None without numba
+#: (``anisomesh.accel``) or when this numba cannot compile it (then a warning says so, once,
+#: and numpy runs)
+compiled_pass = accel.Kernel(globals(), {"_straight": straight_divisor, "_diagonal": diagonal_divisor,
+                                         "_pencil": pencil, "_weights": intersection_weights,
+                                         "_exceeds": exceeds, "_relax": _relax_line},
+                             _sweep_pass, _compile_on_a_tiny_grid, "the gradation sweeps")

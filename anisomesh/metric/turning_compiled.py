@@ -23,7 +23,7 @@ the sequential intersections).  Measured (CPU, bound_turning): ``shock_fine`` 1.
 from __future__ import annotations
 
 import math
-from typing import Callable, Optional
+from typing import Callable
 
 import numpy as np
 
@@ -33,8 +33,6 @@ from .pencil import pencil
 # the compiled helpers, set by compiled_screen() (numba resolves these globals when it compiles
 # _screen_gains, at its first call)
 _pencil = _cell = None
-_screen: Optional[Callable] = None
-_failed = False
 
 
 def _cell_near(lines, t, j):
@@ -118,21 +116,16 @@ def _screen_gains(xs, ys, la, lb, lc, px, py, ex, ey, h1, ta, tb, tc, scales, lo
     return out
 
 
-def compiled_screen() -> Optional[Callable]:
-    """The compiled :func:`_screen_gains`, or None without numba (``anisomesh.accel``) or when
-    this numba cannot compile it (then a warning says so, once, and numpy screens)."""
-    global _pencil, _cell, _screen, _failed
-    if _screen is None and not _failed and accel.available():
-        _pencil = accel.compiled(pencil, inline=True)
-        _cell = accel.compiled(_cell_near, inline=True)
-        _screen = accel.compiled_checked(_screen_gains, _screen_on_a_tiny_grid, "the turning bound's screen")
-        _failed = _screen is None
-    return _screen
-
-
 def _screen_on_a_tiny_grid(screen: Callable) -> None:
     """Call ``screen`` on a 2 x 2 grid of unit tensors (compiles it, or loads it from numba's
     cache), with the argument types ``_bound_pass`` passes."""
     lines, zeros, one = np.array([0.0, 1.0]), np.zeros(4), np.ones(1)
     screen(lines, lines, zeros, zeros, zeros, 0.5 * one, 0.5 * one, one, 0.0 * one, 0.1 * one,
            one, 0.0 * one, one, np.array([1.0, 0.5]), 0.26, 1.3, np.zeros(1, np.int64))
+
+
+#: the compiled :func:`_screen_gains` (``compiled_screen()``), or None without numba
+#: (``anisomesh.accel``) or when this numba cannot compile it (then a warning says so, once,
+#: and numpy screens)
+compiled_screen = accel.Kernel(globals(), {"_pencil": pencil, "_cell": _cell_near}, _screen_gains,
+                               _screen_on_a_tiny_grid, "the turning bound's screen")

@@ -40,12 +40,10 @@ from .. import accel
 
 EPS = float(np.finfo(float).eps)
 
-# the compiled helper and kernel, set by compiled_pairs() (numba resolves ``_grow`` when it
-# compiles the kernel, at its first call)
+# the compiled helpers, set by compiled_pairs() (numba resolves these globals when it compiles
+# the kernel, at its first call)
 _grow: Optional[Callable] = None
 _hash: Optional[Callable] = None
-_pairs: Optional[Callable] = None
-_failed = False
 
 
 def _grown(buf, n):
@@ -203,18 +201,6 @@ def _bucket_pairs(qx, qy, r2, g_ox, g_oy, g_side, g_nx, g_ny, g_order, g_start,
     return out_q[:n_out].copy(), out_w[:n_out].copy()
 
 
-def compiled_pairs() -> Optional[Callable]:
-    """The compiled :func:`_bucket_pairs`, or None without numba (``anisomesh.accel``) or when
-    this numba cannot compile it (then a warning says so, once, and numpy searches)."""
-    global _pairs, _failed, _grow, _hash
-    if _pairs is None and not _failed and accel.available():
-        _grow = accel.compiled(_grown, inline=True)
-        _hash = accel.compiled(_slot, inline=True)
-        _pairs = accel.compiled_checked(_bucket_pairs, _pairs_on_one_site, "the site index's pair search")
-        _failed = _pairs is None
-    return _pairs
-
-
 def _pairs_on_one_site(pairs: Callable) -> None:
     """Call ``pairs`` on one query at one unit-tensor site (compiles it, or loads it from
     numba's cache), with the argument types :meth:`.search.SiteIndex.pairs_within` passes."""
@@ -222,3 +208,10 @@ def _pairs_on_one_site(pairs: Callable) -> None:
     pairs(zero, zero, one, 0.0, 0.0, 1.0, 1, 1, ids, np.array([0, 1], np.int64),
           zero, zero, one, zero, one, ids, np.array([0, 1], np.int64), one, zero, one, one,
           zero, zero, zero, zero, one)
+
+
+#: the compiled :func:`_bucket_pairs` (``compiled_pairs()``), or None without numba
+#: (``anisomesh.accel``) or when this numba cannot compile it (then a warning says so, once,
+#: and numpy searches)
+compiled_pairs = accel.Kernel(globals(), {"_grow": _grown, "_hash": _slot}, _bucket_pairs, _pairs_on_one_site,
+                              "the site index's pair search")
