@@ -243,18 +243,24 @@ def arc_wedge_points(tri: DualTriangulation, edges: CurveEdgeRegistry, index: Si
         ik.append(np.full(len(keep), i))
         other.append(np.full(len(keep), -1 - i))
         e1.append(tri.V[live[keep]])
-        e2.append(None)
+        e2.append(np.full((len(keep), 2), np.nan))
         boundary += [e for _, e in found_edges if e is not None]
     tk, ik, other = np.concatenate(tk), np.concatenate(ik), np.concatenate(other)
     if not len(tk):
         return None
-    # the points where the boundary arcs meet their curves, solved together (each point
-    # depends on its own edge only) and put back in place of the placeholders
-    ends = iter(np.split(edges.equidistant_points(boundary, tri.P, tri.M),
-                         np.cumsum([len(x) for x in e1[1::2]])[:-1]))
-    e1, e2 = np.vstack(e1), np.vstack([x if x is not None else next(ends) for x in e2])
     a, b = tri.T[tk, (ik + 1) % 3], tri.T[tk, (ik + 2) % 3]
     Z = wedge_bisector_points(tri.P[a], tri.M[a], tri.P[b], tri.M[b])
+    # the points where the boundary arcs meet their curves (in ``boundary``'s order),
+    # solved together (each point depends on its own edge only) and put in place of the
+    # placeholders; only for the arcs whose wedge lines meet their bisector at all (none
+    # under a constant metric; solving every arc was a third of the global checks on the
+    # bench's curves case)
+    e1, e2 = np.vstack(e1), np.vstack(e2)
+    outer = np.flatnonzero(other < 0)
+    crossed = np.isfinite(Z[outer]).all(axis=2).any(axis=1)
+    if crossed.any():
+        e2[outer[crossed]] = edges.equidistant_points([boundary[j] for j in np.flatnonzero(crossed)],
+                                                      tri.P, tri.M)
     chord = e2 - e1
     L2 = np.einsum("ki,ki->k", chord, chord)
     with np.errstate(invalid="ignore", divide="ignore"):
