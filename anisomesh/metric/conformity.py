@@ -56,10 +56,23 @@ from .tensors import sizes_to_tensor
 #: bound asks for (campaign seed 9, whose unit edges bulged up to 4.8, with the bound grown in
 #: plain length: 1.5x its expected count at 0.25, 2.8x at 0.5, 4.7x at 1, 7.1x without it)
 SAGITTA = 0.25
+#: the bulge of a unit edge along the wall that the bound asks for, and from which it is set,
+#: where the metric is a layer on the curve.  Its rows follow the curve, so the tensors of two
+#: neighbours in a row, ``h_t`` apart, differ in direction by ``kappa h_t``, and their
+#: relative distortion (``kappa h_t^2 / h_n``, the curve's curvature in the metric) is 8 times
+#: the bulge: 2 at ``SAGITTA``, a wall that turns by two radians per element in the metric,
+#: which refinement resolved by packing sites along the wall until neighbours agreed
+#: (campaign seed 233, a 7,022:1 layer on a Bezier of curvature about 0.6: 31,180
+#: insertions, clusters of triangles 0.01-0.05 units long at the wall, 126 too small for
+#: floating point; seed 89, 4,937:1: 1.78x its expected count).  At 1/16 (0.5 radians per
+#: element) 233 meshes, at 1.44x, and 89 at 1.28x with a quarter of the insertions; the layers
+#: of the campaign have from 4% fewer to 32% more triangles, each fewer insertions and less CPU
+#: (seeds 9, 73, 89, 105, 233, 281, 297, 313, 345, 361, 393)
+LAYER_SAGITTA = 1.0 / 16.0
 #: a uniformly thin metric gets the bound only on curves where some unit edge would bulge more
 #: than this: below it the refiner follows the curve without a cascade of splits (the bench's
 #: ``curves``, 0.78 on its inner circle, meshes at 1.0x its expected count), and a constant
-#: metric stays constant (its meshing is then 2x faster).  A layer gets it from ``SAGITTA`` on:
+#: metric stays constant (its meshing is then 2x faster).  A layer gets it from ``LAYER_SAGITTA`` on:
 #: its rows follow the curve, and seed 345 (a 117:1 layer on an arc of radius 2, bulge 0.63)
 #: made 5,857 triangles, 4.8x its expected count, without the bound and 1,681 with it
 APPLY_ABOVE = 1.0
@@ -98,17 +111,19 @@ def _bound_on(metric: Metric, curve, t: np.ndarray, box: np.ndarray):
     along = np.einsum("ki,kij,kj->k", tangent, M, tangent)
     across = np.einsum("ki,kij,kj->k", normal, M, normal)
     bulge = kappa * np.sqrt(across) / (8.0 * along)
-    need = bulge * along / SAGITTA
-    h = np.where(need > along * BINDS, 1.0 / np.sqrt(np.maximum(need, 1e-300)), np.inf)
     h_n = 1.0 / np.sqrt(across)
     # does the metric's size across the curve grow away from it (a layer on the curve)?
     step = LAYER_PROBE * h_n[:, None] * normal
     grown = [1.0 / np.sqrt(np.einsum("ki,kij,kj->k", normal, check_metric(metric(q), q), normal))
              for q in (np.clip(z + step, *box), np.clip(z - step, *box))]
     layer = np.clip(np.log(np.maximum(*grown) / h_n) / np.log(2.0), 0.0, 1.0)
+    # the bulge asked for: SAGITTA for a uniformly thin metric, LAYER_SAGITTA for a layer
+    sagitta = np.exp((1.0 - layer) * np.log(SAGITTA) + layer * np.log(LAYER_SAGITTA))
+    need = bulge * along / sagitta
+    h = np.where(need > along * BINDS, 1.0 / np.sqrt(np.maximum(need, 1e-300)), np.inf)
     reach = np.exp((1.0 - layer) * np.log(h_n) + layer * np.log(np.minimum(h, 1.0 / np.sqrt(along))))
     # how far past the bulge that starts the bound it goes: > 1 somewhere sets the bound
-    threshold = np.exp((1.0 - layer) * np.log(APPLY_ABOVE) + layer * np.log(SAGITTA))
+    threshold = np.exp((1.0 - layer) * np.log(APPLY_ABOVE) + layer * np.log(LAYER_SAGITTA))
     return h, reach, float((bulge / threshold).max())
 
 
