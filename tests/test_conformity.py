@@ -105,3 +105,46 @@ def test_boundary_layer_on_a_tight_wall_meshes_at_its_count():
     ratio = mesh.n_triangles / mesh.stats["expected_triangles"]
     assert ratio < 1.5, ratio
     assert anisomesh.verify(mesh, domain, mesh.metric).ok
+
+
+def test_a_layer_and_its_bound_project_each_point_once():
+    """The bound on a layer's walls projects with the layer's own projector, and a point set
+    the layer has just projected (the gradation grid's nodes) is not projected again: one
+    projection per evaluation of the conformed metric, read-only, the same feet as a fresh
+    projection; other points are projected anew.  The distance floor of points near and far
+    from the wall (several sample levels) stays below the distance."""
+    from anisomesh.metric import boundary
+    from anisomesh.metric.conformity import CurveBound
+    from anisomesh.metric.nearest import SHARED_POINTS, CurveProjector
+
+    wall = Bezier([(0.0, 0.0), (0.5, 0.6), (1.0, 0.0)])
+    layer = am.boundary_layer([wall], h_normal=1e-5, h_tangent=0.05, growth=1.2)
+    base = am.intersect(am.constant(0.05, 0.05), layer)
+    conformed = conform_to_curves(base, [wall])
+    bound = next(m for m in conformed.metrics if isinstance(m, CurveBound))
+    found = [m for m in base.metrics if isinstance(m, boundary.BoundaryLayer)][0]
+    projector = found._projector
+    assert bound._projector is projector and len(projector._levels) > 2
+    calls = []
+    inner = projector._locate
+    projector._locate = lambda pts: calls.append(len(pts)) or inner(pts)
+    rng = np.random.default_rng(5)
+    t = rng.uniform(0.0, 1.0, 2 * SHARED_POINTS)
+    z, d = wall.point(t), wall.derivative(t)
+    normal = np.column_stack([-d[:, 1], d[:, 0]]) / np.hypot(d[:, 0], d[:, 1])[:, None]
+    pts = z + (10.0 ** rng.uniform(-7, -1, len(t)))[:, None] * normal
+    first = projector.locate(pts)
+    kept = projector.locate(pts.copy())             # the same points: the kept projection
+    assert calls == [len(pts)] and kept is first and not kept[1].flags.writeable
+    fresh = CurveProjector([wall], spacing=projector_spacing(found)).locate(pts)
+    assert all(np.array_equal(a, b) for a, b in zip(kept, fresh))
+    M = conformed(pts)                              # the layer projects, the bound does not
+    assert calls == [len(pts)] * 2 and np.isfinite(M).all()
+    conformed(pts + 1e-9)
+    assert calls == [len(pts)] * 3
+    assert (projector.distance_floor(pts) <= kept[0]).all()
+
+
+def projector_spacing(layer):
+    """The sample spacing a boundary layer builds its projector with."""
+    return min(layer.h_tangent, 10.0 * layer.h_normal)

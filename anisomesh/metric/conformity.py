@@ -134,14 +134,15 @@ class CurveBound(Metric):
     size asked for and of the length over which it grows by ``1 + ln(beta)`` there."""
 
     def __init__(self, curves: Sequence, samples: Sequence[np.ndarray], sizes: Sequence[np.ndarray],
-                 reach: Sequence[np.ndarray], rate: float, unconstrained: float):
+                 reach: Sequence[np.ndarray], rate: float, unconstrained: float,
+                 projector: Optional[CurveProjector] = None):
         self.curves, self.samples = list(curves), list(samples)
         self.log_h = [np.log(np.minimum(h, unconstrained)) for h in sizes]
         self.log_reach = [np.log(r) for r in reach]
         self.rate, self.unconstrained = rate, unconstrained
         self.h_min = float(min(np.exp(lh).min() for lh in self.log_h))
         self.h_max = None
-        self._projector = CurveProjector(self.curves, spacing=self.h_min)
+        self._projector = projector if projector is not None else CurveProjector(self.curves, spacing=self.h_min)
 
     def _eval(self, pts: np.ndarray) -> np.ndarray:
         d, _, tangent, which, t = self._projector.locate(pts)
@@ -202,5 +203,22 @@ def conform_to_curves(metric: MetricFn, curves: Sequence, gradation: Optional[fl
         return metric
     # "no constraint" across, as the other local sizes take it (growth.UNCONSTRAINED)
     unconstrained = UNCONSTRAINED * max(float(np.hypot(*(box[1] - box[0]))), 1e-300)
-    bound = CurveBound(bound_curves, samples, sizes, reach, growth_rate(gradation, "curve conformity"), unconstrained)
+    bound = CurveBound(bound_curves, samples, sizes, reach, growth_rate(gradation, "curve conformity"), unconstrained,
+                       projector=_projector_onto(base, bound_curves))
     return Intersection([base, bound])
+
+
+def _projector_onto(metric: Metric, curves: Sequence) -> Optional[CurveProjector]:
+    """The curve projector of a part of ``metric`` (a boundary layer's, say) onto exactly
+    ``curves`` (the same objects in the same order), or None.  The bound then projects with
+    it, and a point set the part has just projected is not projected again
+    (:data:`.nearest.SHARED_POINTS`)."""
+    projector = getattr(metric, "_projector", None)
+    if isinstance(projector, CurveProjector) and len(projector.curves) == len(curves) \
+            and all(a is b for a, b in zip(projector.curves, curves)):
+        return projector
+    for part in getattr(metric, "metrics", None) or []:
+        found = _projector_onto(part, curves)
+        if found is not None:
+            return found
+    return None

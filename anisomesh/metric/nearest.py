@@ -24,7 +24,7 @@ of a 1 s run.
 """
 from __future__ import annotations
 
-from typing import Sequence, Tuple
+from typing import Optional, Sequence, Tuple
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -37,6 +37,11 @@ MIN_SAMPLES, MAX_SAMPLES = 65, 20001
 FAR_SPACINGS = 8.0
 #: each coarser level keeps every this-many-th sample of the next
 LEVEL_STRIDE = 8
+#: a projection of at least this many points is kept (read-only) until the projector's next
+#: call, for a second user of the projector asking for the same points: a boundary layer and
+#: its curve-conforming bound (:mod:`.conformity`) share one projector, and the gradation
+#: grid evaluates both at its million nodes (campaign seed 89: 3.7 s of projection each)
+SHARED_POINTS = 10_000
 #: a projector onto at most this many curves, each with a closed form of its nearest point,
 #: projects onto all of them instead of searching samples (the cost grows with the count)
 CLOSED_FORM_CURVES = 8
@@ -135,6 +140,8 @@ class CurveProjector:
             raise ValueError("need at least one curve")
         self.curves = list(curves)
         self.newton_steps = newton_steps
+        #: the last projection of SHARED_POINTS points or more: (points, result), or None
+        self._kept: Optional[Tuple[np.ndarray, tuple]] = None
         #: which curves have a closed-form nearest point (``nearest_params``)
         self._closed_form = np.array([callable(getattr(c, "nearest_params", None)) for c in self.curves])
         #: project onto every curve in closed form, without the samples
@@ -178,18 +185,30 @@ class CurveProjector:
         that stretch of one of them, so the distance is at least the nearest sample's less
         the level's longest stretch (:attr:`_Level.arc`, measured on the finest polyline;
         taken whole, not half, for the chords' shortfall).  A point far from a level's
-        samples compared with their spacing takes that level's bound.  A projector onto a few
-        closed-form curves gives the distance itself."""
+        samples compared with their spacing takes that level's bound.  A point nearer to a
+        coarser level's sample than a level's far distance is not taken there (its distance
+        to the level's samples is no larger), so that level's tree is not asked (as in
+        :meth:`_guess`; near a wall the intermediate levels were 40% of the floor's cost).
+        A projector onto a few closed-form curves gives the distance itself."""
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
         if self._direct:
             return self._direct_locate(pts)[0]
         out = np.empty(len(pts))
         todo = np.arange(len(pts))
+        bound = np.full(len(pts), np.inf)
+        last = len(self._levels) - 1
         for k, level in enumerate(self._levels):
-            dist = level.tree.query(pts[todo])[0]
-            take = np.full(len(todo), k == len(self._levels) - 1) | (dist >= FAR_SPACINGS * level.spacing)
-            out[todo[take]] = np.maximum(dist[take] - level.arc, 0.0)
-            todo = todo[~take]
+            far = FAR_SPACINGS * level.spacing
+            ask = todo if k == last else todo[bound[todo] >= far]
+            if not len(ask):
+                continue
+            dist = level.tree.query(pts[ask])[0]
+            bound[ask] = dist
+            take = np.full(len(ask), k == last) | (dist >= far)
+            out[ask[take]] = np.maximum(dist[take] - level.arc, 0.0)
+            left = np.ones(len(pts), dtype=bool)
+            left[ask[take]] = False
+            todo = todo[left[todo]]
             if not len(todo):
                 break
         return out
@@ -198,8 +217,21 @@ class CurveProjector:
         """:meth:`project`'s ``(distance, foot, tangent, curve)`` and the foot's parameter on
         its curve, ``(N,)``.  A foot found from a coarse level that ends on its bracket's
         bound (the foot lies beyond it: a closed curve's seam, say) is found again from the
-        finest level."""
+        finest level.  The result of a call with ``SHARED_POINTS`` points or more is kept,
+        read-only, and returned again if the next call asks for the same points."""
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        kept, self._kept = self._kept, None
+        if kept is not None and kept[0].shape == pts.shape and np.array_equal(kept[0], pts):
+            return kept[1]
+        out = self._locate(pts)
+        if len(pts) >= SHARED_POINTS:
+            for a in out:
+                a.flags.writeable = False
+            self._kept = (pts.copy(), out)
+        return out
+
+    def _locate(self, pts: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`locate` without the kept projection."""
         if self._direct:
             return self._direct_locate(pts)
         t, lo, hi, cid, depth = self._guess(pts, 0)
