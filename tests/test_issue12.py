@@ -207,3 +207,27 @@ def test_a_layer_near_its_budget_still_meshes():
     # density ends the layer (the bands' radii used to stop growing there, and never end)
     thick = am.boundary_layer(hole, 0.01, 0.1, 1.3, thickness=10.0)
     assert 0 < count_lower_bound(thick, Domain(outer + hole)) < am.expected_count(thick, Domain(outer + hole))
+
+
+def test_a_layers_floor_is_loose_only_where_the_cap_evaluates_anyway():
+    """``size_floor(pts, enough)``: where the layer's smallest size is surely below
+    ``enough`` the floor may stop at a coarse sample level (the cap evaluates those points
+    whatever their floor), elsewhere it is the tight floor; it is never above the layer's
+    smallest size.  Points from 1e-7 to 1 off a Bezier wall, several sample levels."""
+    from anisomesh.geometry.curves import Bezier
+
+    wall = Bezier([(0.0, 0.0), (0.5, 0.6), (1.0, 0.0)])
+    layer = am.boundary_layer([wall], h_normal=1e-5, h_tangent=0.05, growth=1.2)
+    assert len(layer._projector._levels) > 2
+    rng = np.random.default_rng(11)
+    t = rng.uniform(0.0, 1.0, 20_000)
+    z, d = wall.point(t), wall.derivative(t)
+    normal = np.column_stack([-d[:, 1], d[:, 0]]) / np.hypot(d[:, 0], d[:, 1])[:, None]
+    pts = z + (10.0 ** rng.uniform(-7, 0, len(t)))[:, None] * normal
+    enough = np.full(len(pts), 0.01)
+    tight, loose = layer.size_floor(pts), layer.size_floor(pts, enough)
+    smallest = np.sqrt(1.0 / np.linalg.eigvalsh(layer(pts))[:, 1])
+    assert (loose <= tight).all() and (tight <= smallest * (1 + 1e-9)).all()
+    assert np.array_equal(loose[tight >= enough], tight[tight >= enough])
+    assert (loose[tight < enough] < enough[tight < enough]).all()
+    assert (loose < tight).sum() > 1000                 # coarse where it does not matter

@@ -103,12 +103,22 @@ class BoundaryLayer(Metric):
             ht = np.minimum(ht, self._fan_bound(d, hn, foot, cid))
         return sizes_to_tensor(ht * grow, hn * grow, angle)
 
-    def size_floor(self, pts: np.ndarray) -> np.ndarray:
+    def size_floor(self, pts: np.ndarray, enough: Optional[np.ndarray] = None) -> np.ndarray:
         """A lower bound of the smallest size at each point (:meth:`Metric.size_floor`): the
         normal size, grown beyond the thickness, at a lower bound of the distance to the
         curves (:meth:`CurveProjector.distance_floor`; both grow with the distance, and the
-        tangential size and the fan bound are never below it)."""
-        d = self._projector.distance_floor(pts)
+        tangential size and the fan bound are never below it).  A point whose size at a
+        sample's distance (at least its own distance) is below ``enough`` keeps the coarse
+        level's bound."""
+        settled = None
+        if enough is not None:
+            def settled(ids: np.ndarray, d: np.ndarray) -> np.ndarray:
+                return self._smallest_size(d) < enough[ids]     # the size grows with d
+        return self._smallest_size(self._projector.distance_floor(pts, settled))
+
+    def _smallest_size(self, d: np.ndarray) -> np.ndarray:
+        """The smallest size at distance ``d`` from the curves: the normal size, grown beyond
+        the thickness (non-decreasing in ``d``)."""
         return self.normal_size(np.minimum(d, self.thickness)) * self.growth_factor(d)
 
     def _fan_bound(self, d: np.ndarray, hn: np.ndarray, foot: np.ndarray, cid: np.ndarray) -> np.ndarray:

@@ -58,11 +58,13 @@ class InputCapped(Metric):
         """``G`` intersected with ``part / slack**2`` where that binds, ``part`` evaluated
         only where its size floor leaves the cap room to bind."""
         ask = np.arange(len(pts))
-        floor = part.size_floor(pts)
+        # the cap cannot bind where every size the part asks for, times the slack, is at
+        # least the capped field's largest (a boundary layer far from its walls); where a
+        # size is surely below that, the floor need not be tight (``enough``, with a margin
+        # for the rounding of the test)
+        largest = 1.0 / np.sqrt(np.maximum(eig_abc(*split(G))[1], 1e-300))
+        floor = part.size_floor(pts, largest * ((1.0 - 1e-12) / self.slack))
         if floor is not None:
-            # the cap cannot bind where every size the part asks for, times the slack, is
-            # at least the capped field's largest (a boundary layer far from its walls)
-            largest = 1.0 / np.sqrt(np.maximum(eig_abc(*split(G))[1], 1e-300))
             ask = np.flatnonzero(floor * self.slack < largest)
             if not len(ask):
                 return G

@@ -41,10 +41,12 @@ class Metric:
     def _eval(self, pts: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
-    def size_floor(self, pts: np.ndarray) -> Optional[np.ndarray]:
+    def size_floor(self, pts: np.ndarray, enough: Optional[np.ndarray] = None) -> Optional[np.ndarray]:
         """A lower bound of the smallest size at each of the ``(N, 2)`` points, cheaper than
         evaluating the field, or None when this field has none (what
-        :class:`~.capped.InputCapped` uses to skip the points its cap cannot bind)."""
+        :class:`~.capped.InputCapped` uses to skip the points its cap cannot bind).  With
+        ``enough`` (N,), the bound need not be tight where the smallest size is below
+        ``enough`` (the caller only asks whether the bound is: it is then, either way)."""
         return None
 
     def describe(self) -> str:
@@ -93,7 +95,7 @@ class Constant(Metric):
     def _eval(self, pts: np.ndarray) -> np.ndarray:
         return np.broadcast_to(self.tensor, (len(pts), 2, 2)).copy()
 
-    def size_floor(self, pts: np.ndarray) -> np.ndarray:
+    def size_floor(self, pts: np.ndarray, enough: Optional[np.ndarray] = None) -> np.ndarray:
         return np.full(len(pts), self.h_min)
 
     def describe(self) -> str:
@@ -209,8 +211,9 @@ class Clamped(Metric):
         w = np.clip(w, self.lo, self.hi)
         return np.einsum("nij,nj,nkj->nik", v, w, v)
 
-    def size_floor(self, pts: np.ndarray) -> Optional[np.ndarray]:
-        floor = self.metric.size_floor(pts)
+    def size_floor(self, pts: np.ndarray, enough: Optional[np.ndarray] = None) -> Optional[np.ndarray]:
+        # a clamped size below ``enough`` is an inner one below it, or h_min is below it
+        floor = self.metric.size_floor(pts, enough)
         h_min, h_max = self.bounds
         return None if floor is None else np.clip(floor, h_min or 0.0, np.inf if h_max is None else h_max)
 

@@ -24,7 +24,7 @@ of a 1 s run.
 """
 from __future__ import annotations
 
-from typing import Optional, Sequence, Tuple
+from typing import Callable, Optional, Sequence, Tuple
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -178,7 +178,8 @@ class CurveProjector:
         """
         return self.locate(points)[:4]
 
-    def distance_floor(self, points: np.ndarray) -> np.ndarray:
+    def distance_floor(self, points: np.ndarray,
+                       settled: Optional[Callable[[np.ndarray, np.ndarray], np.ndarray]] = None) -> np.ndarray:
         """A lower bound of each point's distance to the curves, ``(N,)``, from k-d tree
         queries of the samples, coarse to fine as :meth:`locate` descends: the nearest curve
         point lies on the curve between two neighbouring samples of a level, within half
@@ -189,7 +190,11 @@ class CurveProjector:
         coarser level's sample than a level's far distance is not taken there (its distance
         to the level's samples is no larger), so that level's tree is not asked (as in
         :meth:`_guess`; near a wall the intermediate levels were 40% of the floor's cost).
-        A projector onto a few closed-form curves gives the distance itself."""
+        ``settled(ids, d)``, if given, says which of the points ``ids``, whose distances are at
+        most ``d`` (a level's nearest sample is a curve point), need no tighter bound: those
+        keep the level's bound and descend no further (a boundary layer's points near its
+        wall, which the cap evaluates whatever their floor).  A projector onto a few
+        closed-form curves gives the distance itself."""
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
         if self._direct:
             return self._direct_locate(pts)[0]
@@ -205,6 +210,8 @@ class CurveProjector:
             dist = level.tree.query(pts[ask])[0]
             bound[ask] = dist
             take = np.full(len(ask), k == last) | (dist >= far)
+            if settled is not None and k < last:
+                take |= settled(ask, dist)
             out[ask[take]] = np.maximum(dist[take] - level.arc, 0.0)
             left = np.ones(len(pts), dtype=bool)
             left[ask[take]] = False
