@@ -231,3 +231,36 @@ def test_a_layers_floor_is_loose_only_where_the_cap_evaluates_anyway():
     assert np.array_equal(loose[tight >= enough], tight[tight >= enough])
     assert (loose[tight < enough] < enough[tight < enough]).all()
     assert (loose < tight).sum() > 1000                 # coarse where it does not matter
+
+
+def test_the_leaf_search_evaluates_each_distinct_point_once():
+    """The quadtree's metric calls (``seeding._Once``): shared corners and the previous
+    level's points are not evaluated again, and the tensors are the metric's own; the leaves
+    are those of evaluating every point."""
+    layer = am.boundary_layer([CircularArc((0.5, 0.5), 0.3, 0.0, 2 * np.pi)], h_normal=1e-3,
+                              h_tangent=0.05, growth=1.2)
+    asked = []
+
+    def counted(pts):
+        asked.append(len(pts))
+        return layer(pts)
+
+    class Plain(seeding._Once):
+        def __call__(self, pts):
+            return np.asarray(self.metric(pts), dtype=float)
+
+    leaves = seeding._leaves(counted, (0.0, 0.0, 1.0, 1.0))
+    once, asked[:] = sum(asked), []
+    saved = seeding._Once
+    try:
+        seeding._Once = Plain
+        plain = seeding._leaves(counted, (0.0, 0.0, 1.0, 1.0))
+    finally:
+        seeding._Once = saved
+    assert all(np.array_equal(a, b) for a, b in zip(leaves, plain))
+    assert once < 0.7 * sum(asked)
+    pts = np.random.default_rng(2).uniform(0, 1, (50, 2))
+    cache, asked[:] = seeding._Once(counted), []
+    assert np.array_equal(cache(np.vstack([pts, pts[:10]])), layer(np.vstack([pts, pts[:10]])))
+    assert np.array_equal(cache(pts[::-1]), layer(pts[::-1]))    # the last call's points
+    assert asked == [50]

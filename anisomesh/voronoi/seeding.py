@@ -48,6 +48,31 @@ def _log_abc(M: np.ndarray) -> np.ndarray:
     return np.stack(spectral_abc(M[:, 0, 0], 0.5 * (M[:, 0, 1] + M[:, 1, 0]), M[:, 1, 1], np.log), axis=1)
 
 
+class _Once:
+    """The metric at points, each distinct point (bit for bit) evaluated once: the corners a
+    quadtree level shares between its cells, and the centres and corners of the level
+    before it that are its cells' corners (about half of the leaf search's points on
+    campaign seed 233, whose boundary layer costs about 10 us a point)."""
+
+    def __init__(self, metric):
+        self.metric = metric
+        #: the points of the last call as sorted complex keys, and their tensors
+        self._keys = np.zeros(0, dtype=complex)
+        self._tensors = np.zeros((0, 2, 2))
+
+    def __call__(self, pts: np.ndarray) -> np.ndarray:
+        keys, inverse = np.unique(np.ascontiguousarray(pts, dtype=float).view(complex).ravel(), return_inverse=True)
+        at = np.minimum(np.searchsorted(self._keys, keys), max(len(self._keys) - 1, 0))
+        known = (self._keys[at] == keys) if len(self._keys) else np.zeros(len(keys), dtype=bool)
+        tensors = np.empty((len(keys), 2, 2))
+        tensors[known] = self._tensors[at[known]]
+        new = keys[~known]
+        if len(new):
+            tensors[~known] = np.asarray(self.metric(np.column_stack([new.real, new.imag])), dtype=float)
+        self._keys, self._tensors = keys, tensors
+        return tensors[inverse.ravel()]
+
+
 def _leaves(metric, bbox) -> List[np.ndarray]:
     """Quadtree leaves (cx, cy, half) on which the metric is nearly constant."""
     x0, y0, x1, y1 = bbox
@@ -55,13 +80,14 @@ def _leaves(metric, bbox) -> List[np.ndarray]:
     cells = np.array([[0.5 * (x0 + x1), 0.5 * (y0 + y1), half]])
     leaves = []
     corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=float)
+    once = _Once(metric)
     for _ in range(MAX_LEVELS):
         if not len(cells):
             break
         c = cells[:, :2]
         h = cells[:, 2:3]
         pts = np.vstack([c] + [c + h * k for k in corners])
-        M = np.asarray(metric(pts), dtype=float)
+        M = once(pts)
         L = _log_abc(M).reshape(5, len(cells), 3)
         dL = L[1:] - L[0]
         var = np.sqrt(dL[..., 0] ** 2 + 2.0 * dL[..., 1] ** 2 + dL[..., 2] ** 2).max(axis=0)   # Frobenius
