@@ -65,9 +65,9 @@ SAGITTA = 0.25
 #: (campaign seed 233, a 7,022:1 layer on a Bezier of curvature about 0.6: 31,180
 #: insertions, clusters of triangles 0.01-0.05 units long at the wall, 126 too small for
 #: floating point; seed 89, 4,937:1: 1.78x its expected count).  At 1/16 (0.5 radians per
-#: element) 233 meshes, at 1.44x, and 89 at 1.28x with a quarter of the insertions; the layers
-#: of the campaign have from 4% fewer to 32% more triangles, each fewer insertions and less CPU
-#: (seeds 9, 73, 89, 105, 233, 281, 297, 313, 345, 361, 393)
+#: element) 233 meshes, at 1.48x, and 89 at 1.28x, with a third to a quarter of the
+#: insertions; the layers of the campaign have from 4% fewer to 32% more triangles, each
+#: fewer insertions and less CPU (seeds 9, 73, 89, 105, 233, 281, 297, 313, 345, 361, 393)
 LAYER_SAGITTA = 1.0 / 16.0
 #: a uniformly thin metric gets the bound only on curves where some unit edge would bulge more
 #: than this: below it the refiner follows the curve without a cascade of splits (the bench's
