@@ -264,3 +264,27 @@ def test_the_leaf_search_evaluates_each_distinct_point_once():
     assert np.array_equal(cache(np.vstack([pts, pts[:10]])), layer(np.vstack([pts, pts[:10]])))
     assert np.array_equal(cache(pts[::-1]), layer(pts[::-1]))    # the last call's points
     assert asked == [50]
+
+
+def test_region_of_is_exact_between_the_polygon_and_the_curve():
+    """The regions' polygons cut the chords of a circle about 3e-4 inside it; points between
+    a chord and the arc are inside by the exact curve (``seeding.region_of``), points just
+    beyond the arc outside, and points far from it as the polygon says."""
+    domain = Domain([CircularArc((0.0, 0.0), 1.0, 0.0, 2 * np.pi)])
+    assert domain.chord_error.max() > 1e-4
+    poly = domain.regions[0]
+    xy = np.asarray(poly.exterior.coords)[:-1]
+    mid = 0.5 * (xy + np.roll(xy, -1, axis=0))
+    ang = np.arctan2(mid[:, 1], mid[:, 0])
+    r = np.hypot(mid[:, 0], mid[:, 1])
+    gap = 1.0 - r
+    between = (1.0 - 0.1 * gap)[:, None] * np.column_stack([np.cos(ang), np.sin(ang)])
+    beyond = (1.0 + 1e-6) * np.column_stack([np.cos(ang), np.sin(ang)])
+    from anisomesh.geometry.arrangement import contains_points
+    assert not contains_points(poly, between[gap > 1e-5]).any()      # the polygon misses them
+    assert (seeding.region_of(domain, between[gap > 1e-5]) == 0).all()
+    assert (seeding.region_of(domain, beyond) == -1).all()
+    rng = np.random.default_rng(4)
+    far = rng.uniform(-0.9, 0.9, (500, 2))
+    far = far[np.hypot(far[:, 0], far[:, 1]) < 0.9]
+    assert (seeding.region_of(domain, far) == 0).all()

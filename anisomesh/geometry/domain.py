@@ -136,6 +136,11 @@ class Domain:
         polys = [pl.with_ends(p, corner_xy[a], corner_xy[b]) for p, (a, b) in zip(polys, ends)]
 
         self.regions, curve_left, curve_right = arrangement.faces(polys, ends, len(corner_xy))
+        #: per curve: the regions to its left and right (by its direction, -1 for none), and
+        #: the largest chord error of its polyline, the regions' boundary (so the polygons
+        #: misplace points only within that distance of the curve)
+        self.curve_left_region, self.curve_right_region = curve_left, curve_right
+        self.chord_error = np.array([float(p.sag.max()) if p.n else 0.0 for p in polys])
         if not self.regions:
             raise NoRegionError("the curves bound no closed region" + self._open_ends_hint(ends, corner_xy))
         for i in range(len(self.curves)):

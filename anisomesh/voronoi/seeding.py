@@ -17,11 +17,13 @@ Refinement then only mends the seams between leaves and the layer next to the cu
 from __future__ import annotations
 
 import math
+import weakref
 from typing import List, Optional, Tuple
 
 import numpy as np
 
 from ..geometry.arrangement import contains_points
+from ..metric.nearest import CurveProjector
 from ..metric.tensors import eig_abc, spectral_abc
 from .predicates import dist2
 from .search import SiteIndex
@@ -162,9 +164,71 @@ def _lattices(leaves: np.ndarray, M: np.ndarray, spacing: np.ndarray) -> np.ndar
     return X[inside]
 
 
+#: points within this many chord errors of a curve are placed by the exact curve, not the polygon
+CHORD_BAND = 2.0
+#: the cells of :class:`_CurveBand`'s grid are about the domain's size over this
+BAND_CELLS = 1024
+
+
+class _CurveBand:
+    """Where :func:`region_of` asks the exact curves: the points within ``band[k]`` of curve
+    ``k`` (its chord errors times ``CHORD_BAND``), found through a grid of cells flagged about
+    samples of the curves (a distance floor of every point, the first version, cost 2.7 us a
+    point where a Bezier has sample levels: 60 ms per 20,000 points on the bench's
+    ``curves``), then projected onto them.
+
+    A cell is at least ``2 band.max()`` wide and the samples are at most half a cell apart
+    along each curved curve (by a bound of its speed), so a point within ``band`` of a curve
+    is within a cell of a sample: in its cell or a neighbour, all flagged."""
+
+    def __init__(self, domain, band: np.ndarray):
+        self.band = band
+        curved = np.flatnonzero(band > 0.0)
+        self.cell = max(domain.size / BAND_CELLS, 2.0 * float(band.max()))
+        samples = []
+        for k in curved:
+            c = domain.curves[int(k)]
+            t0, t1 = float(c.t0), float(c.t1)
+            probe = np.linspace(t0, t1, 257)
+            speed = float(np.hypot(*np.asarray(c.derivative(probe), dtype=float).reshape(-1, 2).T).max())
+            n = int(np.clip(np.ceil(1.5 * speed * (t1 - t0) / (0.5 * self.cell)), 2, 1_000_000))
+            samples.append(np.asarray(c.point(np.linspace(t0, t1, n + 1)), dtype=float).reshape(-1, 2))
+        xy = np.vstack(samples)
+        self.origin = xy.min(axis=0) - 2.0 * self.cell
+        ij = np.floor((xy - self.origin) / self.cell).astype(np.int64)
+        self.flags = np.zeros(tuple(ij.max(axis=0) + 3), dtype=bool)
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                self.flags[ij[:, 0] + di, ij[:, 1] + dj] = True
+        self.ends = np.array([[float(c.t0), float(c.t1)] for c in domain.curves])
+        tips = [np.asarray(c.point(e), dtype=float).reshape(2, 2) for c, e in zip(domain.curves, self.ends)]
+        self.closed = np.array([np.hypot(*(p[0] - p[1])) <= 1e-12 * domain.size for p in tips])
+        self.projector = CurveProjector(domain.curves, spacing=float(band.max()))
+
+    def near(self, xy: np.ndarray) -> np.ndarray:
+        """Indices of the points that may lie within ``band`` of a curve."""
+        ij = np.floor((xy - self.origin) / self.cell)
+        ok = (ij >= 0).all(axis=1) & (ij[:, 0] < self.flags.shape[0]) & (ij[:, 1] < self.flags.shape[1])
+        ok[ok] = self.flags[ij[ok, 0].astype(np.int64), ij[ok, 1].astype(np.int64)]
+        return np.flatnonzero(ok)
+
+
+#: per domain, its :class:`_CurveBand`
+_BANDS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
 def region_of(domain, xy: np.ndarray) -> np.ndarray:
-    """Index of the domain region (fine-sampled polygon) strictly containing each point, -1
-    for none."""
+    """Index of the domain region strictly containing each point, -1 for none.
+
+    The regions' polygons (``domain.regions``) decide, except within ``CHORD_BAND`` chord
+    errors of a curve, where the exact curve does: the side of the nearest curve point (its
+    tangent's left or right) names the region.  The polygons' chord errors reach 1e-4 of a
+    unit domain on curved walls (2.9 degrees of turn per segment), ten layer thicknesses of a
+    1e-5 boundary layer: the seeding placed layer sites beyond the wall, which recovery then
+    dropped, and none where the polygon cut into the domain (campaign seed 89: 3,129 sites
+    lost, 2,775 refinement insertions to fill the band).  A nearest point at an end of an
+    open curve (a corner) leaves the polygon's answer."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
     out = np.full(len(xy), -1, dtype=np.int64)
     for k, poly in enumerate(domain.regions):
         free = out < 0
@@ -172,6 +236,24 @@ def region_of(domain, xy: np.ndarray) -> np.ndarray:
             break
         hit = contains_points(poly, xy[free])
         out[np.flatnonzero(free)[hit]] = k
+    band = CHORD_BAND * getattr(domain, "chord_error", np.zeros(0))
+    if not len(xy) or not len(band) or not band.max() > 0.0:
+        return out
+    if domain not in _BANDS:
+        _BANDS[domain] = _CurveBand(domain, band)
+    near_curves = _BANDS[domain]
+    near = near_curves.near(xy)
+    if not len(near):
+        return out
+    d, foot, tangent, cid, t = near_curves.projector.locate(xy[near])
+    ends, closed = near_curves.ends, near_curves.closed
+    inner = closed[cid] | ((t > ends[cid, 0]) & (t < ends[cid, 1]))
+    rel = xy[near] - foot
+    side = tangent[:, 0] * rel[:, 1] - tangent[:, 1] * rel[:, 0]
+    take = inner & (d <= band[cid]) & (side != 0.0)
+    left = np.asarray(domain.curve_left_region, dtype=np.int64)[cid]
+    right = np.asarray(domain.curve_right_region, dtype=np.int64)[cid]
+    out[near[take]] = np.where(side > 0.0, left, right)[take]
     return out
 
 
